@@ -1,0 +1,72 @@
+//! The validated campaign: what the validator produces and every later stage consumes.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::Serialize;
+
+use crate::manifest::{DeclaredStatus, MatrixValue};
+use crate::source::{FileId, Loc};
+use crate::splits::Split;
+
+/// What a stage is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StageKind {
+    Run,
+    Audit,
+    Table,
+}
+
+impl StageKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StageKind::Run => "run",
+            StageKind::Audit => "audit",
+            StageKind::Table => "table",
+        }
+    }
+}
+
+/// One expanded stage of the DAG.
+#[derive(Clone, Debug)]
+pub struct Stage {
+    /// Expanded id (`name@k=v,...`).
+    pub id: String,
+    /// The declaration it expands.
+    pub decl: String,
+    pub kind: StageKind,
+    pub vars: BTreeMap<String, MatrixValue>,
+    /// Where it is declared.
+    pub file: FileId,
+    pub loc: Loc,
+    pub status: Option<DeclaredStatus>,
+    pub prereg: Option<String>,
+    /// Rendered command (runs).
+    pub cmd: Option<String>,
+    /// Rendered dependency paths (runs), file sources (audits).
+    pub deps: Vec<String>,
+    /// Output name → rendered path, and where each is declared.
+    pub outs: BTreeMap<String, String>,
+    pub out_locs: BTreeMap<String, Loc>,
+    /// Stages this one reads directly (through `out()` or an audit reference).
+    pub after: BTreeSet<usize>,
+    /// Splits its templates or fields use.
+    pub splits: BTreeSet<String>,
+    /// Audit kind (audits) or template (tables).
+    pub detail: Option<String>,
+    /// Resolved audit fields (paths of sources, split names, audit ids, numbers).
+    pub fields: BTreeMap<String, serde_json::Value>,
+}
+
+/// A validated campaign.
+#[derive(Debug, Default)]
+pub struct Campaign {
+    pub splits: BTreeMap<String, Split>,
+    pub stages: Vec<Stage>,
+    /// Declaration counts per section, for summaries.
+    pub counts: BTreeMap<&'static str, usize>,
+    /// Edges `(from, to)`: `to` reads what `from` produces. Sorted, unique.
+    pub edges: Vec<(usize, usize)>,
+    /// Stage numbers in a dependency-respecting order.
+    pub order: Vec<usize>,
+}

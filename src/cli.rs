@@ -1,0 +1,284 @@
+//! The command line: clap parses raw arguments, [`main`] resolves them into a project root and
+//! dispatches. Data goes to stdout, progress and diagnostics to stderr (SPEC §9).
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
+
+use crate::campaign::Campaign;
+use crate::diagnostic::Diagnostic;
+use crate::exit_code;
+use crate::loader::{self, ROOT_FILE};
+use crate::source::SourceMap;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "dossier",
+    version,
+    about = "Declarative experiment manifests with enforced pre-registration and provenance",
+    propagate_version = true
+)]
+pub struct Args {
+    /// Run as if started in DIR (the project root).
+    #[arg(short = 'C', long = "root", global = true, value_name = "DIR")]
+    pub root: Option<PathBuf>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Create a commented example project that validates.
+    Init {
+        /// Where to create it (default: the current directory, or `-C DIR`).
+        dir: Option<PathBuf>,
+    },
+    /// Check every manifest; report every problem with file:line:col.
+    Validate,
+    /// List the splits with their sizes and hashes, or show one split's ids.
+    Splits {
+        #[command(subcommand)]
+        action: Option<SplitsAction>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the DAG of expanded stages.
+    Graph {
+        #[arg(long, value_enum, default_value_t = GraphFormat::Text)]
+        format: GraphFormat,
+    },
+    /// Print the JSON Schema of dossier.yaml and manifest files.
+    Schema,
+    /// Print a shell completion script.
+    Completions { shell: clap_complete::Shell },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SplitsAction {
+    /// Print the ids of one split, one per line.
+    Show { name: String },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum GraphFormat {
+    Text,
+    Dot,
+}
+
+/// Runs the command line; returns the exit code.
+pub fn main() -> i32 {
+    let args = match Args::try_parse() {
+        Ok(a) => a,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                exit_code::USAGE
+            } else {
+                exit_code::OK
+            };
+        }
+    };
+    run(args)
+}
+
+/// Styles diagnostics for stderr: colour only on a terminal and without NO_COLOR.
+struct Printer {
+    color: bool,
+}
+
+impl Printer {
+    fn new() -> Printer {
+        let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+        Printer {
+            color: !no_color && std::io::stderr().is_terminal(),
+        }
+    }
+
+    fn diagnostics(&self, sources: &SourceMap, diags: &[Diagnostic]) {
+        let mut err = std::io::stderr().lock();
+        for d in diags {
+            let text = d.render(sources);
+            let text = if self.color {
+                text.replacen("error:", "\x1b[1;31merror\x1b[0m:", 1)
+            } else {
+                text
+            };
+            let _ = writeln!(err, "{text}");
+        }
+    }
+
+    fn error(&self, message: &str) {
+        let mut err = std::io::stderr().lock();
+        if self.color {
+            let _ = writeln!(err, "\x1b[1;31merror\x1b[0m: {message}");
+        } else {
+            let _ = writeln!(err, "error: {message}");
+        }
+    }
+
+    fn out(&self, text: &str) {
+        let mut out = std::io::stdout().lock();
+        let _ = out.write_all(text.as_bytes());
+        let _ = out.flush();
+    }
+}
+
+/// The project root: `-C DIR` as given, else the nearest directory upward holding
+/// `dossier.yaml`, else the current directory.
+fn project_root(explicit: Option<&Path>) -> PathBuf {
+    if let Some(dir) = explicit {
+        return dir.to_path_buf();
+    }
+    let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
+    let mut dir = cwd.as_path();
+    loop {
+        if dir.join(ROOT_FILE).is_file() {
+            return dir.to_path_buf();
+        }
+        match dir.parent() {
+            Some(p) => dir = p,
+            None => return cwd,
+        }
+    }
+}
+
+fn run(args: Args) -> i32 {
+    let printer = Printer::new();
+    match args.command {
+        Command::Init { dir } => {
+            let dir = dir.or(args.root).unwrap_or_else(|| PathBuf::from("."));
+            match crate::init::init(&dir) {
+                Ok(files) => {
+                    for f in files {
+                        eprintln!("created `{}`", f.display());
+                    }
+                    eprintln!("next: `dossier -C {} validate`", dir.display());
+                    exit_code::OK
+                }
+                Err(e) => {
+                    printer.error(&e);
+                    exit_code::PROBLEMS
+                }
+            }
+        }
+        Command::Schema => {
+            printer.out(&crate::schema::schema_json());
+            exit_code::OK
+        }
+        Command::Completions { shell } => {
+            let mut cmd = Args::command();
+            clap_complete::generate(shell, &mut cmd, "dossier", &mut std::io::stdout());
+            exit_code::OK
+        }
+        Command::Validate => with_campaign(&printer, args.root.as_deref(), |c| {
+            let runs = c
+                .stages
+                .iter()
+                .filter(|s| s.kind == crate::campaign::StageKind::Run)
+                .count();
+            let audits = c
+                .stages
+                .iter()
+                .filter(|s| s.kind == crate::campaign::StageKind::Audit)
+                .count();
+            let tables = c.stages.len() - runs - audits;
+            printer.out(&format!(
+                "ok: {} stages ({runs} runs, {audits} audits, {tables} tables), {} splits, {} preregistrations\n",
+                c.stages.len(),
+                c.splits.len(),
+                c.counts.get("preregistrations").copied().unwrap_or(0),
+            ));
+            exit_code::OK
+        }),
+        Command::Splits { action, json } => {
+            with_campaign(&printer, args.root.as_deref(), |c| match action {
+                None => {
+                    if json {
+                        let list: serde_json::Map<String, serde_json::Value> = c
+                            .splits
+                            .iter()
+                            .map(|(name, s)| {
+                                (
+                                    name.clone(),
+                                    serde_json::json!({ "size": s.ids.len(), "hash": s.hash }),
+                                )
+                            })
+                            .collect();
+                        let mut text = serde_json::to_string_pretty(&list).unwrap_or_default();
+                        text.push('\n');
+                        printer.out(&text);
+                    } else {
+                        let width = c.splits.keys().map(String::len).max().unwrap_or(4).max(4);
+                        let mut text = format!("{:width$}  {:>6}  blake3\n", "name", "size");
+                        for (name, s) in &c.splits {
+                            text.push_str(&format!(
+                                "{name:width$}  {:>6}  {}\n",
+                                s.ids.len(),
+                                s.hash
+                            ));
+                        }
+                        printer.out(&text);
+                    }
+                    exit_code::OK
+                }
+                Some(SplitsAction::Show { name }) => match c.splits.get(&name) {
+                    Some(s) => {
+                        if json {
+                            printer.out(&format!("{}\n", serde_json::json!(s.ids)));
+                        } else {
+                            printer.out(&s.listing());
+                        }
+                        exit_code::OK
+                    }
+                    None => {
+                        let hint = crate::diagnostic::did_you_mean(
+                            &name,
+                            c.splits.keys().map(String::as_str),
+                        );
+                        let d =
+                            Diagnostic::new(format!("unknown split `{name}`")).with_hint_opt(hint);
+                        printer.diagnostics(&SourceMap::default(), &[d]);
+                        exit_code::PROBLEMS
+                    }
+                },
+            })
+        }
+        Command::Graph { format } => with_campaign(&printer, args.root.as_deref(), |c| {
+            printer.out(&match format {
+                GraphFormat::Text => crate::graph_format::text(c),
+                GraphFormat::Dot => crate::graph_format::dot(c),
+            });
+            exit_code::OK
+        }),
+    }
+}
+
+/// Loads and validates the project, printing every problem; runs `f` on a valid campaign.
+fn with_campaign(printer: &Printer, root: Option<&Path>, f: impl FnOnce(&Campaign) -> i32) -> i32 {
+    let root = project_root(root);
+    let loaded = loader::load(&root);
+    let mut diags = loaded.diagnostics;
+    let campaign = match &loaded.project {
+        Some(project) if diags.is_empty() => {
+            let (campaign, more) = crate::validator::validate(project, &loaded.sources);
+            diags.extend(more);
+            campaign
+        }
+        _ => None,
+    };
+    if !diags.is_empty() || campaign.is_none() {
+        printer.diagnostics(&loaded.sources, &diags);
+        let n = diags.len();
+        printer.error(&format!(
+            "validation found {n} problem{}",
+            if n == 1 { "" } else { "s" }
+        ));
+        return exit_code::PROBLEMS;
+    }
+    match campaign {
+        Some(c) => f(&c),
+        None => exit_code::PROBLEMS,
+    }
+}

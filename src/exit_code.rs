@@ -1,0 +1,10 @@
+//! Exit codes (SPEC §9): documented constants, the same for every command.
+
+/// Everything is fine.
+pub const OK: i32 = 0;
+/// A check found problems: invalid manifest, rule violation, verification finding.
+pub const PROBLEMS: i32 = 1;
+/// The command line is wrong (clap uses this code for its own errors too).
+pub const USAGE: i32 = 2;
+/// A stage's command failed.
+pub const STAGE_FAILED: i32 = 3;

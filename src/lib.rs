@@ -1,0 +1,26 @@
+//! dossier: a declarative experiment-manifest and provenance system.
+//!
+//! The pipeline is visible in the module names: [`loader`] → [`validator`] → [`planner`], with
+//! the manifest format in [`manifest`], diagnostics in [`diagnostic`] and the command line in
+//! [`cli`]. See ARCHITECTURE.md for the map and the invariants.
+
+pub mod audit_kind;
+pub mod campaign;
+pub mod cli;
+pub mod diagnostic;
+pub mod exit_code;
+pub mod graph_format;
+pub mod ids;
+pub mod init;
+pub mod loader;
+pub mod manifest;
+pub mod matrix;
+pub mod planner;
+pub mod rng;
+pub mod schema;
+pub mod selector;
+pub mod source;
+pub mod splits;
+pub mod template;
+pub mod validator;
+pub mod yaml;

@@ -1,0 +1,123 @@
+//! Matrix expansion: one declaration, many stages (SPEC §2).
+//!
+//! Stages are produced as the cartesian product of the value lists, the first-declared variable
+//! varying slowest and each list in its declared order; that order is the "matrix-declaration
+//! order" that `out()` lists follow.
+
+use std::collections::BTreeMap;
+
+use crate::diagnostic::{Diagnostic, name_list};
+use crate::ids::{is_valid_matrix_key, is_valid_matrix_string};
+use crate::manifest::{Matrix, MatrixValue};
+use crate::source::{FileId, Sp};
+
+/// Names a matrix variable may not take, because templates define them.
+pub const RESERVED: [&str; 7] = ["params", "outs", "deps", "split", "out", "artifact", "loop"];
+
+/// Expands `matrix` of declaration `what` (e.g. "run `retrain`"). Without a matrix there is one
+/// stage with no variables. On any problem, returns no stage and reports every problem.
+pub fn expand(
+    matrix: Option<&Sp<Matrix>>,
+    what: &str,
+    file: FileId,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<Vec<BTreeMap<String, MatrixValue>>> {
+    let Some(matrix) = matrix else {
+        return Some(vec![BTreeMap::new()]);
+    };
+    let mut ok = true;
+    if matrix.value.is_empty() {
+        diags.push(
+            Diagnostic::at(format!("empty matrix in {what}"), file, matrix.loc)
+                .with_hint("give each variable a list of values, or remove `matrix`"),
+        );
+        return None;
+    }
+    for (key, values) in matrix.value.iter() {
+        if !is_valid_matrix_key(&key.value) {
+            ok = false;
+            diags.push(
+                Diagnostic::at(
+                    format!("invalid matrix variable `{}` in {what}", key.value),
+                    file,
+                    key.loc,
+                )
+                .with_hint("matrix variables are template variables: use `[a-z_][a-z0-9_]*`"),
+            );
+        } else if RESERVED.contains(&key.value.as_str()) {
+            ok = false;
+            diags.push(
+                Diagnostic::at(
+                    format!(
+                        "matrix variable `{}` in {what} shadows a template name",
+                        key.value
+                    ),
+                    file,
+                    key.loc,
+                )
+                .with_hint(format!("reserved names are {}", name_list(RESERVED, 7))),
+            );
+        }
+        if values.value.is_empty() {
+            ok = false;
+            diags.push(
+                Diagnostic::at(
+                    format!(
+                        "matrix variable `{}` of {what} has an empty list",
+                        key.value
+                    ),
+                    file,
+                    values.loc,
+                )
+                .with_hint("an empty list expands to no stage at all; give at least one value"),
+            );
+        }
+        let mut seen: Vec<&MatrixValue> = Vec::new();
+        for v in &values.value {
+            if let MatrixValue::Str(s) = &v.value
+                && !is_valid_matrix_string(s)
+            {
+                ok = false;
+                diags.push(
+                    Diagnostic::at(
+                        format!(
+                            "matrix value `{s}` of `{}` in {what} is not valid in an id",
+                            key.value
+                        ),
+                        file,
+                        v.loc,
+                    )
+                    .with_hint("string matrix values use `[a-z0-9_.-]`; convert in the command"),
+                );
+            }
+            if seen.contains(&&v.value) {
+                ok = false;
+                diags.push(Diagnostic::at(
+                    format!(
+                        "matrix value `{}` of `{}` in {what} is listed twice",
+                        v.value, key.value
+                    ),
+                    file,
+                    v.loc,
+                ));
+            }
+            seen.push(&v.value);
+        }
+    }
+    if !ok {
+        return None;
+    }
+    let mut out: Vec<BTreeMap<String, MatrixValue>> = vec![BTreeMap::new()];
+    for (key, values) in matrix.value.iter() {
+        let mut next = Vec::with_capacity(out.len() * values.value.len());
+        for base in &out {
+            for v in &values.value {
+                let mut vars = base.clone();
+                vars.insert(key.value.clone(), v.value.clone());
+                next.push(vars);
+            }
+        }
+        out = next;
+    }
+    Some(out)
+}
