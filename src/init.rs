@@ -35,6 +35,16 @@ pub fn init(dir: &Path) -> Result<Vec<PathBuf>, String> {
             .map_err(|e| format!("cannot write `{}`: {e}", path.display()))?;
         written.push(path);
     }
+    let schema = dir.join("schemas/dossier.schema.json");
+    if !schema.exists() {
+        if let Some(parent) = schema.parent() {
+            std::fs::create_dir_all(parent)
+                .map_err(|e| format!("cannot create `{}`: {e}", parent.display()))?;
+        }
+        std::fs::write(&schema, crate::schema::schema_json())
+            .map_err(|e| format!("cannot write `{}`: {e}", schema.display()))?;
+        written.push(schema);
+    }
     let ignore = dir.join(".gitignore");
     if !ignore.exists() {
         std::fs::write(&ignore, ".dossier/\n")

@@ -71,7 +71,7 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for Decls<T> {
                 Ok(Decls(out))
             }
         }
-        d.deserialize_map(V(std::marker::PhantomData))
+        d.deserialize_any(V(std::marker::PhantomData))
     }
 }
 
@@ -225,20 +225,15 @@ impl<'de> Deserialize<'de> for MatrixValue {
             fn visit_str<E>(self, v: &str) -> Result<MatrixValue, E> {
                 Ok(MatrixValue::Str(v.to_owned()))
             }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<MatrixValue, E> {
-                Err(E::custom(format!(
-                    "matrix value {v} is a float; write it as a string, e.g. \"{v}\""
-                )))
+            // These messages are recognised by `yaml::translate`, which adds the source token.
+            fn visit_f64<E: de::Error>(self, _: f64) -> Result<MatrixValue, E> {
+                Err(E::custom("matrix value is a float"))
             }
-            fn visit_bool<E: de::Error>(self, v: bool) -> Result<MatrixValue, E> {
-                Err(E::custom(format!(
-                    "matrix value {v} is a boolean; matrix values are integers or strings"
-                )))
+            fn visit_bool<E: de::Error>(self, _: bool) -> Result<MatrixValue, E> {
+                Err(E::custom("matrix value is a boolean"))
             }
             fn visit_unit<E: de::Error>(self) -> Result<MatrixValue, E> {
-                Err(E::custom(
-                    "matrix value is null; matrix values are integers or strings",
-                ))
+                Err(E::custom("matrix value is null"))
             }
         }
         d.deserialize_any(V)

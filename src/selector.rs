@@ -239,6 +239,11 @@ impl StageIndex {
         self.entries.len()
     }
 
+    /// The matrix variables of position `i`.
+    pub fn vars(&self, i: usize) -> &BTreeMap<String, MatrixValue> {
+        &self.entries[i].1
+    }
+
     /// The expanded id of position `i`.
     pub fn stage_id(&self, i: usize) -> String {
         let (decl, vars) = &self.entries[i];
@@ -295,11 +300,11 @@ impl StageIndex {
                 };
                 return Err(NoMatch { hint: Some(hint) });
             }
+            let ids: Vec<String> = candidates.iter().map(|&i| self.stage_id(i)).collect();
             return Err(NoMatch {
                 hint: Some(format!(
-                    "`{decl}` has {} expansion{}, none of them selected",
-                    candidates.len(),
-                    if candidates.len() == 1 { "" } else { "s" }
+                    "`{decl}` expands to {}",
+                    crate::diagnostic::name_list(ids.iter().map(String::as_str), 4)
                 )),
             });
         }

@@ -211,12 +211,22 @@ fn out_function(s: &Mutex<Shared>, selector: &str, name: &str) -> Result<Value, 
     };
     if !sel.is_multi() && hits.len() > 1 {
         let n = hits.len();
+        let missing: Vec<&String> = runs
+            .index
+            .vars(hits[0])
+            .keys()
+            .filter(|k| !sel.keys.iter().any(|(sk, _)| sk == *k))
+            .collect();
+        let list = match missing.first() {
+            Some(k) if selector.contains('@') => format!("{selector},{k}=*"),
+            _ => format!("{selector}@*"),
+        };
         drop(g);
         return Err(fail(
             s,
             format!("selector `{selector}` matches {n} runs, but without a glob `out()` names one"),
             Some(format!(
-                "write `{selector}@*` for the list of all {n}, or name every matrix key"
+                "write `{list}` for the list of all {n}, or name every matrix key"
             )),
             selector,
         ));

@@ -248,6 +248,34 @@ impl<'a> Validator<'a> {
         self.resolve_audits(&audits, &audit_range, &templates, &mut stages);
         self.expand_tables(&tables, &templates, &mut stages);
 
+        // Rules name audits by id: each must exist.
+        let audit_names: BTreeSet<&str> = stages
+            .iter()
+            .filter(|s| s.kind == StageKind::Audit)
+            .flat_map(|s| [s.id.as_str(), s.decl.as_str()])
+            .collect();
+        for e in &preregs {
+            for (pid, p) in e.decl.value.predictions.iter() {
+                let Some(rule) = &p.value.rule else { continue };
+                for name in audit_refs(&rule.value) {
+                    if !audit_names.contains(name) {
+                        let loc = locate(self.sources, e.file, rule.loc, name);
+                        self.push(
+                            Diagnostic::at(
+                                format!(
+                                    "rule of prediction `{}` reads audit `{name}`, which is not declared",
+                                    pid.value
+                                ),
+                                e.file,
+                                loc,
+                            )
+                            .with_hint_opt(did_you_mean(name, audit_names.iter().copied())),
+                        );
+                    }
+                }
+            }
+        }
+
         // Amendments and invalidations select runs.
         let mut run_index = StageIndex::default();
         let mut run_stage = Vec::new();
@@ -759,6 +787,7 @@ impl<'a> Validator<'a> {
                 let outs_value = Value::from(minijinja::value::Serde(&stage.outs));
                 let ctx = context(&stage.vars, params_value.as_ref(), Some(&outs_value), None);
                 let mut deps = Vec::new();
+                let mut deps_ok = true;
                 for (dep, t) in &compiled_deps {
                     templates.take_log();
                     match t.render(&ctx) {
@@ -772,9 +801,14 @@ impl<'a> Validator<'a> {
                             }
                         }
                         Err(err) => {
+                            deps_ok = false;
                             failures.record(self, templates, &err, dep, e.file, &what, &stage.id)
                         }
                     }
+                }
+                if !deps_ok {
+                    // The command would only fail again on the missing `deps`.
+                    continue;
                 }
                 let deps_value = Value::from(minijinja::value::Serde(&deps));
                 let ctx = context(
@@ -1629,15 +1663,20 @@ struct FirstFailure {
     first: Option<Diagnostic>,
     more: usize,
     first_stage: String,
+    last_stage: String,
 }
 
 impl FirstFailure {
+    /// Records `d`, raised while rendering `stage`; stages are counted once however many of
+    /// their fields fail.
     fn first(&mut self, _v: &mut Validator<'_>, d: Diagnostic, stage: &str) {
         if self.first.is_none() {
             self.first = Some(d);
             self.first_stage = stage.to_owned();
-        } else {
+            self.last_stage = stage.to_owned();
+        } else if self.last_stage != stage {
             self.more += 1;
+            self.last_stage = stage.to_owned();
         }
     }
 
@@ -1657,8 +1696,7 @@ impl FirstFailure {
             Some(fe) if fe.cascade => return,
             Some(fe) => {
                 let loc = locate(v.sources, file, text.loc, &fe.needle);
-                Diagnostic::at(format!("{} in {what}", fe.message), file, loc)
-                    .with_hint_opt(fe.hint)
+                Diagnostic::at(format!("{what}: {}", fe.message), file, loc).with_hint_opt(fe.hint)
             }
             None => {
                 let needle = err
@@ -1828,6 +1866,24 @@ fn is_iso_date(s: &str) -> bool {
     (1..=days).contains(&d)
 }
 
+/// The audit ids an expression reads as `audits["ID"]` or `audits['ID']`.
+pub fn audit_refs(expr: &str) -> Vec<&str> {
+    let mut out = Vec::new();
+    let mut rest = expr;
+    while let Some(p) = rest.find("audits[") {
+        rest = &rest[p + "audits[".len()..];
+        let trimmed = rest.trim_start();
+        let Some(q) = trimmed.chars().next().filter(|c| *c == '"' || *c == '\'') else {
+            continue;
+        };
+        let body = &trimmed[1..];
+        if let Some(end) = body.find(q) {
+            out.push(&body[..end]);
+        }
+    }
+    out
+}
+
 fn collect_strings(v: &serde_json::Value, f: &mut impl FnMut(&str)) {
     match v {
         serde_json::Value::String(s) => f(s),
@@ -1865,6 +1921,15 @@ mod tests {
         assert!(!is_iso_date("2023-02-29"));
         assert!(!is_iso_date("2024-13-01"));
         assert!(!is_iso_date("24-01-01"));
+    }
+
+    #[test]
+    fn audit_references() {
+        assert_eq!(
+            audit_refs("audits[\"a\"].p < 0.05 and audits[ 'b@k=1' ].gap >= 10"),
+            ["a", "b@k=1"]
+        );
+        assert!(audit_refs("audits[x]").is_empty());
     }
 
     #[test]

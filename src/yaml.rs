@@ -168,6 +168,24 @@ fn translate(err: &serde_saphyr::Error, text: &str) -> ParseError {
             "aliases may replay at most {MAX_ALIAS_REPLAY} events per file; this looks like an alias bomb"
         ));
         "yaml aliases expand beyond the limit".to_owned()
+    } else if let Some(kind) = raw.strip_prefix("matrix value is ") {
+        let token = loc
+            .and_then(|l| text.get(l.offset as usize..(l.offset + l.len) as usize))
+            .unwrap_or("")
+            .to_owned();
+        hint = Some(if kind == "a float" {
+            format!(
+                "matrix values are integers or strings: write \"{token}\" and convert in the command"
+            )
+        } else {
+            "matrix values are integers or strings".to_owned()
+        });
+        format!("matrix value `{token}`{in_ctx} is {kind}")
+    } else if matches!(
+        err.without_snippet(),
+        serde_saphyr::Error::ExternalMessage { .. }
+    ) {
+        format!("invalid yaml: {}", raw.trim_end_matches('.'))
     } else {
         let mut m = raw.clone();
         if let Some(first) = m.get(..1) {

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schemas/dossier.schema.json
 # A small campaign: three splits, a preregistration, a fleet of seeded runs and an audit.
 # `dossier validate` checks it; `dossier graph` shows its DAG.
 

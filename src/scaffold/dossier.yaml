@@ -1,6 +1,6 @@
-# yaml-language-server: $schema=https://dossier.invalid/schemas/dossier.schema.json
-# The root of a dossier project. `dossier schema > schemas/dossier.schema.json` writes the
-# schema that editors use to complete and check these files.
+# yaml-language-server: $schema=schemas/dossier.schema.json
+# The root of a dossier project. `dossier schema` prints the JSON Schema that editors use to
+# complete and check these files (`dossier init` wrote it to schemas/).
 dossier: 1                 # format version of the project files
 project: my-study          # the release archive is named PROJECT-VERSION
 version: "0.1.0"

@@ -1,0 +1,11 @@
+//! The integration tests: one binary, a module per feature, all running the real `dossier`
+//! binary in temporary projects through [`harness`].
+
+mod harness;
+
+mod cli;
+mod fuzz_loader;
+mod schema;
+mod splits;
+mod templating;
+mod validate;

@@ -1,0 +1,338 @@
+//! `dossier validate`: one test per kind of problem, each with its exact message (snapshots in
+//! `snapshots/`), and the collect-everything behaviour.
+
+use std::time::{Duration, Instant};
+
+use crate::harness::{Project, ROOT};
+
+const PREREG: &str = "preregistrations:\n  p1:\n    title: T\n    text: prereg.md\n";
+
+fn with_prereg(yaml: &str) -> Project {
+    Project::with_manifest(&format!("{PREREG}{yaml}")).file("prereg.md", "the plan\n")
+}
+
+#[test]
+fn yaml_syntax_error() {
+    let p =
+        Project::with_manifest("runs:\n  a:\n    cmd: \"unterminated\n    status: exploratory\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn unknown_top_level_key() {
+    let p = Project::with_manifest("rums:\n  a:\n    cmd: echo\n    status: exploratory\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn unknown_field_in_run() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo\n    status: exploratory\n    dpes: [a.txt]\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn unknown_status_value() {
+    let p = Project::with_manifest("runs:\n  train:\n    cmd: echo\n    status: exploratroy\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn duplicate_id_across_two_files() {
+    let p = Project::with_manifest("runs:\n  train:\n    cmd: echo a\n    status: exploratory\n")
+        .file("manifests/other.yaml", "splits:\n  all:\n    range: [0, 10]\nruns:\n  train:\n    cmd: echo b\n    status: exploratory\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn duplicate_key_in_one_file() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo a\n    status: exploratory\n  train:\n    cmd: echo b\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn invalid_id_characters() {
+    let p =
+        Project::with_manifest("runs:\n  Train_Model:\n    cmd: echo\n    status: exploratory\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn selector_that_matches_nothing() {
+    let p = Project::with_manifest(
+        "runs:\n  retrain:\n    matrix: {seed: [1, 2]}\n    cmd: echo {{ seed }} > {{ outs.m }}\n    outs: {m: \"m{{ seed }}.txt\"}\n    status: exploratory\n  eval:\n    cmd: cat {{ out(\"retrain@seed=9\", \"m\") }}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn selector_with_unknown_key() {
+    let p = Project::with_manifest(
+        "runs:\n  retrain:\n    matrix: {seed: [1, 2]}\n    cmd: echo {{ seed }} > {{ outs.m }}\n    outs: {m: \"m{{ seed }}.txt\"}\n    status: exploratory\ninvalidations:\n  bad:\n    date: 2024-05-01\n    reason: wrong learning rate\n    runs: [\"retrain@sed=1\"]\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn undefined_template_variable() {
+    let p = Project::with_manifest(
+        "runs:\n  retrain:\n    matrix: {seed: [1, 2]}\n    cmd: train --seed {{ sed }}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn undefined_param() {
+    let p = Project::with_manifest(
+        "runs:\n  retrain:\n    cmd: train --lr {{ params.lrr }}\n    params: {lr: 0.01}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn empty_matrix_list() {
+    let p = Project::with_manifest(
+        "runs:\n  retrain:\n    matrix: {seed: []}\n    cmd: train --seed {{ seed }}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn matrix_float_value() {
+    let p = Project::with_manifest(
+        "runs:\n  sweep:\n    matrix: {lr: [1e-5, 2.5e-6]}\n    cmd: train --lr {{ lr }}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn split_referring_to_unknown_split() {
+    let p = Project::with_manifest(
+        "splits:\n  episodes:\n    range: [0, 130]\n  forget:\n    range: [0, 30]\n  retain:\n    minus: [episodes, forgt]\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn failed_size_assertion() {
+    let p = Project::with_manifest("splits:\n  forget:\n    range: [0, 29]\n    size: 30\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn failed_disjoint_assertion() {
+    let p = Project::with_manifest(
+        "splits:\n  forget:\n    range: [0, 30]\n  retain:\n    range: [22, 130]\n    disjoint_from: [forget]\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn failed_subset_assertion() {
+    let p = Project::with_manifest(
+        "splits:\n  forget:\n    range: [0, 30]\n  audit:\n    ids: [1, 2, 31, 40]\n    subset_of: forget\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn sample_larger_than_source() {
+    let p = Project::with_manifest(
+        "splits:\n  forget:\n    range: [0, 30]\n  audit:\n    sample: {from: forget, n: 40, seed: 7}\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn missing_split_file() {
+    let p = Project::with_manifest("splits:\n  holdout:\n    file: data/holdout.txt\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn malformed_split_file() {
+    let p = Project::with_manifest("splits:\n  holdout:\n    file: data/holdout.txt\n")
+        .file("data/holdout.txt", "1\n2\nthree\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn split_cycle() {
+    let p = Project::with_manifest("splits:\n  a:\n    union: [b]\n  b:\n    union: [a]\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn confirmatory_run_without_prereg() {
+    let p = Project::with_manifest("runs:\n  retrain:\n    cmd: train\n    status: confirmatory\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn unknown_prereg_id() {
+    let p = with_prereg(
+        "runs:\n  retrain:\n    cmd: train\n    status: confirmatory\n    prereg: p2\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn output_path_absolute() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: train > {{ outs.model }}\n    outs: {model: /tmp/model.json}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn output_path_escaping_the_root() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: train > {{ outs.model }}\n    outs: {model: runs/../../model.json}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn output_path_inside_dossier_dir() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: train > {{ outs.model }}\n    outs: {model: .dossier/model.json}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn two_stages_declaring_one_output() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    matrix: {seed: [1, 2]}\n    cmd: train > {{ outs.model }}\n    outs: {model: runs/model.json}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn dependency_cycle() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    cmd: cat {{ out(\"b\", \"x\") }} > {{ outs.x }}\n    outs: {x: a.txt}\n    status: exploratory\n  b:\n    cmd: cat {{ out(\"a\", \"x\") }} > {{ outs.x }}\n    outs: {x: b.txt}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn dependency_cycle_through_paths() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    cmd: cat b.txt > a.txt\n    deps: [b.txt]\n    outs: {x: a.txt}\n    status: exploratory\n  b:\n    cmd: cat c.txt > b.txt\n    deps: [c.txt]\n    outs: {x: b.txt}\n    status: exploratory\n  c:\n    cmd: cat a.txt > c.txt\n    deps: [a.txt]\n    outs: {x: c.txt}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn include_glob_matching_nothing() {
+    let p = Project::empty()
+        .file("dossier.yaml", "dossier: 1\nproject: t\nversion: \"1\"\ninclude:\n  - manifests/*.yaml\n  - manifest/*.yml\n")
+        .file("manifests/a.yaml", "splits:\n  all:\n    range: [0, 3]\n");
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn unsupported_format_version() {
+    let p = Project::empty().file(
+        "dossier.yaml",
+        "dossier: 2\nproject: t\nversion: \"1\"\ninclude: [manifests/*.yaml]\nfuture_key: 1\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn missing_root_file() {
+    let p = Project::empty();
+    let err = p.validate_err();
+    assert!(err.starts_with("error: no `dossier.yaml` in `"), "{err}");
+    assert!(err.contains("hint: run `dossier init`"), "{err}");
+}
+
+#[test]
+fn unknown_audit_kind_and_field() {
+    let p = Project::with_manifest(
+        "splits:\n  forget:\n    range: [0, 3]\n  holdout:\n    range: [3, 6]\naudits:\n  a1:\n    kind: mai\n  a2:\n    kind: auc\n    scores: s.json\n    members: forget\n    nonmembers: holdout\n    lower_is_memeber: true\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
+fn audit_with_unknown_split_and_missing_field() {
+    let p = Project::with_manifest(
+        "splits:\n  forget:\n    range: [0, 3]\naudits:\n  a1:\n    kind: auc\n    scores: s.json\n    members: forget\n    nonmembers: holdot\n  a2:\n    kind: auc\n    scores: s.json\n    members: forget\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+/// A YAML alias bomb ("billion laughs", 10^9 leaves when expanded) must be refused quickly and
+/// without expanding it.
+#[test]
+fn yaml_alias_bomb() {
+    let mut bomb = String::from(
+        "tables:\n  t:\n    template: x.tex.j2\n    out: t.tex\n    context:\n      a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol, lol]\n",
+    );
+    for i in 1..10 {
+        let p = i - 1;
+        bomb.push_str(&format!(
+            "      a{i}: &a{i} [*a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}, *a{p}]\n"
+        ));
+    }
+    let p = Project::with_manifest(&bomb);
+    let start = Instant::now();
+    let err = p.validate_err();
+    assert!(
+        start.elapsed() < Duration::from_secs(5),
+        "took {:?}",
+        start.elapsed()
+    );
+    insta::assert_snapshot!(err);
+}
+
+/// Every problem is reported, not just the first: four independent mistakes in two files.
+#[test]
+fn collects_every_problem() {
+    let p = Project::with_manifest(
+        "splits:\n  forget:\n    range: [0, 29]\n    size: 30\nruns:\n  a:\n    cmd: echo {{ sed }}\n    status: exploratory\n  b:\n    cmd: echo\n    status: confirmatory\n",
+    )
+    .file("manifests/second.yaml", "runs:\n  c:\n    cmd: echo\n    status: exploratory\n    blind_to: nope\n");
+    let err = p.validate_err();
+    assert_eq!(
+        err.matches("\nerror: ").count() + usize::from(err.starts_with("error: ")),
+        5,
+        "{err}"
+    );
+    assert!(
+        err.ends_with("error: validation found 4 problems\n"),
+        "{err}"
+    );
+}
+
+#[test]
+fn valid_project_prints_a_summary() {
+    let p = with_prereg(
+        "splits:\n  all:\n    range: [0, 10]\nruns:\n  train:\n    matrix: {seed: [1, 2, 3]}\n    cmd: echo {{ seed }} > {{ outs.m }}\n    outs: {m: \"m{{ seed }}.txt\"}\n    status: confirmatory\n    prereg: p1\n",
+    );
+    assert_eq!(
+        p.validate_ok(),
+        "ok: 3 stages (3 runs, 0 audits, 0 tables), 1 splits, 1 preregistrations\n"
+    );
+}
+
+#[test]
+fn root_is_found_from_a_subdirectory() {
+    let p = Project::with_manifest("splits:\n  all:\n    range: [0, 10]\n");
+    std::fs::create_dir_all(p.join("sub/dir")).unwrap();
+    let out = crate::harness::run_in(&p.join("sub/dir"), &["validate"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+}
+
+#[test]
+fn empty_sections_are_allowed() {
+    let p = Project::with_manifest("splits:\nruns:\n");
+    p.validate_ok();
+    let _ = ROOT;
+}
