@@ -4,7 +4,7 @@
 //! varying slowest and each list in its declared order; that order is the "matrix-declaration
 //! order" that `out()` lists follow.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 
 use crate::diagnostic::{Diagnostic, name_list};
 use crate::ids::{is_valid_matrix_key, is_valid_matrix_string};
@@ -72,7 +72,7 @@ pub fn expand(
                 .with_hint("an empty list expands to no stage at all; give at least one value"),
             );
         }
-        let mut seen: Vec<&MatrixValue> = Vec::new();
+        let mut seen: HashSet<&MatrixValue> = HashSet::with_capacity(values.value.len());
         for v in &values.value {
             if let MatrixValue::Str(s) = &v.value
                 && !is_valid_matrix_string(s)
@@ -90,7 +90,7 @@ pub fn expand(
                     .with_hint("string matrix values use `[a-z0-9_.-]`; convert in the command"),
                 );
             }
-            if seen.contains(&&v.value) {
+            if !seen.insert(&v.value) {
                 ok = false;
                 diags.push(Diagnostic::at(
                     format!(
@@ -101,7 +101,6 @@ pub fn expand(
                     v.loc,
                 ));
             }
-            seen.push(&v.value);
         }
     }
     if !ok {

@@ -317,23 +317,11 @@ impl StageIndex {
         if sel.keys.len() != vars.len() {
             return None;
         }
-        let mut id = String::from(name);
-        if !vars.is_empty() {
-            let mut keys: Vec<(&str, &str)> = Vec::with_capacity(sel.keys.len());
-            for (k, p) in &sel.keys {
-                keys.push((k.as_str(), p.exact()?));
-            }
-            keys.sort_unstable();
-            id.push('@');
-            for (n, (k, v)) in keys.iter().enumerate() {
-                if n > 0 {
-                    id.push(',');
-                }
-                id.push_str(k);
-                id.push('=');
-                id.push_str(v);
-            }
+        let mut keys: BTreeMap<String, MatrixValue> = BTreeMap::new();
+        for (k, p) in &sel.keys {
+            keys.insert(k.clone(), MatrixValue::Str(p.exact()?.to_owned()));
         }
+        let id = crate::ids::stage_id(name, &keys);
         self.by_id.get(&id).copied()
     }
 }

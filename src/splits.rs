@@ -39,6 +39,19 @@ impl Split {
         }
     }
 
+    pub fn contains(&self, id: u64) -> bool {
+        self.ids.binary_search(&id).is_ok()
+    }
+
+    /// The ids of this split that are (`true`) or are not (`false`) in `other`.
+    pub fn ids_in(&self, other: &Split, inside: bool) -> BTreeSet<u64> {
+        self.ids
+            .iter()
+            .copied()
+            .filter(|&id| other.contains(id) == inside)
+            .collect()
+    }
+
     /// The ids one per line, as written to `.dossier/splits/NAME.txt`.
     pub fn listing(&self) -> String {
         let mut out = String::with_capacity(self.ids.len() * 4);
@@ -299,33 +312,27 @@ impl<'a> Evaluator<'a, '_> {
             let all: BTreeSet<u64> = sets.iter().flat_map(|s| s.ids.iter().copied()).collect();
             return Some(Split::new(all.into_iter().collect()));
         }
-        if let Some(refs) = &d.intersect {
+        for (op, refs, keep_common) in [
+            ("intersect", &d.intersect, true),
+            ("minus", &d.minus, false),
+        ] {
+            let Some(refs) = refs else { continue };
             let sets = self.references(i, refs)?;
             let Some((first, rest)) = sets.split_first() else {
-                return self.error(
-                    i,
-                    refs.loc,
-                    format!("`intersect` of split `{name}` is empty"),
-                );
+                return self.error(i, refs.loc, format!("`{op}` of split `{name}` is empty"));
             };
+            // intersect keeps the first split's ids found in all others; minus, those in none.
             let ids = first
                 .ids
                 .iter()
                 .copied()
-                .filter(|id| rest.iter().all(|s| s.ids.binary_search(id).is_ok()))
-                .collect();
-            return Some(Split::new(ids));
-        }
-        if let Some(refs) = &d.minus {
-            let sets = self.references(i, refs)?;
-            let Some((first, rest)) = sets.split_first() else {
-                return self.error(i, refs.loc, format!("`minus` of split `{name}` is empty"));
-            };
-            let ids = first
-                .ids
-                .iter()
-                .copied()
-                .filter(|id| rest.iter().all(|s| s.ids.binary_search(id).is_err()))
+                .filter(|id| {
+                    if keep_common {
+                        rest.iter().all(|s| s.contains(*id))
+                    } else {
+                        !rest.iter().any(|s| s.contains(*id))
+                    }
+                })
                 .collect();
             return Some(Split::new(ids));
         }
@@ -409,12 +416,7 @@ fn check_assertions(
     for other in d.disjoint_from.iter().flatten() {
         match done.get(&other.value) {
             Some(o) => {
-                let shared: BTreeSet<u64> = split
-                    .ids
-                    .iter()
-                    .copied()
-                    .filter(|id| o.ids.binary_search(id).is_ok())
-                    .collect();
+                let shared = split.ids_in(o, true);
                 if !shared.is_empty() {
                     diags.push(Diagnostic::at(
                         format!(
@@ -433,12 +435,7 @@ fn check_assertions(
     if let Some(sup) = &d.subset_of {
         match done.get(&sup.value) {
             Some(o) => {
-                let extra: BTreeSet<u64> = split
-                    .ids
-                    .iter()
-                    .copied()
-                    .filter(|id| o.ids.binary_search(id).is_err())
-                    .collect();
+                let extra = split.ids_in(o, false);
                 if !extra.is_empty() {
                     diags.push(Diagnostic::at(
                         format!(

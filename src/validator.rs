@@ -222,14 +222,7 @@ impl<'a> Validator<'a> {
                 &format!("`path` of {what}"),
             );
             artifact_paths.insert(e.id.value.clone(), d.path.value.clone());
-            self.check_status_prereg(
-                &what,
-                e.file,
-                e.id.loc,
-                &d.status,
-                d.prereg.as_ref(),
-                &prereg_ids,
-            );
+            self.check_status_prereg(&what, e.file, &d.status, d.prereg.as_ref(), &prereg_ids);
             self.check_seal_ref(&what, e.file, d.blind_to.as_ref(), &seal_ids);
         }
 
@@ -291,7 +284,13 @@ impl<'a> Validator<'a> {
             self.check_date(&d.date, e.file, &what);
             let prereg = prereg_ids.get(d.amends.value.as_str());
             if prereg.is_none() {
-                self.unknown_prereg(&d.amends, e.file, &what, &prereg_ids);
+                self.unknown_ref(
+                    "preregistration",
+                    &d.amends,
+                    e.file,
+                    &what,
+                    prereg_ids.keys().copied(),
+                );
             }
             if let Some(t) = &d.text {
                 self.check_existing_file(&t.value, e.file, t.loc, &format!("`text` of {what}"));
@@ -552,20 +551,22 @@ impl<'a> Validator<'a> {
         }
     }
 
-    fn unknown_prereg(
+    /// Reports a reference to something nobody declared, suggesting the nearest name.
+    fn unknown_ref<'k>(
         &mut self,
-        id: &Sp<String>,
+        kind: &str,
+        r: &Sp<String>,
         file: FileId,
-        what: &str,
-        preregs: &BTreeMap<&str, &Entry<'_, crate::manifest::PreregDecl>>,
+        context: &str,
+        known: impl IntoIterator<Item = &'k str>,
     ) {
         self.push(
             Diagnostic::at(
-                format!("unknown preregistration `{}` in {what}", id.value),
+                format!("unknown {kind} `{}` in {context}", r.value),
                 file,
-                id.loc,
+                r.loc,
             )
-            .with_hint_opt(did_you_mean(&id.value, preregs.keys().copied())),
+            .with_hint_opt(did_you_mean(&r.value, known)),
         );
     }
 
@@ -573,7 +574,6 @@ impl<'a> Validator<'a> {
         &mut self,
         what: &str,
         file: FileId,
-        loc: Loc,
         status: &Sp<DeclaredStatus>,
         prereg: Option<&Sp<String>>,
         preregs: &BTreeMap<&str, &Entry<'_, crate::manifest::PreregDecl>>,
@@ -590,11 +590,10 @@ impl<'a> Validator<'a> {
                 ),
             ),
             Some(p) if !preregs.contains_key(p.value.as_str()) => {
-                self.unknown_prereg(p, file, what, preregs)
+                self.unknown_ref("preregistration", p, file, what, preregs.keys().copied())
             }
             _ => {}
         }
-        let _ = loc;
     }
 
     fn check_seal_ref(
@@ -607,14 +606,8 @@ impl<'a> Validator<'a> {
         if let Some(s) = seal
             && !seals.contains(s.value.as_str())
         {
-            self.push(
-                Diagnostic::at(
-                    format!("unknown sealed file `{}` in `blind_to` of {what}", s.value),
-                    file,
-                    s.loc,
-                )
-                .with_hint_opt(did_you_mean(&s.value, seals.iter().copied())),
-            );
+            let context = format!("`blind_to` of {what}");
+            self.unknown_ref("sealed file", s, file, &context, seals.iter().copied());
         }
     }
 
@@ -631,14 +624,7 @@ impl<'a> Validator<'a> {
         for e in runs {
             let d = &e.decl.value;
             let what = format!("run `{}`", e.id.value);
-            self.check_status_prereg(
-                &what,
-                e.file,
-                e.id.loc,
-                &d.status,
-                d.prereg.as_ref(),
-                preregs,
-            );
+            self.check_status_prereg(&what, e.file, &d.status, d.prereg.as_ref(), preregs);
             self.check_seal_ref(&what, e.file, d.blind_to.as_ref(), seals);
             for (name, _) in d.outs.iter() {
                 self.check_id_chars(name, e.file, "output name");

@@ -54,18 +54,9 @@ impl Project {
 
     /// Runs `dossier -C ROOT ARGS...`.
     pub fn run(&self, args: &[&str]) -> Output {
-        let out = Command::new(env!("CARGO_BIN_EXE_dossier"))
-            .arg("-C")
-            .arg(self.dir.path())
-            .args(args)
-            .env("NO_COLOR", "1")
-            .output()
-            .expect("run dossier");
-        Output {
-            code: out.status.code().unwrap_or(-1),
-            stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        }
+        let mut all = vec!["-C", self.dir.path().to_str().expect("utf-8 temp path")];
+        all.extend_from_slice(args);
+        run_in(self.dir.path(), &all)
     }
 
     /// Runs `dossier validate`, expecting failure (exit 1); returns stderr.

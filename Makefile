@@ -1,0 +1,26 @@
+# Convenience targets; CI runs .ci/run.
+.PHONY: build validate test check schema bench fuzz
+
+build:
+	cargo build --release
+
+validate: build
+	./target/release/dossier validate
+
+test:
+	cargo test
+
+check:
+	cargo fmt --all -- --check
+	cargo clippy --all-targets -- -D warnings
+	cargo test
+
+# Regenerate the checked-in JSON Schema after changing src/manifest.rs or src/audit_kind.rs.
+schema: build
+	./target/release/dossier schema > schemas/dossier.schema.json
+
+bench:
+	bash bench/validate-scale.sh 20000
+
+fuzz:
+	bash fuzz/run.sh 60
