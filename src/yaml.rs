@@ -199,6 +199,18 @@ fn translate(err: &serde_saphyr::Error, text: &str) -> ParseError {
             format!("{m}{in_ctx}")
         }
     };
+    if hint.is_none()
+        && let Some(l) = loc
+        && text
+            .split('\n')
+            .nth(l.line.saturating_sub(1) as usize)
+            .is_some_and(|line| line.contains("{{") || line.contains("{%"))
+    {
+        hint = Some(
+            "inside `{...}` and `[...]`, quote a templated string: `\"runs/{{ seed }}.json\"`"
+                .to_owned(),
+        );
+    }
     ParseError { message, loc, hint }
 }
 

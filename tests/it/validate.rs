@@ -19,6 +19,14 @@ fn yaml_syntax_error() {
 }
 
 #[test]
+fn unquoted_template_in_flow_mapping() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    matrix: {seed: [1]}\n    cmd: echo\n    outs: {model: runs/{{ seed }}/m.json}\n    status: exploratory\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+#[test]
 fn unknown_top_level_key() {
     let p = Project::with_manifest("rums:\n  a:\n    cmd: echo\n    status: exploratory\n");
     insta::assert_snapshot!(p.validate_err());
@@ -264,6 +272,15 @@ fn unknown_audit_kind_and_field() {
 fn audit_with_unknown_split_and_missing_field() {
     let p = Project::with_manifest(
         "splits:\n  forget:\n    range: [0, 3]\naudits:\n  a1:\n    kind: auc\n    scores: s.json\n    members: forget\n    nonmembers: holdot\n  a2:\n    kind: auc\n    scores: s.json\n    members: forget\n",
+    );
+    insta::assert_snapshot!(p.validate_err());
+}
+
+/// A field that is wrong in itself is reported once, not once per matrix expansion.
+#[test]
+fn audit_field_error_reported_once_per_declaration() {
+    let p = Project::with_manifest(
+        "splits:\n  f:\n    range: [0, 3]\n  h:\n    range: [3, 6]\naudits:\n  m:\n    kind: mia\n    matrix: {k: [1, 2, 3]}\n    model: \"m{{ k }}.csv\"\n    null_models: [n1.csv, n2.csv]\n    members: f\n    nonmembers: h\n    frames: many\n",
     );
     insta::assert_snapshot!(p.validate_err());
 }

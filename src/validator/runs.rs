@@ -1,0 +1,290 @@
+//! Runs: matrix expansion, then two rendering passes — every run's outputs first (so `out()`
+//! can name any run), then dependencies and commands.
+
+use minijinja::value::Value;
+
+use super::*;
+
+impl Validator<'_> {
+    /// Expands every run; returns, per run declaration, the range of its stages (or `None` when
+    /// the declaration has a problem that stops expansion).
+    pub(super) fn expand_runs(
+        &mut self,
+        runs: &[Entry<'_, RunDecl>],
+        preregs: &BTreeMap<&str, &Entry<'_, crate::manifest::PreregDecl>>,
+        seals: &BTreeSet<&str>,
+        stages: &mut Vec<Stage>,
+    ) -> Vec<Option<std::ops::Range<usize>>> {
+        let mut ranges = Vec::with_capacity(runs.len());
+        for e in runs {
+            let d = &e.decl.value;
+            let what = format!("run `{}`", e.id.value);
+            self.check_status_prereg(&what, e.file, &d.status, d.prereg.as_ref(), preregs);
+            self.check_seal_ref(&what, e.file, d.blind_to.as_ref(), seals);
+            for (name, _) in d.outs.iter() {
+                self.check_id_chars(name, e.file, "output name");
+            }
+            let Some(expansions) =
+                matrix::expand(d.matrix.as_ref(), &what, e.file, &mut self.diags)
+            else {
+                ranges.push(None);
+                continue;
+            };
+            let start = stages.len();
+            for vars in expansions {
+                stages.push(new_stage(
+                    e.id,
+                    &vars,
+                    StageKind::Run,
+                    e.file,
+                    Some(d.status.value),
+                    d.prereg.as_ref().map(|p| p.value.clone()),
+                ));
+            }
+            ranges.push(Some(start..stages.len()));
+        }
+        ranges
+    }
+
+    pub(super) fn render_runs(
+        &mut self,
+        runs: &[Entry<'_, RunDecl>],
+        ranges: &[Option<std::ops::Range<usize>>],
+        templates: &mut Templates,
+        stages: &mut [Stage],
+    ) {
+        // Pass 1: outputs, which `out()` of any other stage may name.
+        let mut ok_decls = vec![false; runs.len()];
+        for (k, e) in runs.iter().enumerate() {
+            let Some(range) = ranges[k].clone() else {
+                continue;
+            };
+            let d = &e.decl.value;
+            let what = format!("run `{}`", e.id.value);
+            let vars = matrix_keys(d.matrix.as_ref());
+            let params = d.params.as_ref().map(|p| &p.value);
+            let mut ok = true;
+            let mut compiled = Vec::new();
+            for (name, path) in d.outs.iter() {
+                match self.compile(
+                    templates,
+                    &path.value,
+                    path.loc,
+                    e.file,
+                    &what,
+                    &vars,
+                    params,
+                    &[],
+                    Scope::Outs,
+                ) {
+                    Some(t) => compiled.push((name, path, t)),
+                    None => ok = false,
+                }
+            }
+            if !ok {
+                continue;
+            }
+            let params_value = params.map(|p| Value::from(minijinja::value::Serde(p)));
+            let mut failures = FirstFailure::default();
+            for stage in &mut stages[range] {
+                let ctx = context(&stage.vars, params_value.as_ref(), None, None);
+                for (name, path, t) in &compiled {
+                    templates.take_log();
+                    match t.render(&ctx) {
+                        Ok(rendered) => {
+                            let log = templates.take_log();
+                            stage.splits.extend(log.splits);
+                            stage.outs.insert(name.value.clone(), rendered);
+                            stage.out_locs.insert(name.value.clone(), path.loc);
+                        }
+                        Err(err) => {
+                            failures.record(self, templates, &err, path, e.file, &what, &stage.id)
+                        }
+                    }
+                }
+            }
+            ok_decls[k] = failures.finish(self);
+        }
+        let mut outputs = RunOutputs::default();
+        for (k, range) in ranges.iter().enumerate() {
+            let Some(range) = range.clone() else { continue };
+            for i in range {
+                let s = &stages[i];
+                outputs.index.push(&s.decl, s.vars.clone());
+                outputs.stages.push((s.id.clone(), s.outs.clone()));
+                outputs.stage_of.push(i);
+                // A run whose outputs did not render was reported already; what reads it
+                // is not reported again.
+                outputs.broken.push(!ok_decls[k]);
+            }
+        }
+        templates.with_shared(|sh| sh.runs = Some(outputs));
+
+        // Pass 2: dependencies, then the command.
+        for (k, e) in runs.iter().enumerate() {
+            let Some(range) = ranges[k].clone() else {
+                continue;
+            };
+            if !ok_decls[k] {
+                continue;
+            }
+            let d = &e.decl.value;
+            let what = format!("run `{}`", e.id.value);
+            let vars = matrix_keys(d.matrix.as_ref());
+            let params = d.params.as_ref().map(|p| &p.value);
+            let out_names: Vec<&str> = d.outs.iter().map(|(n, _)| n.value.as_str()).collect();
+            let mut compiled_deps = Vec::new();
+            let mut ok = true;
+            for dep in &d.deps {
+                match self.compile(
+                    templates,
+                    &dep.value,
+                    dep.loc,
+                    e.file,
+                    &what,
+                    &vars,
+                    params,
+                    &out_names,
+                    Scope::Deps,
+                ) {
+                    Some(t) => compiled_deps.push((dep, t)),
+                    None => ok = false,
+                }
+            }
+            let cmd = self.compile(
+                templates,
+                &d.cmd.value,
+                d.cmd.loc,
+                e.file,
+                &what,
+                &vars,
+                params,
+                &out_names,
+                Scope::Full,
+            );
+            let (Some(cmd), true) = (cmd, ok) else {
+                continue;
+            };
+            let params_value = params.map(|p| Value::from(minijinja::value::Serde(p)));
+            let mut failures = FirstFailure::default();
+            for stage in &mut stages[range] {
+                let outs_value = Value::from(minijinja::value::Serde(&stage.outs));
+                let ctx = context(&stage.vars, params_value.as_ref(), Some(&outs_value), None);
+                let mut deps = Vec::new();
+                let mut deps_ok = true;
+                for (dep, t) in &compiled_deps {
+                    templates.take_log();
+                    match t.render(&ctx) {
+                        Ok(rendered) => {
+                            let log = templates.take_log();
+                            stage.after.extend(log.outs);
+                            stage.splits.extend(log.splits);
+                            match shlex::split(&rendered) {
+                                Some(words) if !words.is_empty() => deps.extend(words),
+                                _ => deps.push(rendered),
+                            }
+                        }
+                        Err(err) => {
+                            deps_ok = false;
+                            failures.record(self, templates, &err, dep, e.file, &what, &stage.id)
+                        }
+                    }
+                }
+                if !deps_ok {
+                    // The command would only fail again on the missing `deps`.
+                    continue;
+                }
+                let deps_value = Value::from(minijinja::value::Serde(&deps));
+                let ctx = context(
+                    &stage.vars,
+                    params_value.as_ref(),
+                    Some(&outs_value),
+                    Some(&deps_value),
+                );
+                templates.take_log();
+                match cmd.render(&ctx) {
+                    Ok(rendered) => {
+                        let log = templates.take_log();
+                        stage.after.extend(log.outs);
+                        stage.splits.extend(log.splits);
+                        stage.cmd = Some(rendered);
+                    }
+                    Err(err) => {
+                        failures.record(self, templates, &err, &d.cmd, e.file, &what, &stage.id)
+                    }
+                }
+                stage.deps = deps;
+            }
+            failures.finish(self);
+        }
+    }
+
+    /// Compiles one template field and checks the variables it uses.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn compile<'t>(
+        &mut self,
+        templates: &'t Templates,
+        text: &'t str,
+        at: Loc,
+        file: FileId,
+        what: &str,
+        vars: &[&str],
+        params: Option<&serde_json::Map<String, serde_json::Value>>,
+        outs: &[&str],
+        scope: Scope,
+    ) -> Option<minijinja::Template<'t, 't>> {
+        let t = match templates.env.template_from_str(text) {
+            Ok(t) => t,
+            Err(err) => {
+                let needle = err
+                    .range()
+                    .and_then(|r| text.get(r))
+                    .unwrap_or("")
+                    .to_owned();
+                let loc = locate(self.sources, file, at, &needle);
+                self.push(Diagnostic::at(
+                    format!(
+                        "template syntax error in {what}: {}",
+                        err.detail().unwrap_or("invalid template")
+                    ),
+                    file,
+                    loc,
+                ));
+                return None;
+            }
+        };
+        let undefined = template::undefined_variables(&t, vars, params, outs, scope);
+        if undefined.is_empty() {
+            return Some(t);
+        }
+        for u in undefined {
+            let loc = locate(self.sources, file, at, &u.name);
+            let (message, hint) = if u.path.contains('.') {
+                let (head, _) = u.path.split_once('.').unwrap_or_default();
+                (
+                    format!("undefined template variable `{}` in {what}", u.path),
+                    did_you_mean(&u.name, u.known.iter().map(String::as_str)).or_else(|| {
+                        Some(format!(
+                            "`{head}` has {}",
+                            name_list(u.known.iter().map(String::as_str), 8)
+                        ))
+                    }),
+                )
+            } else {
+                let hint =
+                    did_you_mean(&u.name, u.known.iter().map(String::as_str)).or_else(|| {
+                        Some(format!(
+                            "variables here are {}",
+                            name_list(u.known.iter().map(String::as_str), 12)
+                        ))
+                    });
+                (
+                    format!("undefined template variable `{}` in {what}", u.name),
+                    hint,
+                )
+            };
+            self.push(Diagnostic::at(message, file, loc).with_hint_opt(hint));
+        }
+        None
+    }
+}
