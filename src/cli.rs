@@ -258,8 +258,8 @@ fn run(args: Args) -> i32 {
 /// Loads and validates the project, printing every problem; runs `f` on a valid campaign.
 fn with_campaign(printer: &Printer, root: Option<&Path>, f: impl FnOnce(&Campaign) -> i32) -> i32 {
     let root = project_root(root);
-    let loaded = loader::load(&root);
-    let mut diags = loaded.diagnostics;
+    let mut loaded = loader::load(&root);
+    let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(project) if diags.is_empty() => {
             let (campaign, more) = crate::validator::validate(project, &loaded.sources);
@@ -277,8 +277,13 @@ fn with_campaign(printer: &Printer, root: Option<&Path>, f: impl FnOnce(&Campaig
         ));
         return exit_code::PROBLEMS;
     }
-    match campaign {
-        Some(c) => f(&c),
+    let code = match &campaign {
+        Some(c) => f(c),
         None => exit_code::PROBLEMS,
-    }
+    };
+    // The process exits right after this; freeing a 20,000-stage campaign piece by piece
+    // would cost a tenth of the run, so the memory goes back to the OS with the process.
+    std::mem::forget(campaign);
+    std::mem::forget(loaded);
+    code
 }

@@ -17,8 +17,8 @@ use crate::diagnostic::{Diagnostic, did_you_mean, location, name_list};
 use crate::ids::{is_valid_id, stage_id};
 use crate::loader::Project;
 use crate::manifest::{
-    AmendedPredictionStatus, AuditDecl, DeclaredStatus, ManifestFile, MatrixValue, Node, RunDecl,
-    Status, TableDecl,
+    AmendedPredictionStatus, AmendmentDecl, AuditDecl, DeclaredStatus, InvalidationDecl,
+    ManifestFile, MatrixValue, Node, PreregDecl, RunDecl, Status, TableDecl,
 };
 use crate::matrix;
 use crate::planner;
@@ -28,6 +28,7 @@ use crate::splits::{self, SplitInput};
 use crate::template::{self, RunOutputs, Scope, Shared, Templates};
 
 mod audits;
+mod decisions;
 mod runs;
 mod tables;
 
@@ -172,41 +173,7 @@ impl<'a> Validator<'a> {
         let seal_ids: BTreeSet<&str> = sealed.iter().map(|e| e.id.value.as_str()).collect();
 
         // Preregistrations, seals and artifacts.
-        let env_for_rules = minijinja::Environment::new();
-        for e in &preregs {
-            let d = &e.decl.value;
-            let what = format!("preregistration `{}`", e.id.value);
-            self.check_existing_file(
-                &d.text.value,
-                e.file,
-                d.text.loc,
-                &format!("`text` of {what}"),
-            );
-            for f in &d.files {
-                self.check_existing_file(&f.value, e.file, f.loc, &format!("a file of {what}"));
-            }
-            for (pid, p) in d.predictions.iter() {
-                self.check_id_chars(pid, e.file, "prediction");
-                if let Some(rule) = &p.value.rule
-                    && let Err(err) = env_for_rules.compile_expression(&rule.value)
-                {
-                    self.push(
-                        Diagnostic::at(
-                            format!(
-                                "rule of prediction `{}` in {what} does not parse: {}",
-                                pid.value,
-                                err.detail().unwrap_or("syntax error")
-                            ),
-                            e.file,
-                            rule.loc,
-                        )
-                        .with_hint(
-                            "a rule is a minijinja expression, e.g. `audits[\"gate\"].p < 0.05`",
-                        ),
-                    );
-                }
-            }
-        }
+        self.check_preregs(&preregs);
         for e in &sealed {
             self.check_path(
                 &e.decl.value.path.value,
@@ -245,135 +212,9 @@ impl<'a> Validator<'a> {
         self.resolve_audits(&audits, &audit_range, &templates, &mut stages);
         self.expand_tables(&tables, &templates, &mut stages);
 
-        // Rules name audits by id: each must exist.
-        let audit_names: BTreeSet<&str> = stages
-            .iter()
-            .filter(|s| s.kind == StageKind::Audit)
-            .flat_map(|s| [s.id.as_str(), s.decl.as_str()])
-            .collect();
-        for e in &preregs {
-            for (pid, p) in e.decl.value.predictions.iter() {
-                let Some(rule) = &p.value.rule else { continue };
-                for name in audit_refs(&rule.value) {
-                    if !audit_names.contains(name) {
-                        let loc = locate(self.sources, e.file, rule.loc, name);
-                        self.push(
-                            Diagnostic::at(
-                                format!(
-                                    "rule of prediction `{}` reads audit `{name}`, which is not declared",
-                                    pid.value
-                                ),
-                                e.file,
-                                loc,
-                            )
-                            .with_hint_opt(did_you_mean(name, audit_names.iter().copied())),
-                        );
-                    }
-                }
-            }
-        }
+        self.check_prediction_rules(&preregs, &stages);
 
-        // Amendments and invalidations select runs.
-        let mut run_index = StageIndex::default();
-        let mut run_stage = Vec::new();
-        for (i, s) in stages.iter().enumerate() {
-            if s.kind == StageKind::Run {
-                run_index.push(&s.decl, s.vars.clone());
-                run_stage.push(i);
-            }
-        }
-        for e in &amendments {
-            let d = &e.decl.value;
-            let what = format!("amendment `{}`", e.id.value);
-            self.check_date(&d.date, e.file, &what);
-            let prereg = prereg_ids.get(d.amends.value.as_str());
-            if prereg.is_none() {
-                self.unknown_ref(
-                    "preregistration",
-                    &d.amends,
-                    e.file,
-                    &what,
-                    prereg_ids.keys().copied(),
-                );
-            }
-            if let Some(t) = &d.text {
-                self.check_existing_file(&t.value, e.file, t.loc, &format!("`text` of {what}"));
-            }
-            for sel in &d.affects {
-                for i in self.select(&run_index, sel, e.file, &what) {
-                    let s = &stages[run_stage[i]];
-                    if prereg.is_some() && s.prereg.as_deref() != Some(d.amends.value.as_str()) {
-                        let governed = s
-                            .prereg
-                            .as_ref()
-                            .map_or("no preregistration".to_owned(), |p| format!("`{p}`"));
-                        self.push(
-                            Diagnostic::at(
-                                format!(
-                                    "{what} amends `{}` but affects run `{}`, which is governed by {governed}",
-                                    d.amends.value, s.id
-                                ),
-                                e.file,
-                                sel.loc,
-                            )
-                            .with_hint("an amendment affects only runs of the preregistration it amends"),
-                        );
-                        break;
-                    }
-                }
-            }
-            if let Some(p) = prereg {
-                for (pid, ap) in d.predictions.iter() {
-                    if p.decl.value.predictions.get(&pid.value).is_none() {
-                        let names = p
-                            .decl
-                            .value
-                            .predictions
-                            .iter()
-                            .map(|(k, _)| k.value.as_str());
-                        self.push(
-                            Diagnostic::at(
-                                format!(
-                                    "{what} names prediction `{}`, which `{}` does not declare",
-                                    pid.value, d.amends.value
-                                ),
-                                e.file,
-                                pid.loc,
-                            )
-                            .with_hint_opt(did_you_mean(&pid.value, names)),
-                        );
-                    }
-                    let ap = &ap.value;
-                    match &ap.status {
-                        Some(st) if st.value == AmendedPredictionStatus::NotApplicable && ap.reason.is_none() => {
-                                self.push(Diagnostic::at(
-                                    format!("prediction `{}` of {what} is `not_applicable` without a `reason`", pid.value),
-                                    e.file,
-                                    st.loc,
-                                ));
-                        }
-                        Some(st) if st.value == AmendedPredictionStatus::NotApplicable => {}
-                        _ if ap.text.is_none() => self.push(
-                            Diagnostic::at(
-                                format!("prediction `{}` of {what} neither replaces the text nor is `not_applicable`", pid.value),
-                                e.file,
-                                pid.loc,
-                            )
-                            .with_hint("give `{status: not_applicable, reason}` or a replacement `{text, rule}`"),
-                        ),
-                        _ => {}
-                    }
-                }
-            }
-        }
-        for e in &invalidations {
-            let d = &e.decl.value;
-            let what = format!("invalidation `{}`", e.id.value);
-            self.check_date(&d.date, e.file, &what);
-            for sel in &d.runs {
-                self.select(&run_index, sel, e.file, &what);
-            }
-        }
+        self.check_amendments(&amendments, &invalidations, &prereg_ids, &stages);
 
         self.check_outputs(&stages);
         campaign.stages = stages;

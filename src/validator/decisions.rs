@@ -1,0 +1,190 @@
+//! The decisions a ledger will freeze: preregistrations (their texts, files and prediction
+//! rules), amendments and invalidations (dates, the runs they select, the predictions they
+//! touch).
+
+use super::*;
+
+impl Validator<'_> {
+    pub(super) fn check_preregs(&mut self, preregs: &[Entry<'_, PreregDecl>]) {
+        let env_for_rules = minijinja::Environment::new();
+        for e in preregs {
+            let d = &e.decl.value;
+            let what = format!("preregistration `{}`", e.id.value);
+            self.check_existing_file(
+                &d.text.value,
+                e.file,
+                d.text.loc,
+                &format!("`text` of {what}"),
+            );
+            for f in &d.files {
+                self.check_existing_file(&f.value, e.file, f.loc, &format!("a file of {what}"));
+            }
+            for (pid, p) in d.predictions.iter() {
+                self.check_id_chars(pid, e.file, "prediction");
+                if let Some(rule) = &p.value.rule
+                    && let Err(err) = env_for_rules.compile_expression(&rule.value)
+                {
+                    self.push(
+                        Diagnostic::at(
+                            format!(
+                                "rule of prediction `{}` in {what} does not parse: {}",
+                                pid.value,
+                                err.detail().unwrap_or("syntax error")
+                            ),
+                            e.file,
+                            rule.loc,
+                        )
+                        .with_hint(
+                            "a rule is a minijinja expression, e.g. `audits[\"gate\"].p < 0.05`",
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
+    /// Rules name audits by id: each must exist.
+    pub(super) fn check_prediction_rules(
+        &mut self,
+        preregs: &[Entry<'_, PreregDecl>],
+        stages: &[Stage],
+    ) {
+        let audit_names: BTreeSet<&str> = stages
+            .iter()
+            .filter(|s| s.kind == StageKind::Audit)
+            .flat_map(|s| [s.id.as_str(), s.decl.as_str()])
+            .collect();
+        for e in preregs {
+            for (pid, p) in e.decl.value.predictions.iter() {
+                let Some(rule) = &p.value.rule else { continue };
+                for name in audit_refs(&rule.value) {
+                    if !audit_names.contains(name) {
+                        let loc = locate(self.sources, e.file, rule.loc, name);
+                        self.push(
+                            Diagnostic::at(
+                                format!(
+                                    "rule of prediction `{}` reads audit `{name}`, which is not declared",
+                                    pid.value
+                                ),
+                                e.file,
+                                loc,
+                            )
+                            .with_hint_opt(did_you_mean(name, audit_names.iter().copied())),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Amendments and invalidations select runs; an amendment also names its preregistration
+    /// and the predictions it changes.
+    pub(super) fn check_amendments(
+        &mut self,
+        amendments: &[Entry<'_, AmendmentDecl>],
+        invalidations: &[Entry<'_, InvalidationDecl>],
+        prereg_ids: &BTreeMap<&str, &Entry<'_, PreregDecl>>,
+        stages: &[Stage],
+    ) {
+        let mut run_index = StageIndex::default();
+        let mut run_stage = Vec::new();
+        for (i, s) in stages.iter().enumerate() {
+            if s.kind == StageKind::Run {
+                run_index.push(&s.decl, s.vars.clone());
+                run_stage.push(i);
+            }
+        }
+        for e in amendments {
+            let d = &e.decl.value;
+            let what = format!("amendment `{}`", e.id.value);
+            self.check_date(&d.date, e.file, &what);
+            let prereg = prereg_ids.get(d.amends.value.as_str());
+            if prereg.is_none() {
+                self.unknown_ref(
+                    "preregistration",
+                    &d.amends,
+                    e.file,
+                    &what,
+                    prereg_ids.keys().copied(),
+                );
+            }
+            if let Some(t) = &d.text {
+                self.check_existing_file(&t.value, e.file, t.loc, &format!("`text` of {what}"));
+            }
+            for sel in &d.affects {
+                for i in self.select(&run_index, sel, e.file, &what) {
+                    let s = &stages[run_stage[i]];
+                    if prereg.is_some() && s.prereg.as_deref() != Some(d.amends.value.as_str()) {
+                        let governed = s
+                            .prereg
+                            .as_ref()
+                            .map_or("no preregistration".to_owned(), |p| format!("`{p}`"));
+                        self.push(
+                            Diagnostic::at(
+                                format!(
+                                    "{what} amends `{}` but affects run `{}`, which is governed by {governed}",
+                                    d.amends.value, s.id
+                                ),
+                                e.file,
+                                sel.loc,
+                            )
+                            .with_hint("an amendment affects only runs of the preregistration it amends"),
+                        );
+                        break;
+                    }
+                }
+            }
+            if let Some(p) = prereg {
+                for (pid, ap) in d.predictions.iter() {
+                    if p.decl.value.predictions.get(&pid.value).is_none() {
+                        let names = p
+                            .decl
+                            .value
+                            .predictions
+                            .iter()
+                            .map(|(k, _)| k.value.as_str());
+                        self.push(
+                            Diagnostic::at(
+                                format!(
+                                    "{what} names prediction `{}`, which `{}` does not declare",
+                                    pid.value, d.amends.value
+                                ),
+                                e.file,
+                                pid.loc,
+                            )
+                            .with_hint_opt(did_you_mean(&pid.value, names)),
+                        );
+                    }
+                    let ap = &ap.value;
+                    match &ap.status {
+                        Some(st) if st.value == AmendedPredictionStatus::NotApplicable && ap.reason.is_none() => {
+                                self.push(Diagnostic::at(
+                                    format!("prediction `{}` of {what} is `not_applicable` without a `reason`", pid.value),
+                                    e.file,
+                                    st.loc,
+                                ));
+                        }
+                        Some(st) if st.value == AmendedPredictionStatus::NotApplicable => {}
+                        _ if ap.text.is_none() => self.push(
+                            Diagnostic::at(
+                                format!("prediction `{}` of {what} neither replaces the text nor is `not_applicable`", pid.value),
+                                e.file,
+                                pid.loc,
+                            )
+                            .with_hint("give `{status: not_applicable, reason}` or a replacement `{text, rule}`"),
+                        ),
+                        _ => {}
+                    }
+                }
+            }
+        }
+        for e in invalidations {
+            let d = &e.decl.value;
+            let what = format!("invalidation `{}`", e.id.value);
+            self.check_date(&d.date, e.file, &what);
+            for sel in &d.runs {
+                self.select(&run_index, sel, e.file, &what);
+            }
+        }
+    }
+}
