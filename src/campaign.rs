@@ -54,6 +54,8 @@ pub struct Stage {
     pub splits: BTreeSet<String>,
     /// Audit kind (audits) or template (tables).
     pub detail: Option<String>,
+    /// `params` of a run (plain data; part of its key).
+    pub params: Option<serde_json::Value>,
     /// Resolved audit fields (paths of sources, split names, audit ids, numbers).
     pub fields: BTreeMap<String, serde_json::Value>,
 }

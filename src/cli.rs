@@ -8,6 +8,7 @@ use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 
 use crate::campaign::Campaign;
 use crate::diagnostic::Diagnostic;
+use crate::executor::{Executor, RunOptions};
 use crate::exit_code;
 use crate::loader::{self, ROOT_FILE};
 use crate::source::SourceMap;
@@ -48,6 +49,42 @@ pub enum Command {
     Graph {
         #[arg(long, value_enum, default_value_t = GraphFormat::Text)]
         format: GraphFormat,
+    },
+    /// Run the stale stages (all runs, or those SELECTORs name and what they need).
+    Run {
+        selectors: Vec<String>,
+        /// Run N commands at a time (default: the number of cores).
+        #[arg(short = 'j', long = "jobs", value_name = "N")]
+        jobs: Option<usize>,
+        /// Say what would run, and why; run nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// After a failure, go on with every stage that does not depend on it.
+        #[arg(long)]
+        keep_going: bool,
+        /// Fail at once if another `dossier run` holds the project lock.
+        #[arg(long)]
+        no_wait: bool,
+        /// Print only problems.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Say which stages are stale.
+    Status {
+        selectors: Vec<String>,
+        /// Say exactly why each stale stage is stale.
+        #[arg(long)]
+        explain: bool,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Restore recorded outputs from the cache.
+    Checkout {
+        selectors: Vec<String>,
+        /// Overwrite outputs that were modified.
+        #[arg(long)]
+        force: bool,
     },
     /// Print the JSON Schema of dossier.yaml and manifest files.
     Schema,
@@ -245,6 +282,108 @@ fn run(args: Args) -> i32 {
                 },
             })
         }
+        Command::Run {
+            selectors,
+            jobs,
+            dry_run,
+            keep_going,
+            no_wait,
+            quiet,
+        } => {
+            let opts = RunOptions {
+                selectors,
+                jobs: jobs
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                dry_run,
+                keep_going,
+                no_wait,
+                quiet,
+            };
+            with_executor(&printer, args.root.as_deref(), |ex| {
+                let summary = ex.run(&opts)?;
+                let mut parts = vec![format!("{} ran", summary.ran)];
+                if dry_run {
+                    parts = vec![format!("{} would run", summary.ran)];
+                }
+                parts.push(format!("{} up to date", summary.up_to_date));
+                if summary.failed > 0 {
+                    parts.push(format!("{} failed", summary.failed));
+                }
+                if summary.skipped > 0 {
+                    parts.push(format!("{} skipped", summary.skipped));
+                }
+                if summary.problems > 0 {
+                    parts.push(format!("{} could not start", summary.problems));
+                }
+                if !quiet || summary.exit_code() != exit_code::OK {
+                    eprintln!("{}", parts.join(", "));
+                }
+                if summary.not_built > 0 && !quiet {
+                    eprintln!(
+                        "note: {} audit and table stages are planned but not computed by this build of dossier",
+                        summary.not_built
+                    );
+                }
+                Ok(summary.exit_code())
+            })
+        }
+        Command::Status {
+            selectors,
+            explain,
+            json,
+        } => with_executor(&printer, args.root.as_deref(), |ex| {
+            let status = ex.status(&selectors)?;
+            let stale = status.iter().filter(|(_, r)| !r.is_empty()).count();
+            if json {
+                let stages: Vec<serde_json::Value> = status
+                    .iter()
+                    .map(|(i, reasons)| {
+                        serde_json::json!({
+                            "id": ex.campaign.stages[*i].id,
+                            "state": if reasons.is_empty() { "up-to-date" } else { "stale" },
+                            "reasons": reasons,
+                        })
+                    })
+                    .collect();
+                let mut text =
+                    serde_json::to_string_pretty(&serde_json::json!({ "stages": stages }))
+                        .unwrap_or_default();
+                text.push('\n');
+                printer.out(&text);
+            } else {
+                let mut text = String::new();
+                for (i, reasons) in &status {
+                    if reasons.is_empty() {
+                        continue;
+                    }
+                    let id = &ex.campaign.stages[*i].id;
+                    if explain {
+                        text.push_str(&format!("stale {id}\n"));
+                        for r in reasons {
+                            text.push_str(&format!("  - {r}\n"));
+                        }
+                    } else {
+                        text.push_str(&format!("stale {id}\n"));
+                    }
+                }
+                printer.out(&text);
+                eprintln!("{stale} of {} runs stale", status.len());
+            }
+            Ok(exit_code::OK)
+        }),
+        Command::Checkout { selectors, force } => {
+            with_executor(&printer, args.root.as_deref(), |ex| {
+                let problems = ex.checkout(&selectors, force, &mut |m| eprintln!("{m}"))?;
+                for p in &problems {
+                    printer.error(p);
+                }
+                Ok(if problems.is_empty() {
+                    exit_code::OK
+                } else {
+                    exit_code::PROBLEMS
+                })
+            })
+        }
         Command::Graph { format } => with_campaign(&printer, args.root.as_deref(), |c| {
             printer.out(&match format {
                 GraphFormat::Text => crate::graph_format::text(c),
@@ -255,8 +394,42 @@ fn run(args: Args) -> i32 {
     }
 }
 
-/// Loads and validates the project, printing every problem; runs `f` on a valid campaign.
+/// Runs `f` with an executor over the valid campaign of the project.
+fn with_executor(
+    printer: &Printer,
+    root: Option<&Path>,
+    f: impl FnOnce(&mut Executor<'_>) -> Result<i32, crate::executor::Problem>,
+) -> i32 {
+    with_project(printer, root, |project, c| {
+        let clock: std::sync::Arc<dyn crate::clock::Clock> =
+            std::sync::Arc::new(crate::clock::SystemClock);
+        let mut ex = match Executor::new(&project.root, c, &project.config, clock) {
+            Ok(ex) => ex,
+            Err(p) => {
+                printer.error(&p.0);
+                return exit_code::PROBLEMS;
+            }
+        };
+        match f(&mut ex) {
+            Ok(code) => code,
+            Err(p) => {
+                printer.error(&p.0);
+                exit_code::PROBLEMS
+            }
+        }
+    })
+}
+
 fn with_campaign(printer: &Printer, root: Option<&Path>, f: impl FnOnce(&Campaign) -> i32) -> i32 {
+    with_project(printer, root, |_, c| f(c))
+}
+
+/// Loads and validates the project, printing every problem; runs `f` on a valid campaign.
+fn with_project(
+    printer: &Printer,
+    root: Option<&Path>,
+    f: impl FnOnce(&crate::loader::Project, &Campaign) -> i32,
+) -> i32 {
     let root = project_root(root);
     let mut loaded = loader::load(&root);
     let mut diags = std::mem::take(&mut loaded.diagnostics);
@@ -277,9 +450,9 @@ fn with_campaign(printer: &Printer, root: Option<&Path>, f: impl FnOnce(&Campaig
         ));
         return exit_code::PROBLEMS;
     }
-    let code = match &campaign {
-        Some(c) => f(c),
-        None => exit_code::PROBLEMS,
+    let code = match (&loaded.project, &campaign) {
+        (Some(p), Some(c)) => f(p, c),
+        _ => exit_code::PROBLEMS,
     };
     // The process exits right after this; freeing a 20,000-stage campaign piece by piece
     // would cost a tenth of the run, so the memory goes back to the OS with the process.

@@ -4,23 +4,31 @@
 //! the manifest format in [`manifest`], diagnostics in [`diagnostic`] and the command line in
 //! [`cli`]. See ARCHITECTURE.md for the map and the invariants.
 
+pub mod atomic;
 pub mod audit_kind;
+pub mod cache;
 pub mod campaign;
 pub mod cli;
+pub mod clock;
 pub mod diagnostic;
+pub mod executor;
 pub mod exit_code;
 pub mod graph_format;
+pub mod hashing;
 pub mod ids;
 pub mod init;
 pub mod loader;
+pub mod lockfile;
 pub mod manifest;
 pub mod matrix;
 pub mod planner;
+pub mod record;
 pub mod rng;
 pub mod schema;
 pub mod selector;
 pub mod source;
 pub mod splits;
+pub mod stat_cache;
 pub mod template;
 pub mod validator;
 pub mod yaml;

@@ -547,6 +547,7 @@ fn new_stage(
         after: BTreeSet::new(),
         splits: BTreeSet::new(),
         detail: None,
+        params: None,
         fields: BTreeMap::new(),
     }
 }

@@ -31,15 +31,21 @@ impl Validator<'_> {
                 continue;
             };
             let start = stages.len();
+            let params = d
+                .params
+                .as_ref()
+                .map(|p| serde_json::Value::Object(p.value.clone()));
             for vars in expansions {
-                stages.push(new_stage(
+                let mut stage = new_stage(
                     e.id,
                     &vars,
                     StageKind::Run,
                     e.file,
                     Some(d.status.value),
                     d.prereg.as_ref().map(|p| p.value.clone()),
-                ));
+                );
+                stage.params = params.clone();
+                stages.push(stage);
             }
             ranges.push(Some(start..stages.len()));
         }

@@ -1,0 +1,1105 @@
+//! The executor: decides what is stale, runs it, and records everything (SPEC §5).
+//!
+//! Only this module spawns processes (stage commands through `sh -c`, and `git` and the
+//! declared tools' `--version` once per run for provenance). For each stage in dependency
+//! order it computes the stage key — blake3 over a [`KeyInput`]: the rendered command, params,
+//! the content hash of every dependency, the hashes of the splits it uses, the `env:` values and
+//! the format version — and compares it, and the outputs on disk, with `dossier.lock`. A stale
+//! stage runs with its declared outputs cleared (after stashing whatever was there in the
+//! cache, so nothing is lost); on success its outputs are hashed (blake3 and sha256 in one
+//! read), cached, and journalled into the lock. Every execution gets a `started` and an
+//! `ended` record, failures included.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::fmt::Write as _;
+use std::io::{BufRead, BufReader, IsTerminal, Write};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::cache;
+use crate::campaign::{Campaign, Stage, StageKind};
+use crate::clock::{Clock, rfc3339};
+use crate::exit_code;
+use crate::hashing::{self, HashError};
+use crate::lockfile::{Lock, LockEntry, LockedOut};
+use crate::manifest::RootConfig;
+use crate::record::{self, Byproducts, Ended, Git, Line, Material, Outcome, Started};
+use crate::selector::{Selector, StageIndex};
+use crate::stat_cache::StatCache;
+use crate::template::split_path;
+
+pub const STAT_CACHE: &str = ".dossier/stat-cache.json";
+pub const LOGS_DIR: &str = ".dossier/logs";
+const RUN_LOCK: &str = ".dossier/run.lock";
+
+/// What goes into a stage key. Serialized as JSON (sorted maps) and hashed with blake3.
+#[derive(Serialize)]
+struct KeyInput<'a> {
+    format: u32,
+    cmd: &'a str,
+    params: &'a serde_json::Value,
+    deps: &'a BTreeMap<String, String>,
+    splits: &'a BTreeMap<String, String>,
+    env: &'a BTreeMap<String, String>,
+    outs: &'a BTreeMap<String, String>,
+}
+
+/// Why a stage must run.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(tag = "reason", rename_all = "kebab-case")]
+pub enum Reason {
+    NeverRun,
+    CommandChanged,
+    ParamsChanged,
+    EnvChanged { var: String },
+    SplitChanged { split: String },
+    DependencyChanged { path: String },
+    DependencyAdded { path: String },
+    DependencyRemoved { path: String },
+    OutputsRedeclared,
+    OutputMissing { name: String, path: String },
+    OutputModified { name: String, path: String },
+    UpstreamStale { stage: String },
+    FormatChanged,
+}
+
+impl std::fmt::Display for Reason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Reason::NeverRun => write!(f, "never run"),
+            Reason::CommandChanged => write!(f, "command changed"),
+            Reason::ParamsChanged => write!(f, "params changed"),
+            Reason::EnvChanged { var } => write!(f, "environment variable `{var}` changed"),
+            Reason::SplitChanged { split } => write!(f, "split `{split}` changed"),
+            Reason::DependencyChanged { path } => write!(f, "dependency `{path}` changed"),
+            Reason::DependencyAdded { path } => write!(f, "dependency `{path}` added"),
+            Reason::DependencyRemoved { path } => write!(f, "dependency `{path}` removed"),
+            Reason::OutputsRedeclared => write!(f, "declared outputs changed"),
+            Reason::OutputMissing { name, path } => {
+                write!(f, "output `{name}` (`{path}`) is missing")
+            }
+            Reason::OutputModified { name, path } => {
+                write!(f, "output `{name}` (`{path}`) was modified")
+            }
+            Reason::UpstreamStale { stage } => write!(f, "upstream `{stage}` is stale"),
+            Reason::FormatChanged => write!(f, "recorded by another dossier format"),
+        }
+    }
+}
+
+/// A stage's inputs as they are now.
+struct Inputs {
+    deps: BTreeMap<String, String>,
+    splits: BTreeMap<String, String>,
+    env: BTreeMap<String, String>,
+    key: String,
+}
+
+/// Everything a run, `status` or `checkout` works on.
+pub struct Executor<'a> {
+    pub root: &'a Path,
+    pub campaign: &'a Campaign,
+    pub config: &'a RootConfig,
+    pub clock: Arc<dyn Clock>,
+    lock: Lock,
+    stat: StatCache,
+    producer: HashMap<String, usize>,
+}
+
+/// Options of `dossier run`.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    pub selectors: Vec<String>,
+    pub jobs: usize,
+    pub dry_run: bool,
+    pub keep_going: bool,
+    pub no_wait: bool,
+    pub quiet: bool,
+}
+
+/// A problem that stops a command before or outside any stage.
+#[derive(Debug)]
+pub struct Problem(pub String);
+
+impl<'a> Executor<'a> {
+    pub fn new(
+        root: &'a Path,
+        campaign: &'a Campaign,
+        config: &'a RootConfig,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self, Problem> {
+        let lock = Lock::load(root).map_err(|e| Problem(e.to_string()))?;
+        let mut producer = HashMap::new();
+        for (i, s) in campaign.stages.iter().enumerate() {
+            for p in s.outs.values() {
+                producer.insert(crate::validator::normalize(p), i);
+            }
+        }
+        Ok(Executor {
+            root,
+            campaign,
+            config,
+            clock,
+            lock,
+            stat: StatCache::load(&root.join(STAT_CACHE)),
+            producer,
+        })
+    }
+
+    /// The stage numbers `selectors` name (all runs when empty), plus every run upstream.
+    pub fn targets(&self, selectors: &[String]) -> Result<Vec<usize>, Problem> {
+        let stages = &self.campaign.stages;
+        let mut chosen = BTreeSet::new();
+        if selectors.is_empty() {
+            chosen.extend((0..stages.len()).filter(|&i| stages[i].kind == StageKind::Run));
+        } else {
+            let mut index = StageIndex::default();
+            for s in stages {
+                index.push(&s.decl, s.vars.clone());
+            }
+            for text in selectors {
+                let sel = Selector::parse(text).map_err(Problem)?;
+                match index.select(&sel) {
+                    Ok(hits) => chosen.extend(hits),
+                    Err(no) => {
+                        let mut msg = format!("selector `{text}` matches no stage");
+                        if let Some(h) = no.hint {
+                            let _ = write!(msg, "\n  = hint: {h}");
+                        }
+                        return Err(Problem(msg));
+                    }
+                }
+            }
+        }
+        // Everything upstream of a target is a target too.
+        let mut inputs: Vec<Vec<usize>> = vec![Vec::new(); stages.len()];
+        for &(a, b) in &self.campaign.edges {
+            inputs[b].push(a);
+        }
+        let mut stack: Vec<usize> = chosen.iter().copied().collect();
+        while let Some(i) = stack.pop() {
+            for &j in &inputs[i] {
+                if chosen.insert(j) {
+                    stack.push(j);
+                }
+            }
+        }
+        Ok(self
+            .campaign
+            .order
+            .iter()
+            .copied()
+            .filter(|i| chosen.contains(i))
+            .collect())
+    }
+
+    fn env_values(&self) -> BTreeMap<String, String> {
+        self.config
+            .env
+            .iter()
+            .filter_map(|v| std::env::var(&v.value).ok().map(|x| (v.value.clone(), x)))
+            .collect()
+    }
+
+    /// Hashes the inputs of `stage` as they are now. `Err` names a dependency that cannot be
+    /// hashed: missing (and produced by no stage, or by one that has not run), or a symlink.
+    fn inputs(
+        &mut self,
+        stage: &Stage,
+        env: &BTreeMap<String, String>,
+    ) -> Result<Inputs, (String, HashError)> {
+        let mut deps = BTreeMap::new();
+        for dep in &stage.deps {
+            let d = hashing::hash_path(&self.root.join(dep), false, &mut self.stat)
+                .map_err(|e| (dep.clone(), e))?;
+            deps.insert(dep.clone(), d.blake3);
+        }
+        let splits: BTreeMap<String, String> = stage
+            .splits
+            .iter()
+            .filter_map(|s| {
+                self.campaign
+                    .splits
+                    .get(s)
+                    .map(|v| (s.clone(), v.hash.clone()))
+            })
+            .collect();
+        let null = serde_json::Value::Null;
+        let key_input = KeyInput {
+            format: crate::lockfile::FORMAT_VERSION,
+            cmd: stage.cmd.as_deref().unwrap_or(""),
+            params: stage.params.as_ref().unwrap_or(&null),
+            deps: &deps,
+            splits: &splits,
+            env,
+            outs: &stage.outs,
+        };
+        let bytes = serde_json::to_vec(&key_input).unwrap_or_default();
+        Ok(Inputs {
+            key: blake3::hash(&bytes).to_hex().to_string(),
+            deps,
+            splits,
+            env: env.clone(),
+        })
+    }
+
+    /// Why `stage` is stale given its current inputs (empty: up to date).
+    fn reasons(&mut self, stage: &Stage, inputs: &Inputs) -> Vec<Reason> {
+        let Some(entry) = self.lock.stages.get(&stage.id).cloned() else {
+            return vec![Reason::NeverRun];
+        };
+        let mut reasons = Vec::new();
+        if entry.key == inputs.key {
+            // Same key: only the outputs on disk can make it stale.
+        } else {
+            if entry.cmd != stage.cmd.as_deref().unwrap_or("") {
+                reasons.push(Reason::CommandChanged);
+            }
+            let params = stage.params.clone().unwrap_or(serde_json::Value::Null);
+            if entry.params != params {
+                reasons.push(Reason::ParamsChanged);
+            }
+            for (var, value) in &inputs.env {
+                if entry.env.get(var) != Some(value) {
+                    reasons.push(Reason::EnvChanged { var: var.clone() });
+                }
+            }
+            for var in entry.env.keys() {
+                if !inputs.env.contains_key(var) {
+                    reasons.push(Reason::EnvChanged { var: var.clone() });
+                }
+            }
+            for (split, hash) in &inputs.splits {
+                if entry.splits.get(split).is_some_and(|h| h != hash) {
+                    reasons.push(Reason::SplitChanged {
+                        split: split.clone(),
+                    });
+                }
+            }
+            for (path, hash) in &inputs.deps {
+                match entry.deps.get(path) {
+                    Some(h) if h != hash => {
+                        reasons.push(Reason::DependencyChanged { path: path.clone() })
+                    }
+                    None => reasons.push(Reason::DependencyAdded { path: path.clone() }),
+                    _ => {}
+                }
+            }
+            for path in entry.deps.keys() {
+                if !inputs.deps.contains_key(path) {
+                    reasons.push(Reason::DependencyRemoved { path: path.clone() });
+                }
+            }
+            let declared: BTreeMap<&String, &String> = stage.outs.iter().collect();
+            let recorded: BTreeMap<&String, &String> =
+                entry.outs.iter().map(|(k, v)| (k, &v.path)).collect();
+            if declared != recorded {
+                reasons.push(Reason::OutputsRedeclared);
+            }
+            if reasons.is_empty() {
+                reasons.push(Reason::FormatChanged);
+            }
+        }
+        for (name, out) in &entry.outs {
+            let path = self.root.join(&out.path);
+            match hashing::hash_path(&path, false, &mut self.stat) {
+                Ok(d) if d.blake3 == out.digest.blake3 => {}
+                Ok(_) => reasons.push(Reason::OutputModified {
+                    name: name.clone(),
+                    path: out.path.clone(),
+                }),
+                Err(_) => reasons.push(Reason::OutputMissing {
+                    name: name.clone(),
+                    path: out.path.clone(),
+                }),
+            }
+        }
+        reasons
+    }
+
+    /// Staleness of every target run, in order, propagating staleness downstream.
+    pub fn status(&mut self, selectors: &[String]) -> Result<Vec<(usize, Vec<Reason>)>, Problem> {
+        let targets = self.targets(selectors)?;
+        let env = self.env_values();
+        let mut stale: BTreeSet<usize> = BTreeSet::new();
+        let mut out = Vec::new();
+        let mut inputs_of: Vec<Vec<usize>> = vec![Vec::new(); self.campaign.stages.len()];
+        for &(a, b) in &self.campaign.edges {
+            inputs_of[b].push(a);
+        }
+        for i in targets {
+            let stage = &self.campaign.stages[i];
+            if stage.kind != StageKind::Run {
+                continue;
+            }
+            let upstream: Vec<Reason> = inputs_of[i]
+                .iter()
+                .filter(|j| stale.contains(j))
+                .map(|&j| Reason::UpstreamStale {
+                    stage: self.campaign.stages[j].id.clone(),
+                })
+                .collect();
+            let reasons = if !upstream.is_empty() {
+                upstream
+            } else {
+                match self.inputs(stage, &env) {
+                    Ok(inputs) => self.reasons(stage, &inputs),
+                    Err((dep, HashError::Missing))
+                        if self
+                            .producer
+                            .contains_key(&crate::validator::normalize(&dep)) =>
+                    {
+                        vec![Reason::DependencyAdded { path: dep }]
+                    }
+                    Err((dep, e)) => {
+                        return Err(Problem(format!(
+                            "dependency `{dep}` of `{}`: {e}",
+                            stage.id
+                        )));
+                    }
+                }
+            };
+            if !reasons.is_empty() {
+                stale.insert(i);
+            }
+            out.push((i, reasons));
+        }
+        let _ = self.stat.save(&self.root.join(STAT_CACHE));
+        Ok(out)
+    }
+
+    /// `dossier checkout`: restores recorded outputs from the cache. Returns the problems
+    /// (modified outputs not overwritten, objects missing from the cache).
+    pub fn checkout(
+        &mut self,
+        selectors: &[String],
+        force: bool,
+        say: &mut dyn FnMut(String),
+    ) -> Result<Vec<String>, Problem> {
+        let targets = if selectors.is_empty() {
+            (0..self.campaign.stages.len()).collect()
+        } else {
+            self.targets(selectors)?
+        };
+        let mut problems = Vec::new();
+        for i in targets {
+            let stage = &self.campaign.stages[i];
+            let Some(entry) = self.lock.stages.get(&stage.id).cloned() else {
+                continue;
+            };
+            for (name, out) in &entry.outs {
+                let path = self.root.join(&out.path);
+                let state = hashing::hash_path(&path, false, &mut self.stat);
+                match state {
+                    Ok(d) if d.blake3 == out.digest.blake3 => continue,
+                    Ok(_) if !force => {
+                        problems.push(format!(
+                            "output `{name}` of `{}` (`{}`) was modified; not overwritten (use `--force`)",
+                            stage.id, out.path
+                        ));
+                        continue;
+                    }
+                    _ => {}
+                }
+                if !cache::has(self.root, out) {
+                    problems.push(format!(
+                        "output `{}` of `{}` is not in the cache",
+                        out.path, stage.id
+                    ));
+                    continue;
+                }
+                cache::restore(self.root, out, &path)
+                    .map_err(|e| Problem(format!("cannot restore `{}`: {e}", out.path)))?;
+                say(format!("restored `{}` ({})", out.path, stage.id));
+            }
+        }
+        let _ = self.stat.save(&self.root.join(STAT_CACHE));
+        Ok(problems)
+    }
+}
+
+/// The project lock: one `dossier run` at a time per project.
+pub struct RunLock {
+    _file: std::fs::File,
+}
+
+impl RunLock {
+    pub fn acquire(
+        root: &Path,
+        no_wait: bool,
+        say: &mut dyn FnMut(String),
+    ) -> Result<RunLock, Problem> {
+        let path = root.join(RUN_LOCK);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Problem(format!("cannot create `{}`: {e}", dir.display())))?;
+        }
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(|e| Problem(format!("cannot open `{}`: {e}", path.display())))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                let holder = holder.trim();
+                let who = if holder.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (pid {holder})")
+                };
+                if no_wait {
+                    return Err(Problem(format!(
+                        "another `dossier run`{who} holds the project lock"
+                    )));
+                }
+                say(format!("waiting for another `dossier run`{who} to finish"));
+                file.lock()
+                    .map_err(|e| Problem(format!("cannot lock `{}`: {e}", path.display())))?;
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(Problem(format!("cannot lock `{}`: {e}", path.display())));
+            }
+        }
+        let _ = file.set_len(0);
+        let _ = (&file).write_all(std::process::id().to_string().as_bytes());
+        Ok(RunLock { _file: file })
+    }
+}
+
+/// Provenance asked once per run.
+struct RunFacts {
+    host: String,
+    git: Option<Git>,
+    tools: BTreeMap<String, String>,
+}
+
+fn run_facts(root: &Path, config: &RootConfig) -> RunFacts {
+    let git = (|| {
+        let out = Command::new("git")
+            .arg("-C")
+            .arg(root)
+            .args(["rev-parse", "HEAD"])
+            .stderr(Stdio::null())
+            .output()
+            .ok()?;
+        if !out.status.success() {
+            return None;
+        }
+        let commit = String::from_utf8_lossy(&out.stdout).trim().to_owned();
+        // dossier's own files do not make the tree dirty.
+        let status = Command::new("git")
+            .arg("-C")
+            .arg(root)
+            .args(["status", "--porcelain", "--untracked-files=no", "--", "."])
+            .args([
+                ":(exclude)dossier.lock",
+                ":(exclude)dossier.ledger",
+                ":(exclude)records",
+                ":(exclude).dossier",
+            ])
+            .stderr(Stdio::null())
+            .output()
+            .ok()?;
+        Some(Git {
+            commit,
+            dirty: !status.stdout.is_empty(),
+        })
+    })();
+    let tools = config
+        .tools
+        .iter()
+        .map(|t| {
+            let version = Command::new(&t.value)
+                .arg("--version")
+                .stdin(Stdio::null())
+                .stderr(Stdio::null())
+                .output()
+                .ok()
+                .filter(|o| o.status.success())
+                .and_then(|o| {
+                    String::from_utf8_lossy(&o.stdout)
+                        .lines()
+                        .next()
+                        .map(str::to_owned)
+                })
+                .unwrap_or_else(|| "unavailable".to_owned());
+            (t.value.clone(), version)
+        })
+        .collect();
+    RunFacts {
+        host: gethostname::gethostname().to_string_lossy().into_owned(),
+        git,
+        tools,
+    }
+}
+
+/// How one execution ended, sent from its worker thread.
+struct Finished {
+    stage: usize,
+    outcome: Outcome,
+    exit_code: Option<i32>,
+    message: Option<String>,
+    products: BTreeMap<String, LockedOut>,
+    stat: StatCache,
+    elapsed: Duration,
+}
+
+/// Writes progress to stderr: a bar on a terminal, plain lines otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    quiet: bool,
+}
+
+impl Progress {
+    fn new(total: usize, quiet: bool) -> Progress {
+        let tty = std::io::stderr().is_terminal() && std::env::var_os("DOSSIER_NO_BAR").is_none();
+        let bar = (tty && !quiet && total > 0).then(|| {
+            let b = indicatif::ProgressBar::new(total as u64);
+            let color = std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+            let template = if color {
+                "{bar:30.cyan/blue} {pos}/{len} {wide_msg}"
+            } else {
+                "{bar:30} {pos}/{len} {wide_msg}"
+            };
+            if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
+                b.set_style(style);
+            }
+            b
+        });
+        Progress { bar, quiet }
+    }
+
+    fn line(&self, text: &str) {
+        if self.quiet {
+            return;
+        }
+        match &self.bar {
+            Some(b) => b.println(text),
+            None => eprintln!("{text}"),
+        }
+    }
+
+    /// A problem: shown even with `--quiet`.
+    fn problem(&self, text: &str) {
+        match &self.bar {
+            Some(b) => b.println(text),
+            None => eprintln!("{text}"),
+        }
+    }
+
+    fn running(&self, done: usize, running: &BTreeSet<String>) {
+        if let Some(b) = &self.bar {
+            b.set_position(done as u64);
+            b.set_message(running.iter().cloned().collect::<Vec<_>>().join(", "));
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// The result of `dossier run`.
+#[derive(Debug, Default)]
+pub struct Summary {
+    pub ran: usize,
+    pub up_to_date: usize,
+    pub failed: usize,
+    pub skipped: usize,
+    pub not_built: usize,
+    pub problems: usize,
+}
+
+impl Summary {
+    pub fn exit_code(&self) -> i32 {
+        if self.failed > 0 {
+            exit_code::STAGE_FAILED
+        } else if self.problems > 0 {
+            exit_code::PROBLEMS
+        } else {
+            exit_code::OK
+        }
+    }
+}
+
+impl Executor<'_> {
+    /// `dossier run`.
+    pub fn run(&mut self, opts: &RunOptions) -> Result<Summary, Problem> {
+        let targets = self.targets(&opts.selectors)?;
+        let stages = &self.campaign.stages;
+        let (runs, others): (Vec<usize>, Vec<usize>) = targets
+            .into_iter()
+            .partition(|&i| stages[i].kind == StageKind::Run);
+        let progress = Progress::new(runs.len(), opts.quiet);
+        let mut summary = Summary {
+            not_built: others.len(),
+            ..Summary::default()
+        };
+        if opts.dry_run {
+            for (i, reasons) in self.status(&opts.selectors)? {
+                if !reasons.is_empty() {
+                    let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
+                    println!("would run {} ({})", stages[i].id, why.join("; "));
+                    summary.ran += 1;
+                } else {
+                    summary.up_to_date += 1;
+                }
+            }
+            return Ok(summary);
+        }
+        let _lock = RunLock::acquire(self.root, opts.no_wait, &mut |m| progress.problem(&m))?;
+        // Re-read the lock under the project lock (another run may just have finished), and
+        // fold in the journal of a run that was killed.
+        self.lock = Lock::load(self.root).map_err(|e| Problem(e.to_string()))?;
+        self.lock
+            .compact(self.root)
+            .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
+        let facts = Arc::new(run_facts(self.root, self.config));
+        let env = self.env_values();
+        let jobs = opts.jobs.max(1);
+
+        let mut inputs_of: Vec<Vec<usize>> = vec![Vec::new(); stages.len()];
+        for &(a, b) in &self.campaign.edges {
+            inputs_of[b].push(a);
+        }
+        let target_set: BTreeSet<usize> = runs.iter().copied().collect();
+        let mut pending: Vec<usize> = runs.clone();
+        let mut done: BTreeSet<usize> = BTreeSet::new();
+        let mut blocked: BTreeSet<usize> = BTreeSet::new();
+        let mut running: BTreeMap<usize, String> = BTreeMap::new();
+        let mut keys: HashMap<usize, Inputs> = HashMap::new();
+        let (tx, rx) = mpsc::channel::<Finished>();
+        let mut stop = false;
+        let mut finished_count = 0;
+
+        loop {
+            // Start every ready stage while there is room.
+            let mut i = 0;
+            while i < pending.len() && running.len() < jobs && !stop {
+                let s = pending[i];
+                let ins = &inputs_of[s];
+                if ins.iter().any(|j| blocked.contains(j)) {
+                    blocked.insert(s);
+                    pending.remove(i);
+                    summary.skipped += 1;
+                    finished_count += 1;
+                    progress.line(&format!(
+                        "skipped {} (an upstream stage failed)",
+                        stages[s].id
+                    ));
+                    continue;
+                }
+                if !ins
+                    .iter()
+                    .all(|j| done.contains(j) || !target_set.contains(j))
+                {
+                    i += 1;
+                    continue;
+                }
+                pending.remove(i);
+                let stage = &stages[s];
+                let inputs = match self.inputs(stage, &env) {
+                    Ok(x) => x,
+                    Err((dep, e)) => {
+                        progress.problem(&format!(
+                            "error: cannot run `{}`: dependency `{dep}` {e}",
+                            stage.id
+                        ));
+                        blocked.insert(s);
+                        summary.problems += 1;
+                        finished_count += 1;
+                        if !opts.keep_going {
+                            stop = true;
+                        }
+                        continue;
+                    }
+                };
+                let reasons = self.reasons(stage, &inputs);
+                if reasons.is_empty() {
+                    done.insert(s);
+                    summary.up_to_date += 1;
+                    finished_count += 1;
+                    continue;
+                }
+                if let Err(e) = self.write_split_lists(stage) {
+                    progress.problem(&format!(
+                        "error: cannot write split lists for `{}`: {e}",
+                        stage.id
+                    ));
+                    blocked.insert(s);
+                    summary.problems += 1;
+                    finished_count += 1;
+                    continue;
+                }
+                let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
+                progress.line(&format!("run {} ({})", stage.id, why.join("; ")));
+                running.insert(s, stage.id.clone());
+                self.spawn(
+                    s,
+                    &inputs,
+                    Arc::clone(&facts),
+                    tx.clone(),
+                    opts.quiet || progress.bar.is_some(),
+                    &env,
+                )?;
+                keys.insert(s, inputs);
+                progress.running(finished_count, &running.values().cloned().collect());
+            }
+            if running.is_empty() {
+                // Stages are visited in dependency order, so with nothing running every pending
+                // stage has been started, finished, or blocked: what is left cannot run.
+                summary.skipped += pending.len();
+                break;
+            }
+            let Ok(f) = rx.recv() else { break };
+            running.remove(&f.stage);
+            finished_count += 1;
+            self.stat.merge(f.stat);
+            let stage = &stages[f.stage];
+            let secs = f.elapsed.as_secs_f64();
+            match f.outcome {
+                Outcome::Succeeded => {
+                    let inputs = keys.remove(&f.stage).expect("inputs of a started stage");
+                    let entry = LockEntry {
+                        key: inputs.key,
+                        cmd: stage.cmd.clone().unwrap_or_default(),
+                        params: stage.params.clone().unwrap_or(serde_json::Value::Null),
+                        deps: inputs.deps,
+                        splits: inputs.splits,
+                        env: inputs.env,
+                        outs: f.products,
+                    };
+                    self.lock
+                        .record(self.root, &stage.id, entry)
+                        .map_err(|e| Problem(format!("cannot write the lock journal: {e}")))?;
+                    done.insert(f.stage);
+                    summary.ran += 1;
+                    progress.line(&format!("done {} in {secs:.2}s", stage.id));
+                }
+                _ => {
+                    blocked.insert(f.stage);
+                    summary.failed += 1;
+                    let log = log_path(&stage.id);
+                    let what = match (f.outcome, f.exit_code) {
+                        (Outcome::MissingOutput, _) => f.message.clone().unwrap_or_default(),
+                        (_, Some(c)) => format!("exit code {c}"),
+                        _ => f
+                            .message
+                            .clone()
+                            .unwrap_or_else(|| "killed by a signal".to_owned()),
+                    };
+                    progress.problem(&format!(
+                        "error: `{}` failed: {what} (log: `{log}`)",
+                        stage.id
+                    ));
+                    if !opts.keep_going {
+                        stop = true;
+                    }
+                }
+            }
+            progress.running(finished_count, &running.values().cloned().collect());
+        }
+        progress.finish();
+        self.lock
+            .compact(self.root)
+            .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
+        let _ = self.stat.save(&self.root.join(STAT_CACHE));
+        Ok(summary)
+    }
+
+    fn write_split_lists(&self, stage: &Stage) -> std::io::Result<()> {
+        for name in &stage.splits {
+            let Some(split) = self.campaign.splits.get(name) else {
+                continue;
+            };
+            let path = self.root.join(split_path(name));
+            let text = split.listing();
+            if std::fs::read(&path).ok().as_deref() != Some(text.as_bytes()) {
+                crate::atomic::write(&path, text.as_bytes())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts stage `s` on a worker thread; its [`Finished`] arrives on `tx`.
+    fn spawn(
+        &mut self,
+        s: usize,
+        inputs: &Inputs,
+        facts: Arc<RunFacts>,
+        tx: mpsc::Sender<Finished>,
+        silent: bool,
+        env: &BTreeMap<String, String>,
+    ) -> Result<(), Problem> {
+        let stage = self.campaign.stages[s].clone();
+        let root = self.root.to_path_buf();
+        let cmd = stage.cmd.clone().unwrap_or_default();
+        let start = self.clock.now();
+        let execution = blake3::hash(
+            format!(
+                "{}\0{}\0{}\0{:?}",
+                stage.id,
+                inputs.key,
+                std::process::id(),
+                start
+            )
+            .as_bytes(),
+        )
+        .to_hex()[..16]
+            .to_owned();
+        let started = Started {
+            version: record::FORMAT_VERSION,
+            execution: execution.clone(),
+            stage: stage.id.clone(),
+            key: inputs.key.clone(),
+            command: cmd.clone(),
+            start: rfc3339(start),
+            host: facts.host.clone(),
+        };
+        // Outputs of the previous execution are stashed in the cache, then cleared, so the
+        // command starts from nothing and a stale file is never taken for a product.
+        for (name, path) in &stage.outs {
+            let full = root.join(path);
+            if std::fs::symlink_metadata(&full).is_err() {
+                if let Some(parent) = full.parent() {
+                    std::fs::create_dir_all(parent).map_err(|e| {
+                        Problem(format!("cannot create `{}`: {e}", parent.display()))
+                    })?;
+                }
+                continue;
+            }
+            let is_dir = full.is_dir();
+            match hashing::hash_path(&full, false, &mut self.stat) {
+                Ok(d) => {
+                    cache::store(&root, &full, is_dir, &d, &mut self.stat).map_err(|e| {
+                        Problem(format!(
+                            "cannot stash output `{name}` (`{path}`) in the cache: {e}"
+                        ))
+                    })?;
+                }
+                Err(e) => return Err(Problem(format!("output `{name}` of `{}`: {e}", stage.id))),
+            }
+            let removed = if is_dir {
+                std::fs::remove_dir_all(&full)
+            } else {
+                std::fs::remove_file(&full)
+            };
+            removed.map_err(|e| Problem(format!("cannot clear output `{path}`: {e}")))?;
+        }
+        record::append(&root, &stage.id, &Line::Started(started)).map_err(|e| {
+            Problem(format!(
+                "cannot write the execution record of `{}`: {e}",
+                stage.id
+            ))
+        })?;
+        let materials: BTreeMap<String, Material> = inputs
+            .deps
+            .iter()
+            .map(|(p, h)| (p.clone(), Material { blake3: h.clone() }))
+            .collect();
+        let env = env.clone();
+        let clock_start = Instant::now();
+        let start_text = rfc3339(start);
+        let key = inputs.key.clone();
+        let clock = Arc::clone(&self.clock);
+        std::thread::spawn(move || {
+            let log_rel = log_path(&stage.id);
+            let (outcome, exit_code, message, products, stat) =
+                execute(&root, &stage, &cmd, &log_rel, silent);
+            let ended = Ended {
+                version: record::FORMAT_VERSION,
+                execution,
+                stage: stage.id.clone(),
+                key,
+                command: cmd,
+                start: start_text,
+                end: rfc3339(clock.now()),
+                outcome,
+                exit_code,
+                host: facts.host.clone(),
+                dossier_version: env!("CARGO_PKG_VERSION").to_owned(),
+                git: facts.git.clone(),
+                status: stage.status,
+                prereg: stage.prereg.clone(),
+                prereg_digest: None,
+                materials,
+                products: products.clone(),
+                byproducts: Byproducts {
+                    log: log_rel,
+                    message: message.clone(),
+                },
+                env,
+                tools: facts.tools.clone(),
+            };
+            let (outcome, message) =
+                match record::append(&root, &stage.id, &Line::Ended(Box::new(ended))) {
+                    Ok(()) => (outcome, message),
+                    Err(e) => (
+                        Outcome::Failed,
+                        Some(format!("cannot write its execution record: {e}")),
+                    ),
+                };
+            let _ = tx.send(Finished {
+                stage: s,
+                outcome,
+                exit_code,
+                message,
+                products,
+                stat,
+                elapsed: clock_start.elapsed(),
+            });
+        });
+        Ok(())
+    }
+}
+
+/// `.dossier/logs/<stage>.log`, relative to the root.
+pub fn log_path(stage: &str) -> String {
+    let name = record::path(Path::new(""), stage);
+    let file = name
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    format!("{LOGS_DIR}/{file}.log")
+}
+
+type Execution = (
+    Outcome,
+    Option<i32>,
+    Option<String>,
+    BTreeMap<String, LockedOut>,
+    StatCache,
+);
+
+/// Runs one command to completion, then hashes and caches its outputs.
+fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -> Execution {
+    let mut stat = StatCache::default();
+    let fail =
+        |msg: String, stat: StatCache| (Outcome::Failed, None, Some(msg), BTreeMap::new(), stat);
+    let log_path = root.join(log_rel);
+    if let Some(dir) = log_path.parent()
+        && let Err(e) = std::fs::create_dir_all(dir)
+    {
+        return fail(format!("cannot create `{}`: {e}", dir.display()), stat);
+    }
+    let log = match std::fs::File::create(&log_path) {
+        Ok(f) => Arc::new(Mutex::new(f)),
+        Err(e) => return fail(format!("cannot create `{log_rel}`: {e}"), stat),
+    };
+    let child = Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .current_dir(root)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn();
+    let mut child = match child {
+        Ok(c) => c,
+        Err(e) => return fail(format!("cannot start `sh`: {e}"), stat),
+    };
+    let mut readers = Vec::new();
+    for pipe in [
+        child
+            .stdout
+            .take()
+            .map(|p| Box::new(p) as Box<dyn std::io::Read + Send>),
+        child
+            .stderr
+            .take()
+            .map(|p| Box::new(p) as Box<dyn std::io::Read + Send>),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        let log = Arc::clone(&log);
+        let tag = stage.id.clone();
+        readers.push(std::thread::spawn(move || {
+            let mut reader = BufReader::new(pipe);
+            let mut line = Vec::new();
+            while let Ok(n) = reader.read_until(b'\n', &mut line) {
+                if n == 0 {
+                    break;
+                }
+                if let Ok(mut f) = log.lock() {
+                    let _ = f.write_all(&line);
+                }
+                if !silent {
+                    let text = String::from_utf8_lossy(&line);
+                    eprint!("{tag} | {}", text);
+                    if !text.ends_with('\n') {
+                        eprintln!();
+                    }
+                }
+                line.clear();
+            }
+        }));
+    }
+    let status = child.wait();
+    for r in readers {
+        let _ = r.join();
+    }
+    if let Ok(f) = log.lock() {
+        let _ = f.sync_all();
+    }
+    let status = match status {
+        Ok(s) => s,
+        Err(e) => return fail(format!("cannot wait for the command: {e}"), stat),
+    };
+    if !status.success() {
+        let message = if status.code().is_none() {
+            use std::os::unix::process::ExitStatusExt;
+            status.signal().map(|s| format!("killed by signal {s}"))
+        } else {
+            None
+        };
+        return (
+            Outcome::Failed,
+            status.code(),
+            message,
+            BTreeMap::new(),
+            stat,
+        );
+    }
+    let mut products = BTreeMap::new();
+    for (name, path) in &stage.outs {
+        let full = root.join(path);
+        let is_dir = full.is_dir();
+        let digest = match hashing::hash_path(&full, true, &mut stat) {
+            Ok(d) => d,
+            Err(e) => {
+                let msg = format!("declared output `{name}` (`{path}`) {e}");
+                return (
+                    Outcome::MissingOutput,
+                    status.code(),
+                    Some(msg),
+                    BTreeMap::new(),
+                    stat,
+                );
+            }
+        };
+        if let Err(e) = cache::store(root, &full, is_dir, &digest, &mut stat) {
+            return fail(format!("cannot cache output `{path}`: {e}"), stat);
+        }
+        products.insert(
+            name.clone(),
+            LockedOut {
+                path: path.clone(),
+                dir: is_dir,
+                digest,
+            },
+        );
+    }
+    (Outcome::Succeeded, status.code(), None, products, stat)
+}

@@ -1,0 +1,135 @@
+//! Execution records: `records/<stage>.jsonl`, every execution of a stage, append-only (the file
+//! drawer: failed and killed executions too). Committed with the project.
+//!
+//! Each execution writes a `started` line before the command runs and an `ended` line after; a
+//! `started` without its `ended` is an execution that was killed. A torn last line is dropped
+//! on read. The `ended` line follows the in-toto Link / SLSA provenance vocabulary: `command`,
+//! `materials` (inputs and their hashes), `products` (outputs and their hashes) and
+//! `byproducts` (the log, the exit code). Format version 1:
+//!
+//! ```json
+//! {"_type":"started","version":1,"execution":"…","stage":"…","key":"…","command":"…","start":"RFC 3339 UTC","host":"…"}
+//! {"_type":"ended","version":1,"execution":"…","stage":"…","key":"…","command":"…","start":"…","end":"…",
+//!  "outcome":"succeeded|failed|missing-output","exit_code":0,"host":"…","dossier_version":"…",
+//!  "git":{"commit":"…","dirty":false},"status":"confirmatory","prereg":"…","prereg_digest":null,
+//!  "materials":{"path":{"blake3":"…"}},"products":{"name":{"path":"…","blake3":"…","sha256":"…","size":1}},
+//!  "byproducts":{"log":".dossier/logs/…","message":null},"env":{},"tools":{}}
+//! ```
+
+use std::collections::BTreeMap;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::lockfile::LockedOut;
+
+pub const RECORDS_DIR: &str = "records";
+const VERSION: u32 = 1;
+/// Longest file name most file systems accept, less room for `.jsonl`.
+const MAX_NAME: usize = 240;
+
+/// The records file of `stage` (ids too long for a file name end in a hash of the id).
+pub fn path(root: &Path, stage: &str) -> PathBuf {
+    let name = if stage.len() <= MAX_NAME {
+        stage.to_owned()
+    } else {
+        let mut cut = 200;
+        while !stage.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        let hash = blake3::hash(stage.as_bytes()).to_hex();
+        format!("{}-{}", &stage[..cut], &hash[..16])
+    };
+    root.join(RECORDS_DIR).join(format!("{name}.jsonl"))
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Git {
+    pub commit: String,
+    pub dirty: bool,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Started {
+    pub version: u32,
+    pub execution: String,
+    pub stage: String,
+    pub key: String,
+    pub command: String,
+    pub start: String,
+    pub host: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Byproducts {
+    pub log: String,
+    #[serde(default)]
+    pub message: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Ended {
+    pub version: u32,
+    pub execution: String,
+    pub stage: String,
+    pub key: String,
+    pub command: String,
+    pub start: String,
+    pub end: String,
+    pub outcome: Outcome,
+    pub exit_code: Option<i32>,
+    pub host: String,
+    pub dossier_version: String,
+    pub git: Option<Git>,
+    pub status: Option<crate::manifest::DeclaredStatus>,
+    pub prereg: Option<String>,
+    pub prereg_digest: Option<String>,
+    pub materials: BTreeMap<String, Material>,
+    pub products: BTreeMap<String, LockedOut>,
+    pub byproducts: Byproducts,
+    pub env: BTreeMap<String, String>,
+    pub tools: BTreeMap<String, String>,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Material {
+    pub blake3: String,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Succeeded,
+    Failed,
+    /// The command succeeded but a declared output is missing (or unusable).
+    MissingOutput,
+}
+
+/// One line of a records file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(tag = "_type", rename_all = "lowercase")]
+pub enum Line {
+    Started(Started),
+    Ended(Box<Ended>),
+}
+
+pub fn append(root: &Path, stage: &str, line: &Line) -> io::Result<()> {
+    let text = serde_json::to_string(line).map_err(io::Error::other)?;
+    crate::atomic::append_line(&path(root, stage), &text)
+}
+
+/// Every parseable line of a stage's records (a torn last line is dropped).
+pub fn read(root: &Path, stage: &str) -> io::Result<Vec<Line>> {
+    let text = match std::fs::read_to_string(path(root, stage)) {
+        Ok(t) => t,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e),
+    };
+    Ok(text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect())
+}
+
+pub const FORMAT_VERSION: u32 = VERSION;
