@@ -250,7 +250,7 @@ impl<'a> Executor<'a> {
 
     /// Why `stage` is stale given its current inputs (empty: up to date).
     fn reasons(&mut self, stage: &Stage, inputs: &Inputs) -> Vec<Reason> {
-        let Some(entry) = self.lock.stages.get(&stage.id).cloned() else {
+        let Some(entry) = self.lock.stages.get(&stage.id) else {
             return vec![Reason::NeverRun];
         };
         let mut reasons = Vec::new();
@@ -665,7 +665,8 @@ impl Executor<'_> {
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
-        let facts = Arc::new(run_facts(self.root, self.config));
+        // git and the tools are asked once, and only when something runs.
+        let mut facts: Option<Arc<RunFacts>> = None;
         let env = self.env_values();
         let jobs = opts.jobs.max(1);
 
@@ -745,10 +746,13 @@ impl Executor<'_> {
                 let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
                 progress.line(&format!("run {} ({})", stage.id, why.join("; ")));
                 running.insert(s, stage.id.clone());
+                let facts = Arc::clone(
+                    facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))),
+                );
                 self.spawn(
                     s,
                     &inputs,
-                    Arc::clone(&facts),
+                    facts,
                     tx.clone(),
                     opts.quiet || progress.bar.is_some(),
                     &env,

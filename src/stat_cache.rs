@@ -7,11 +7,11 @@
 //! A missing, unreadable or newer-version file is an empty cache: the cache only ever saves
 //! work, never decides anything.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs::Metadata;
 use std::io;
 use std::os::unix::fs::MetadataExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -24,13 +24,14 @@ type Row = (u64, u64, u64, i128, String, Option<String>);
 #[derive(Serialize, Deserialize)]
 struct OnDisk {
     version: u32,
-    entries: BTreeMap<PathBuf, Row>,
+    entries: BTreeMap<String, Row>,
 }
 
-/// File digests keyed by path and stat identity.
+/// File digests keyed by path and stat identity. (A hash map: looked up once per dependency
+/// and output on every no-op; sorted only when written.)
 #[derive(Debug, Default)]
 pub struct StatCache {
-    entries: BTreeMap<PathBuf, Row>,
+    entries: HashMap<String, Row>,
     dirty: bool,
 }
 
@@ -45,7 +46,7 @@ impl StatCache {
             .ok()
             .and_then(|bytes| serde_json::from_slice::<OnDisk>(&bytes).ok())
             .filter(|d| d.version == VERSION)
-            .map(|d| d.entries)
+            .map(|d| d.entries.into_iter().collect())
             .unwrap_or_default();
         StatCache {
             entries,
@@ -60,7 +61,11 @@ impl StatCache {
         }
         let on_disk = OnDisk {
             version: VERSION,
-            entries: self.entries.clone(),
+            entries: self
+                .entries
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect(),
         };
         let bytes = serde_json::to_vec(&on_disk).map_err(io::Error::other)?;
         crate::atomic::write(path, &bytes)
@@ -78,7 +83,8 @@ impl StatCache {
     /// identity is unchanged.
     pub fn file(&mut self, path: &Path, meta: &Metadata, with_sha256: bool) -> io::Result<Digest> {
         let (dev, ino, size, mtime) = identity(meta);
-        if let Some((d, i, s, m, b3, sha)) = self.entries.get(path)
+        let key = path.to_string_lossy();
+        if let Some((d, i, s, m, b3, sha)) = self.entries.get(key.as_ref())
             && (*d, *i, *s, *m) == (dev, ino, size, mtime)
             && (sha.is_some() || !with_sha256)
         {
@@ -94,7 +100,7 @@ impl StatCache {
             hashing::blake3_file(path)?
         };
         self.entries.insert(
-            path.to_path_buf(),
+            key.into_owned(),
             (
                 dev,
                 ino,
