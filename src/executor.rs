@@ -749,14 +749,19 @@ impl Executor<'_> {
                 let facts = Arc::clone(
                     facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))),
                 );
-                self.spawn(
-                    s,
-                    &inputs,
-                    facts,
-                    tx.clone(),
-                    opts.quiet || progress.bar.is_some(),
-                    &env,
-                )?;
+                let silent = opts.quiet || progress.bar.is_some();
+                if let Err(p) = self.spawn(s, &inputs, facts, tx.clone(), silent, &env) {
+                    // Nothing was executed (no record was written): the stage cannot start.
+                    progress.problem(&format!("error: cannot run `{}`: {}", stage.id, p.0));
+                    running.remove(&s);
+                    blocked.insert(s);
+                    summary.problems += 1;
+                    finished_count += 1;
+                    if !opts.keep_going {
+                        stop = true;
+                    }
+                    continue;
+                }
                 keys.insert(s, inputs);
                 progress.running(finished_count, &running.values().cloned().collect());
             }
@@ -875,12 +880,19 @@ impl Executor<'_> {
         // command starts from nothing and a stale file is never taken for a product.
         for (name, path) in &stage.outs {
             let full = root.join(path);
-            if std::fs::symlink_metadata(&full).is_err() {
+            let Ok(meta) = std::fs::symlink_metadata(&full) else {
                 if let Some(parent) = full.parent() {
                     std::fs::create_dir_all(parent).map_err(|e| {
                         Problem(format!("cannot create `{}`: {e}", parent.display()))
                     })?;
                 }
+                continue;
+            };
+            if !meta.is_file() && !meta.is_dir() {
+                // A symbolic link (or stranger) left by a refused execution holds no content
+                // of its own: remove the link, never what it points to.
+                std::fs::remove_file(&full)
+                    .map_err(|e| Problem(format!("cannot clear output `{path}`: {e}")))?;
                 continue;
             }
             let is_dir = full.is_dir();

@@ -63,6 +63,8 @@ pub struct RunOutputs {
 pub struct CallLog {
     /// Stage numbers whose outputs were read through `out()`.
     pub outs: BTreeSet<usize>,
+    /// The paths `out()` returned: they are dependencies of the stage (and enter its key).
+    pub paths: Vec<String>,
     pub splits: BTreeSet<String>,
     pub artifacts: BTreeSet<String>,
     /// The first structured error a function raised: message, hint, and the text to point at.
@@ -264,6 +266,7 @@ fn out_function(s: &Mutex<Shared>, selector: &str, name: &str) -> Result<Value, 
     }
     let stages: Vec<usize> = hits.iter().map(|&h| runs.stage_of[h]).collect();
     g.log.outs.extend(stages);
+    g.log.paths.extend(paths.iter().cloned());
     drop(g);
     if sel.is_multi() {
         Ok(Value::from(paths))

@@ -559,6 +559,7 @@ impl Validator<'_> {
                 let log = sc.templates.take_log();
                 stage.after.extend(log.outs);
                 stage.splits.extend(log.splits);
+                stage.deps.extend(log.paths);
                 Some(r)
             }
             Err(err) => {

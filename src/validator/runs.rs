@@ -213,6 +213,13 @@ impl Validator<'_> {
                         let log = templates.take_log();
                         stage.after.extend(log.outs);
                         stage.splits.extend(log.splits);
+                        // What the command reads through `out()` is a dependency too, so a
+                        // changed upstream output changes this stage's key.
+                        for p in log.paths {
+                            if !deps.contains(&p) {
+                                deps.push(p);
+                            }
+                        }
                         stage.cmd = Some(rendered);
                     }
                     Err(err) => {

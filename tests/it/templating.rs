@@ -85,9 +85,15 @@ fn out_lists_are_shell_quoted_and_follow_declaration_order() {
     );
     let report = stage(&c, "report");
     assert_eq!(report.cmd.as_deref(), Some("report 'runs/all act.json' 3"));
+    // Declared dependencies first, then what the command reads through `out()`.
     assert_eq!(
         report.deps,
-        ["runs/dp/s2.json", "runs/dp/s1.json", "notes.txt"]
+        [
+            "runs/dp/s2.json",
+            "runs/dp/s1.json",
+            "notes.txt",
+            "runs/all act.json"
+        ]
     );
     let ids =
         |s: &Stage| -> Vec<String> { s.after.iter().map(|&i| c.stages[i].id.clone()).collect() };
