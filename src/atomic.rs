@@ -3,6 +3,7 @@
 //! whatever is killed when.
 
 use std::io::{self, Write};
+use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
 /// Replaces `path` with `bytes` atomically and durably.
@@ -16,6 +17,11 @@ pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
         .prefix(".dossier-tmp-")
         .tempfile_in(dir)?;
     tmp.write_all(bytes)?;
+    // Temporary files are created private (0600); the files dossier replaces are ordinary
+    // project files (the lock is committed), so keep the old mode, or use 0644.
+    let mode = std::fs::metadata(path).map_or(0o644, |m| m.permissions().mode() & 0o7777);
+    tmp.as_file()
+        .set_permissions(std::fs::Permissions::from_mode(mode))?;
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
     sync_dir(dir)

@@ -77,12 +77,12 @@ pub fn store(
 
 /// Whether every object needed to restore `out` is in the cache.
 pub fn has(root: &Path, out: &LockedOut) -> bool {
-    object_path(root, &out.digest.blake3).is_file()
+    object_path(root, &out.blake3).is_file()
 }
 
 /// Writes the recorded output `out` to `dest` (replacing what is there), byte-identical.
 pub fn restore(root: &Path, out: &LockedOut, dest: &Path) -> io::Result<()> {
-    let obj = object_path(root, &out.digest.blake3);
+    let obj = object_path(root, &out.blake3);
     if !out.dir {
         return copy_writable(&obj, dest);
     }

@@ -2,14 +2,14 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::manifest::{DeclaredStatus, MatrixValue};
 use crate::source::{FileId, Loc};
 use crate::splits::Split;
 
 /// What a stage is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StageKind {
     Run,
@@ -28,7 +28,7 @@ impl StageKind {
 }
 
 /// One expanded stage of the DAG.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Stage {
     /// Expanded id (`name@k=v,...`).
     pub id: String,
@@ -61,14 +61,40 @@ pub struct Stage {
 }
 
 /// A validated campaign.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Serialize, Deserialize)]
 pub struct Campaign {
     pub splits: BTreeMap<String, Split>,
     pub stages: Vec<Stage>,
     /// Declaration counts per section, for summaries.
-    pub counts: BTreeMap<&'static str, usize>,
+    pub counts: BTreeMap<String, usize>,
     /// Edges `(from, to)`: `to` reads what `from` produces. Sorted, unique.
     pub edges: Vec<(usize, usize)>,
     /// Stage numbers in a dependency-respecting order.
     pub order: Vec<usize>,
+    /// Every file besides the manifests whose content or existence validation depended on
+    /// (split sources, preregistration texts, templates): what a cached plan must re-check.
+    pub consulted: BTreeMap<String, FileState>,
+}
+
+/// What validation saw of a file.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FileState {
+    Missing,
+    Present,
+    /// Read: its blake3.
+    Content(String),
+}
+
+impl FileState {
+    /// The state of `path` now, observed the way `self` was.
+    pub fn now(&self, path: &std::path::Path) -> FileState {
+        match self {
+            FileState::Content(_) => match std::fs::read(path) {
+                Ok(bytes) => FileState::Content(blake3::hash(&bytes).to_hex().to_string()),
+                Err(_) => FileState::Missing,
+            },
+            _ if path.is_file() => FileState::Present,
+            _ => FileState::Missing,
+        }
+    }
 }

@@ -209,7 +209,8 @@ fn run(args: Args) -> i32 {
             clap_complete::generate(shell, &mut cmd, "dossier", &mut std::io::stdout());
             exit_code::OK
         }
-        Command::Validate => with_campaign(&printer, args.root.as_deref(), |c| {
+        // `validate` always validates in full (and refreshes the plan cache).
+        Command::Validate => with_project(&printer, args.root.as_deref(), false, |_, c| {
             let runs = c
                 .stages
                 .iter()
@@ -400,7 +401,7 @@ fn with_executor(
     root: Option<&Path>,
     f: impl FnOnce(&mut Executor<'_>) -> Result<i32, crate::executor::Problem>,
 ) -> i32 {
-    with_project(printer, root, |project, c| {
+    with_project(printer, root, true, |project, c| {
         let clock: std::sync::Arc<dyn crate::clock::Clock> =
             std::sync::Arc::new(crate::clock::SystemClock);
         let mut ex = match Executor::new(&project.root, c, &project.config, clock) {
@@ -421,17 +422,34 @@ fn with_executor(
 }
 
 fn with_campaign(printer: &Printer, root: Option<&Path>, f: impl FnOnce(&Campaign) -> i32) -> i32 {
-    with_project(printer, root, |_, c| f(c))
+    with_project(printer, root, true, |_, c| f(c))
 }
 
 /// Loads and validates the project, printing every problem; runs `f` on a valid campaign.
+/// Loads and validates the project (or takes the plan cache's campaign when `cached` and
+/// nothing it depends on changed), printing every problem; runs `f` on a valid campaign.
 fn with_project(
     printer: &Printer,
     root: Option<&Path>,
+    cached: bool,
     f: impl FnOnce(&crate::loader::Project, &Campaign) -> i32,
 ) -> i32 {
     let root = project_root(root);
-    let mut loaded = loader::load(&root);
+    let loaded = loader::read(&root);
+    let digest = crate::plan_cache::digest(&loaded.sources);
+    if cached
+        && loaded.diagnostics.is_empty()
+        && let Some(project) = &loaded.project
+        && let Some(campaign) = crate::plan_cache::lookup(&root, &digest)
+    {
+        let code = f(project, &campaign);
+        // The process exits right after this; freeing a 20,000-stage campaign piece by
+        // piece would cost a tenth of the run, so the memory goes back with the process.
+        std::mem::forget(campaign);
+        std::mem::forget(loaded);
+        return code;
+    }
+    let mut loaded = loader::parse(loaded);
     let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(project) if diags.is_empty() => {
@@ -450,12 +468,11 @@ fn with_project(
         ));
         return exit_code::PROBLEMS;
     }
+    let campaign = campaign.map(|c| crate::plan_cache::store(&root, &digest, c));
     let code = match (&loaded.project, &campaign) {
         (Some(p), Some(c)) => f(p, c),
         _ => exit_code::PROBLEMS,
     };
-    // The process exits right after this; freeing a 20,000-stage campaign piece by piece
-    // would cost a tenth of the run, so the memory goes back to the OS with the process.
     std::mem::forget(campaign);
     std::mem::forget(loaded);
     code

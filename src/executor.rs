@@ -33,7 +33,7 @@ use crate::selector::{Selector, StageIndex};
 use crate::stat_cache::StatCache;
 use crate::template::split_path;
 
-pub const STAT_CACHE: &str = ".dossier/stat-cache.json";
+pub const STAT_CACHE: &str = ".dossier/stat-cache.msgpack";
 pub const LOGS_DIR: &str = ".dossier/logs";
 const RUN_LOCK: &str = ".dossier/run.lock";
 
@@ -133,7 +133,6 @@ impl<'a> Executor<'a> {
         config: &'a RootConfig,
         clock: Arc<dyn Clock>,
     ) -> Result<Self, Problem> {
-        let lock = Lock::load(root).map_err(|e| Problem(e.to_string()))?;
         let mut producer = HashMap::new();
         for (i, s) in campaign.stages.iter().enumerate() {
             for p in s.outs.values() {
@@ -145,10 +144,15 @@ impl<'a> Executor<'a> {
             campaign,
             config,
             clock,
-            lock,
+            lock: Lock::default(),
             stat: StatCache::load(&root.join(STAT_CACHE)),
             producer,
         })
+    }
+
+    fn load_lock(&mut self) -> Result<(), Problem> {
+        self.lock = Lock::load(self.root).map_err(|e| Problem(e.to_string()))?;
+        Ok(())
     }
 
     /// The stage numbers `selectors` name (all runs when empty), plus every run upstream.
@@ -308,7 +312,7 @@ impl<'a> Executor<'a> {
         for (name, out) in &entry.outs {
             let path = self.root.join(&out.path);
             match hashing::hash_path(&path, false, &mut self.stat) {
-                Ok(d) if d.blake3 == out.digest.blake3 => {}
+                Ok(d) if d.blake3 == out.blake3 => {}
                 Ok(_) => reasons.push(Reason::OutputModified {
                     name: name.clone(),
                     path: out.path.clone(),
@@ -325,6 +329,7 @@ impl<'a> Executor<'a> {
     /// Staleness of every target run, in order, propagating staleness downstream.
     pub fn status(&mut self, selectors: &[String]) -> Result<Vec<(usize, Vec<Reason>)>, Problem> {
         let targets = self.targets(selectors)?;
+        self.load_lock()?;
         let env = self.env_values();
         let mut stale: BTreeSet<usize> = BTreeSet::new();
         let mut out = Vec::new();
@@ -386,6 +391,7 @@ impl<'a> Executor<'a> {
         } else {
             self.targets(selectors)?
         };
+        self.load_lock()?;
         let mut problems = Vec::new();
         for i in targets {
             let stage = &self.campaign.stages[i];
@@ -396,7 +402,7 @@ impl<'a> Executor<'a> {
                 let path = self.root.join(&out.path);
                 let state = hashing::hash_path(&path, false, &mut self.stat);
                 match state {
-                    Ok(d) if d.blake3 == out.digest.blake3 => continue,
+                    Ok(d) if d.blake3 == out.blake3 => continue,
                     Ok(_) if !force => {
                         problems.push(format!(
                             "output `{name}` of `{}` (`{}`) was modified; not overwritten (use `--force`)",
@@ -661,7 +667,7 @@ impl Executor<'_> {
         let _lock = RunLock::acquire(self.root, opts.no_wait, &mut |m| progress.problem(&m))?;
         // Re-read the lock under the project lock (another run may just have finished), and
         // fold in the journal of a run that was killed.
-        self.lock = Lock::load(self.root).map_err(|e| Problem(e.to_string()))?;
+        self.load_lock()?;
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
@@ -1108,14 +1114,7 @@ fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -
         if let Err(e) = cache::store(root, &full, is_dir, &digest, &mut stat) {
             return fail(format!("cannot cache output `{path}`: {e}"), stat);
         }
-        products.insert(
-            name.clone(),
-            LockedOut {
-                path: path.clone(),
-                dir: is_dir,
-                digest,
-            },
-        );
+        products.insert(name.clone(), LockedOut::new(path.clone(), is_dir, digest));
     }
     (Outcome::Succeeded, status.code(), None, products, stat)
 }

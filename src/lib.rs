@@ -21,6 +21,7 @@ pub mod loader;
 pub mod lockfile;
 pub mod manifest;
 pub mod matrix;
+pub mod plan_cache;
 pub mod planner;
 pub mod record;
 pub mod rng;

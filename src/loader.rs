@@ -33,6 +33,8 @@ pub struct Loaded {
     pub sources: SourceMap,
     pub project: Option<Project>,
     pub diagnostics: Vec<Diagnostic>,
+    /// Manifest files read but not parsed yet (between [`read`] and [`parse`]).
+    pub unparsed: Vec<FileId>,
 }
 
 /// Just the version field, read before anything else so a newer format is reported as such
@@ -42,8 +44,15 @@ struct VersionProbe {
     dossier: Option<Sp<Node>>,
 }
 
-/// Loads the project rooted at `root`.
+/// Loads the project rooted at `root`: reads every file, then parses the manifests.
 pub fn load(root: &Path) -> Loaded {
+    parse(read(root))
+}
+
+/// Phase one of loading: reads and parses `dossier.yaml`, expands its includes and reads
+/// (without parsing) every manifest file, so a caller can decide from their bytes whether a
+/// cached plan still holds.
+pub fn read(root: &Path) -> Loaded {
     let mut sources = SourceMap::default();
     let mut diagnostics = Vec::new();
     let root_path = root.join(ROOT_FILE);
@@ -60,6 +69,7 @@ pub fn load(root: &Path) -> Loaded {
                 sources,
                 project: None,
                 diagnostics: vec![d],
+                unparsed: Vec::new(),
             };
         }
     };
@@ -69,6 +79,7 @@ pub fn load(root: &Path) -> Loaded {
             sources,
             project: None,
             diagnostics: vec![d],
+            unparsed: Vec::new(),
         };
     }
     let config: RootConfig = match yaml::parse_file(&sources, config_file) {
@@ -78,10 +89,11 @@ pub fn load(root: &Path) -> Loaded {
                 sources,
                 project: None,
                 diagnostics: vec![d],
+                unparsed: Vec::new(),
             };
         }
     };
-    let mut manifests = Vec::new();
+    let mut manifest_files = Vec::new();
     for path in expand_includes(root, &config, config_file, &mut diagnostics) {
         let display = display_path(root, &path);
         let text = match std::fs::read(&path) {
@@ -97,11 +109,7 @@ pub fn load(root: &Path) -> Loaded {
                 continue;
             }
         };
-        let file = sources.add(display, path, text);
-        match yaml::parse_file::<ManifestFile>(&sources, file) {
-            Ok(m) => manifests.push((file, m)),
-            Err(d) => diagnostics.push(d),
-        }
+        manifest_files.push(sources.add(display, path, text));
     }
     Loaded {
         sources,
@@ -109,10 +117,25 @@ pub fn load(root: &Path) -> Loaded {
             root: root.to_path_buf(),
             config,
             config_file,
-            manifests,
+            manifests: Vec::new(),
         }),
         diagnostics,
+        unparsed: manifest_files,
     }
+}
+
+/// Parses the manifest files [`read`] read (phase two of loading).
+pub fn parse(mut loaded: Loaded) -> Loaded {
+    let files = std::mem::take(&mut loaded.unparsed);
+    if let Some(project) = &mut loaded.project {
+        for file in files {
+            match yaml::parse_file::<ManifestFile>(&loaded.sources, file) {
+                Ok(m) => project.manifests.push((file, m)),
+                Err(d) => loaded.diagnostics.push(d),
+            }
+        }
+    }
+    loaded
 }
 
 fn check_version(sources: &SourceMap, file: FileId) -> Option<Diagnostic> {

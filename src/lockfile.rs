@@ -37,8 +37,24 @@ pub struct LockedOut {
     /// A directory output: its cache object is the listing its hash is taken over.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub dir: bool,
-    #[serde(flatten)]
-    pub digest: Digest,
+    // The fields of a `Digest`, spelled out: `#[serde(flatten)]` would buffer every output
+    // through serde's generic content on each load of the lock.
+    pub blake3: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
+    pub size: u64,
+}
+
+impl LockedOut {
+    pub fn new(path: String, dir: bool, digest: Digest) -> LockedOut {
+        LockedOut {
+            path,
+            dir,
+            blake3: digest.blake3,
+            sha256: digest.sha256,
+            size: digest.size,
+        }
+    }
 }
 
 /// What the lock knows of one stage.
@@ -61,6 +77,9 @@ pub struct LockEntry {
 pub struct Lock {
     pub dossier_lock: u32,
     pub stages: BTreeMap<String, LockEntry>,
+    /// Entries not yet in `dossier.lock` (journalled, or applied from a crashed run's journal).
+    #[serde(skip)]
+    pub pending: bool,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -108,6 +127,7 @@ impl Lock {
             Err(e) if e.kind() == io::ErrorKind::NotFound => Lock {
                 dossier_lock: VERSION,
                 stages: BTreeMap::new(),
+                pending: false,
             },
             Err(e) => return Err(LockError::Io(e)),
         };
@@ -116,6 +136,7 @@ impl Lock {
                 // A torn last line (a crash mid-write) does not parse: it is dropped.
                 if let Ok(j) = serde_json::from_str::<JournalLine>(line) {
                     lock.stages.insert(j.stage, j.entry);
+                    lock.pending = true;
                 }
             }
         }
@@ -131,11 +152,16 @@ impl Lock {
         .map_err(io::Error::other)?;
         crate::atomic::append_line(&root.join(JOURNAL), &line)?;
         self.stages.insert(stage.to_owned(), entry);
+        self.pending = true;
         Ok(())
     }
 
-    /// Writes the lock atomically, then removes the journal it absorbed.
-    pub fn compact(&self, root: &Path) -> io::Result<()> {
+    /// Writes the lock atomically, then removes the journal it absorbed; nothing to do when
+    /// nothing is pending.
+    pub fn compact(&mut self, root: &Path) -> io::Result<()> {
+        if !self.pending && root.join(LOCK_FILE).exists() {
+            return Ok(());
+        }
         let mut text = serde_json::to_string_pretty(self).map_err(io::Error::other)?;
         text.push('\n');
         let path = root.join(LOCK_FILE);
@@ -144,9 +170,11 @@ impl Lock {
             crate::atomic::write(&path, text.as_bytes())?;
         }
         match std::fs::remove_file(root.join(JOURNAL)) {
-            Ok(()) => Ok(()),
-            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
-            Err(e) => Err(e),
+            Ok(()) => {}
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e),
         }
+        self.pending = false;
+        Ok(())
     }
 }

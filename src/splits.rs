@@ -13,7 +13,7 @@ use crate::rng::PortableRng;
 use crate::source::{FileId, Loc, Sp};
 
 /// An evaluated split.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Split {
     /// Sorted, unique.
     pub ids: Vec<u64>,

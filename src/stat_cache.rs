@@ -1,9 +1,10 @@
-//! The stat cache: `.dossier/stat-cache.json`, so an unchanged file is never read twice.
+//! The stat cache: `.dossier/stat-cache.msgpack`, so an unchanged file is never read twice.
 //!
 //! A file's digest is reused while its (device, inode, size, mtime in nanoseconds) are those
 //! recorded with it; any change of those re-reads the file, and a change of the mtime alone
 //! re-reads it but changes no key (keys use content hashes only). Format, version 1:
-//! `{"version": 1, "entries": {PATH: [dev, ino, size, mtime_ns, blake3, sha256 | null]}}`.
+//! MessagePack of `{"version": 1, "entries": {PATH: [dev, ino, size, mtime_ns, blake3, sha256 | null]}}`
+//! (binary: it is read on every `status`, and only dossier reads it).
 //! A missing, unreadable or newer-version file is an empty cache: the cache only ever saves
 //! work, never decides anything.
 
@@ -44,7 +45,7 @@ impl StatCache {
     pub fn load(path: &Path) -> StatCache {
         let entries = std::fs::read(path)
             .ok()
-            .and_then(|bytes| serde_json::from_slice::<OnDisk>(&bytes).ok())
+            .and_then(|bytes| rmp_serde::from_slice::<OnDisk>(&bytes).ok())
             .filter(|d| d.version == VERSION)
             .map(|d| d.entries.into_iter().collect())
             .unwrap_or_default();
@@ -67,7 +68,7 @@ impl StatCache {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
         };
-        let bytes = serde_json::to_vec(&on_disk).map_err(io::Error::other)?;
+        let bytes = rmp_serde::to_vec(&on_disk).map_err(io::Error::other)?;
         crate::atomic::write(path, &bytes)
     }
 

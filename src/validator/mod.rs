@@ -12,7 +12,7 @@ use std::path::{Component, Path};
 use minijinja::value::Value;
 
 use crate::audit_kind::{self, FieldType};
-use crate::campaign::{Campaign, Stage, StageKind};
+use crate::campaign::{Campaign, FileState, Stage, StageKind};
 use crate::diagnostic::{Diagnostic, did_you_mean, location, name_list};
 use crate::ids::{is_valid_id, stage_id};
 use crate::loader::Project;
@@ -56,6 +56,7 @@ struct Validator<'a> {
     project: &'a Project,
     sources: &'a SourceMap,
     diags: Vec<Diagnostic>,
+    consulted: BTreeMap<String, FileState>,
 }
 
 /// Validates `project`; the campaign is returned only when no problem was found.
@@ -64,6 +65,7 @@ pub fn validate(project: &Project, sources: &SourceMap) -> (Option<Campaign>, Ve
         project,
         sources,
         diags: Vec::new(),
+        consulted: BTreeMap::new(),
     };
     let campaign = v.run();
     if v.diags.is_empty() {
@@ -118,7 +120,7 @@ impl<'a> Validator<'a> {
             audits.len(),
             tables.len(),
         ]) {
-            campaign.counts.insert(section, n);
+            campaign.counts.insert((*section).to_owned(), n);
         }
 
         self.check_ids(&[
@@ -155,8 +157,15 @@ impl<'a> Validator<'a> {
             }
         }
         let root = self.project.root.clone();
-        let read = move |p: &str| -> Result<String, String> {
-            match std::fs::read_to_string(root.join(p)) {
+        let consulted = std::cell::RefCell::new(BTreeMap::new());
+        let read = |p: &str| -> Result<String, String> {
+            let result = std::fs::read_to_string(root.join(p));
+            let state = match &result {
+                Ok(t) => FileState::Content(blake3::hash(t.as_bytes()).to_hex().to_string()),
+                Err(_) => FileState::Missing,
+            };
+            consulted.borrow_mut().insert(p.to_owned(), state);
+            match result {
                 Ok(t) => Ok(t),
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                     Err("no such file".to_owned())
@@ -165,6 +174,7 @@ impl<'a> Validator<'a> {
             }
         };
         let (split_values, split_diags) = splits::evaluate(&inputs, &read);
+        self.consulted.extend(consulted.into_inner());
         self.diags.extend(split_diags);
         campaign.splits = split_values;
 
@@ -222,6 +232,7 @@ impl<'a> Validator<'a> {
             campaign.edges = plan.edges;
             campaign.order = plan.order;
         }
+        campaign.consulted = std::mem::take(&mut self.consulted);
         campaign
     }
 
@@ -375,7 +386,17 @@ impl<'a> Validator<'a> {
     }
 
     fn check_existing_file(&mut self, path: &str, file: FileId, loc: Loc, what: &str) {
-        if self.check_path(path, file, loc, what) && !self.project.root.join(path).is_file() {
+        if !self.check_path(path, file, loc, what) {
+            return;
+        }
+        let present = self.project.root.join(path).is_file();
+        let state = if present {
+            FileState::Present
+        } else {
+            FileState::Missing
+        };
+        self.consulted.entry(path.to_owned()).or_insert(state);
+        if !present {
             self.push(
                 Diagnostic::at(format!("{what} `{path}` does not exist"), file, loc)
                     .with_hint("paths are relative to the project root"),
