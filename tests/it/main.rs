@@ -5,6 +5,7 @@ mod harness;
 
 mod cli;
 mod fuzz_loader;
+mod plan_cache;
 mod run;
 mod schema;
 mod splits;
