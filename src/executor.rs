@@ -107,6 +107,8 @@ pub struct Executor<'a> {
     pub config: &'a RootConfig,
     pub clock: Arc<dyn Clock>,
     lock: Lock,
+    /// Identity of `dossier.lock` when it was read.
+    lock_identity: Option<(u64, u64, std::time::SystemTime)>,
     stat: StatCache,
     producer: HashMap<String, usize>,
 }
@@ -133,25 +135,44 @@ impl<'a> Executor<'a> {
         config: &'a RootConfig,
         clock: Arc<dyn Clock>,
     ) -> Result<Self, Problem> {
-        let mut producer = HashMap::new();
-        for (i, s) in campaign.stages.iter().enumerate() {
-            for p in s.outs.values() {
-                producer.insert(crate::validator::normalize(p), i);
+        // The lock, the stat cache and the output index are independent: build them at once.
+        let (lock, stat, producer) = std::thread::scope(|s| {
+            let lock = s.spawn(|| (lock_identity(root), Lock::load(root)));
+            let stat = s.spawn(|| StatCache::load(&root.join(STAT_CACHE)));
+            let mut producer = HashMap::new();
+            for (i, st) in campaign.stages.iter().enumerate() {
+                for p in st.outs.values() {
+                    producer.insert(crate::validator::normalize(p), i);
+                }
             }
-        }
+            let lock = lock.join().unwrap_or_else(|_| (None, Ok(Lock::default())));
+            let stat = stat.join().unwrap_or_default();
+            (lock, stat, producer)
+        });
+        let (identity, lock) = lock;
+        let lock = lock.map_err(|e| Problem(e.to_string()))?;
         Ok(Executor {
             root,
             campaign,
             config,
             clock,
-            lock: Lock::default(),
-            stat: StatCache::load(&root.join(STAT_CACHE)),
+            lock,
+            lock_identity: identity,
+            stat,
             producer,
         })
     }
 
-    fn load_lock(&mut self) -> Result<(), Problem> {
-        self.lock = Lock::load(self.root).map_err(|e| Problem(e.to_string()))?;
+    /// Reads the lock again if it changed since it was read (another run finished meanwhile).
+    fn reload_lock(&mut self) -> Result<(), Problem> {
+        let now = lock_identity(self.root);
+        if now.is_none()
+            || now != self.lock_identity
+            || self.root.join(crate::lockfile::JOURNAL).exists()
+        {
+            self.lock = Lock::load(self.root).map_err(|e| Problem(e.to_string()))?;
+            self.lock_identity = now;
+        }
         Ok(())
     }
 
@@ -329,7 +350,6 @@ impl<'a> Executor<'a> {
     /// Staleness of every target run, in order, propagating staleness downstream.
     pub fn status(&mut self, selectors: &[String]) -> Result<Vec<(usize, Vec<Reason>)>, Problem> {
         let targets = self.targets(selectors)?;
-        self.load_lock()?;
         let env = self.env_values();
         let mut stale: BTreeSet<usize> = BTreeSet::new();
         let mut out = Vec::new();
@@ -391,7 +411,6 @@ impl<'a> Executor<'a> {
         } else {
             self.targets(selectors)?
         };
-        self.load_lock()?;
         let mut problems = Vec::new();
         for i in targets {
             let stage = &self.campaign.stages[i];
@@ -427,6 +446,14 @@ impl<'a> Executor<'a> {
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(problems)
     }
+}
+
+/// Inode, size and mtime of `dossier.lock`: it is only ever replaced by a rename, so a new
+/// lock is a new inode.
+fn lock_identity(root: &Path) -> Option<(u64, u64, std::time::SystemTime)> {
+    use std::os::unix::fs::MetadataExt;
+    let meta = std::fs::metadata(root.join(crate::lockfile::LOCK_FILE)).ok()?;
+    Some((meta.ino(), meta.len(), meta.modified().ok()?))
 }
 
 /// The project lock: one `dossier run` at a time per project.
@@ -667,7 +694,7 @@ impl Executor<'_> {
         let _lock = RunLock::acquire(self.root, opts.no_wait, &mut |m| progress.problem(&m))?;
         // Re-read the lock under the project lock (another run may just have finished), and
         // fold in the journal of a run that was killed.
-        self.load_lock()?;
+        self.reload_lock()?;
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
@@ -676,45 +703,70 @@ impl Executor<'_> {
         let env = self.env_values();
         let jobs = opts.jobs.max(1);
 
-        let mut inputs_of: Vec<Vec<usize>> = vec![Vec::new(); stages.len()];
+        // Kahn's algorithm over the targets: a stage is ready when every target it reads from
+        // is done; the ready stage declared first starts first.
+        let position: HashMap<usize, usize> =
+            runs.iter().enumerate().map(|(p, &s)| (s, p)).collect();
+        let mut waiting: HashMap<usize, usize> = runs.iter().map(|&s| (s, 0)).collect();
+        let mut dependents: HashMap<usize, Vec<usize>> = HashMap::new();
         for &(a, b) in &self.campaign.edges {
-            inputs_of[b].push(a);
+            if position.contains_key(&a) && position.contains_key(&b) {
+                *waiting.entry(b).or_default() += 1;
+                dependents.entry(a).or_default().push(b);
+            }
         }
-        let target_set: BTreeSet<usize> = runs.iter().copied().collect();
-        let mut pending: Vec<usize> = runs.clone();
-        let mut done: BTreeSet<usize> = BTreeSet::new();
-        let mut blocked: BTreeSet<usize> = BTreeSet::new();
+        let mut ready: BTreeSet<(usize, usize)> = runs
+            .iter()
+            .filter(|s| waiting[s] == 0)
+            .map(|&s| (position[&s], s))
+            .collect();
+        let mut settled = 0usize;
         let mut running: BTreeMap<usize, String> = BTreeMap::new();
         let mut keys: HashMap<usize, Inputs> = HashMap::new();
         let (tx, rx) = mpsc::channel::<Finished>();
         let mut stop = false;
-        let mut finished_count = 0;
+
+        // A finished stage releases its dependents; a failed one skips all of them.
+        let release = |s: usize,
+                       ready: &mut BTreeSet<(usize, usize)>,
+                       waiting: &mut HashMap<usize, usize>| {
+            for &d in dependents.get(&s).into_iter().flatten() {
+                let w = waiting.entry(d).or_default();
+                *w -= 1;
+                if *w == 0 {
+                    ready.insert((position[&d], d));
+                }
+            }
+        };
+        let skip_downstream = |s: usize,
+                               summary: &mut Summary,
+                               settled: &mut usize,
+                               skipped: &mut BTreeSet<usize>| {
+            let mut stack = vec![s];
+            while let Some(x) = stack.pop() {
+                for &d in dependents.get(&x).into_iter().flatten() {
+                    if skipped.insert(d) {
+                        summary.skipped += 1;
+                        *settled += 1;
+                        progress.line(&format!(
+                            "skipped {} (an upstream stage failed)",
+                            stages[d].id
+                        ));
+                        stack.push(d);
+                    }
+                }
+            }
+        };
+        let mut skipped: BTreeSet<usize> = BTreeSet::new();
 
         loop {
-            // Start every ready stage while there is room.
-            let mut i = 0;
-            while i < pending.len() && running.len() < jobs && !stop {
-                let s = pending[i];
-                let ins = &inputs_of[s];
-                if ins.iter().any(|j| blocked.contains(j)) {
-                    blocked.insert(s);
-                    pending.remove(i);
-                    summary.skipped += 1;
-                    finished_count += 1;
-                    progress.line(&format!(
-                        "skipped {} (an upstream stage failed)",
-                        stages[s].id
-                    ));
+            while running.len() < jobs && !stop {
+                let Some((_, s)) = ready.pop_first() else {
+                    break;
+                };
+                if skipped.contains(&s) {
                     continue;
                 }
-                if !ins
-                    .iter()
-                    .all(|j| done.contains(j) || !target_set.contains(j))
-                {
-                    i += 1;
-                    continue;
-                }
-                pending.remove(i);
                 let stage = &stages[s];
                 let inputs = match self.inputs(stage, &env) {
                     Ok(x) => x,
@@ -723,20 +775,18 @@ impl Executor<'_> {
                             "error: cannot run `{}`: dependency `{dep}` {e}",
                             stage.id
                         ));
-                        blocked.insert(s);
                         summary.problems += 1;
-                        finished_count += 1;
-                        if !opts.keep_going {
-                            stop = true;
-                        }
+                        settled += 1;
+                        skip_downstream(s, &mut summary, &mut settled, &mut skipped);
+                        stop |= !opts.keep_going;
                         continue;
                     }
                 };
                 let reasons = self.reasons(stage, &inputs);
                 if reasons.is_empty() {
-                    done.insert(s);
                     summary.up_to_date += 1;
-                    finished_count += 1;
+                    settled += 1;
+                    release(s, &mut ready, &mut waiting);
                     continue;
                 }
                 if let Err(e) = self.write_split_lists(stage) {
@@ -744,14 +794,14 @@ impl Executor<'_> {
                         "error: cannot write split lists for `{}`: {e}",
                         stage.id
                     ));
-                    blocked.insert(s);
                     summary.problems += 1;
-                    finished_count += 1;
+                    settled += 1;
+                    skip_downstream(s, &mut summary, &mut settled, &mut skipped);
+                    stop |= !opts.keep_going;
                     continue;
                 }
                 let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
                 progress.line(&format!("run {} ({})", stage.id, why.join("; ")));
-                running.insert(s, stage.id.clone());
                 let facts = Arc::clone(
                     facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))),
                 );
@@ -759,27 +809,24 @@ impl Executor<'_> {
                 if let Err(p) = self.spawn(s, &inputs, facts, tx.clone(), silent, &env) {
                     // Nothing was executed (no record was written): the stage cannot start.
                     progress.problem(&format!("error: cannot run `{}`: {}", stage.id, p.0));
-                    running.remove(&s);
-                    blocked.insert(s);
                     summary.problems += 1;
-                    finished_count += 1;
-                    if !opts.keep_going {
-                        stop = true;
-                    }
+                    settled += 1;
+                    skip_downstream(s, &mut summary, &mut settled, &mut skipped);
+                    stop |= !opts.keep_going;
                     continue;
                 }
+                running.insert(s, stage.id.clone());
                 keys.insert(s, inputs);
-                progress.running(finished_count, &running.values().cloned().collect());
+                progress.running(settled, &running.values().cloned().collect());
             }
             if running.is_empty() {
-                // Stages are visited in dependency order, so with nothing running every pending
-                // stage has been started, finished, or blocked: what is left cannot run.
-                summary.skipped += pending.len();
+                // Nothing runs and nothing more may start: what is left was never reached.
+                summary.skipped += runs.len() - settled;
                 break;
             }
             let Ok(f) = rx.recv() else { break };
             running.remove(&f.stage);
-            finished_count += 1;
+            settled += 1;
             self.stat.merge(f.stat);
             let stage = &stages[f.stage];
             let secs = f.elapsed.as_secs_f64();
@@ -798,12 +845,11 @@ impl Executor<'_> {
                     self.lock
                         .record(self.root, &stage.id, entry)
                         .map_err(|e| Problem(format!("cannot write the lock journal: {e}")))?;
-                    done.insert(f.stage);
                     summary.ran += 1;
                     progress.line(&format!("done {} in {secs:.2}s", stage.id));
+                    release(f.stage, &mut ready, &mut waiting);
                 }
                 _ => {
-                    blocked.insert(f.stage);
                     summary.failed += 1;
                     let log = log_path(&stage.id);
                     let what = match (f.outcome, f.exit_code) {
@@ -818,12 +864,11 @@ impl Executor<'_> {
                         "error: `{}` failed: {what} (log: `{log}`)",
                         stage.id
                     ));
-                    if !opts.keep_going {
-                        stop = true;
-                    }
+                    skip_downstream(f.stage, &mut summary, &mut settled, &mut skipped);
+                    stop |= !opts.keep_going;
                 }
             }
-            progress.running(finished_count, &running.values().cloned().collect());
+            progress.running(settled, &running.values().cloned().collect());
         }
         progress.finish();
         self.lock
