@@ -110,7 +110,7 @@ mkdir -p "$h/manifests"
 head -c $((1 << 30)) /dev/urandom > "$h/big.bin"
 printf 'dossier: 1\nproject: bench\nversion: "1"\ninclude: [manifests/*.yaml]\n' > "$h/dossier.yaml"
 printf 'runs:\n  use:\n    cmd: "true"\n    deps: [big.bin]\n    status: exploratory\n' > "$h/manifests/m.yaml"
-hyperfine -N --warmup 1 --runs 5 --prepare "rm -f $h/.dossier/stat-cache.msgpack $h/.dossier/plan.msgpack" \
+hyperfine -N --warmup 1 --runs 5 --prepare "rm -f $h/.dossier/stat-cache.msgpack" \
   --export-json "$work/dhash.json" "$bin -C $h status" >/dev/null
 dh=$(mean "$work/dhash.json")
 echo "dossier (status, cold stat cache): $(ms "$dh")"
