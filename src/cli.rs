@@ -395,29 +395,39 @@ fn run(args: Args) -> i32 {
     }
 }
 
-/// Runs `f` with an executor over the valid campaign of the project.
+/// Runs `f` with an executor over the valid campaign of the project. The executor's state
+/// (lock, stat cache) loads on a second thread while the manifests are read.
 fn with_executor(
     printer: &Printer,
     root: Option<&Path>,
     f: impl FnOnce(&mut Executor<'_>) -> Result<i32, crate::executor::Problem>,
 ) -> i32 {
-    with_project(printer, root, true, |project, c| {
-        let clock: std::sync::Arc<dyn crate::clock::Clock> =
-            std::sync::Arc::new(crate::clock::SystemClock);
-        let mut ex = match Executor::new(&project.root, c, &project.config, clock) {
-            Ok(ex) => ex,
-            Err(p) => {
-                printer.error(&p.0);
-                return exit_code::PROBLEMS;
-            }
-        };
-        match f(&mut ex) {
-            Ok(code) => code,
-            Err(p) => {
-                printer.error(&p.0);
-                exit_code::PROBLEMS
-            }
-        }
+    let root = project_root(root);
+    std::thread::scope(|scope| {
+        let state = scope.spawn(|| crate::executor::State::load(&root));
+        with_project(printer, Some(&root), true, |project, c| {
+            let state = state
+                .join()
+                .unwrap_or_else(|_| crate::executor::State::load(&project.root));
+            let clock: std::sync::Arc<dyn crate::clock::Clock> =
+                std::sync::Arc::new(crate::clock::SystemClock);
+            let mut ex = match Executor::new(&project.root, c, &project.config, clock, state) {
+                Ok(ex) => ex,
+                Err(p) => {
+                    printer.error(&p.0);
+                    return exit_code::PROBLEMS;
+                }
+            };
+            let code = match f(&mut ex) {
+                Ok(code) => code,
+                Err(p) => {
+                    printer.error(&p.0);
+                    exit_code::PROBLEMS
+                }
+            };
+            std::mem::forget(ex);
+            code
+        })
     })
 }
 

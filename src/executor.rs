@@ -47,6 +47,9 @@ struct KeyInput<'a> {
     splits: &'a BTreeMap<String, String>,
     env: &'a BTreeMap<String, String>,
     outs: &'a BTreeMap<String, String>,
+    /// The digest of the frozen preregistration governing the stage: `None` until the ledger
+    /// (issue 4) freezes documents.
+    prereg_digest: Option<&'a str>,
 }
 
 /// Why a stage must run.
@@ -113,6 +116,29 @@ pub struct Executor<'a> {
     producer: HashMap<String, usize>,
 }
 
+/// What an executor reads before it can judge anything — the lock and the stat cache — loaded
+/// on a thread of its own while the manifests are read.
+pub struct State {
+    identity: Option<(u64, u64, std::time::SystemTime)>,
+    lock: Result<Lock, crate::lockfile::LockError>,
+    stat: StatCache,
+}
+
+impl State {
+    pub fn load(root: &Path) -> State {
+        std::thread::scope(|s| {
+            let stat = s.spawn(|| StatCache::load(&root.join(STAT_CACHE)));
+            let identity = lock_identity(root);
+            let lock = Lock::load(root);
+            State {
+                identity,
+                lock,
+                stat: stat.join().unwrap_or_default(),
+            }
+        })
+    }
+}
+
 /// Options of `dossier run`.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -134,31 +160,23 @@ impl<'a> Executor<'a> {
         campaign: &'a Campaign,
         config: &'a RootConfig,
         clock: Arc<dyn Clock>,
+        state: State,
     ) -> Result<Self, Problem> {
-        // The lock, the stat cache and the output index are independent: build them at once.
-        let (lock, stat, producer) = std::thread::scope(|s| {
-            let lock = s.spawn(|| (lock_identity(root), Lock::load(root)));
-            let stat = s.spawn(|| StatCache::load(&root.join(STAT_CACHE)));
-            let mut producer = HashMap::new();
-            for (i, st) in campaign.stages.iter().enumerate() {
-                for p in st.outs.values() {
-                    producer.insert(crate::validator::normalize(p), i);
-                }
+        let mut producer = HashMap::new();
+        for (i, st) in campaign.stages.iter().enumerate() {
+            for p in st.outs.values() {
+                producer.insert(crate::validator::normalize(p), i);
             }
-            let lock = lock.join().unwrap_or_else(|_| (None, Ok(Lock::default())));
-            let stat = stat.join().unwrap_or_default();
-            (lock, stat, producer)
-        });
-        let (identity, lock) = lock;
-        let lock = lock.map_err(|e| Problem(e.to_string()))?;
+        }
+        let lock = state.lock.map_err(|e| Problem(e.to_string()))?;
         Ok(Executor {
             root,
             campaign,
             config,
             clock,
             lock,
-            lock_identity: identity,
-            stat,
+            lock_identity: state.identity,
+            stat: state.stat,
             producer,
         })
     }
@@ -263,6 +281,7 @@ impl<'a> Executor<'a> {
             splits: &splits,
             env,
             outs: &stage.outs,
+            prereg_digest: None,
         };
         let bytes = serde_json::to_vec(&key_input).unwrap_or_default();
         Ok(Inputs {
