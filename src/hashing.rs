@@ -120,7 +120,7 @@ pub fn hash_path(
     with_sha256: bool,
     cache: &mut crate::stat_cache::StatCache,
 ) -> Result<Digest, HashError> {
-    let meta = match cache.metadata(path) {
+    let meta = match std::fs::symlink_metadata(path) {
         Ok(m) => m,
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Err(HashError::Missing),
         Err(e) => return Err(HashError::Io(path.to_path_buf(), e)),

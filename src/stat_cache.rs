@@ -72,11 +72,6 @@ impl StatCache {
         crate::atomic::write(path, &bytes)
     }
 
-    /// The metadata of `path` without following links.
-    pub fn metadata(&mut self, path: &Path) -> io::Result<Metadata> {
-        std::fs::symlink_metadata(path)
-    }
-
     /// Takes in what `other` learned (a worker's cache).
     pub fn merge(&mut self, other: StatCache) {
         if other.dirty {
