@@ -29,16 +29,16 @@ fn store_file(root: &Path, src: &Path, blake3: &str) -> io::Result<()> {
     }
     let dir = obj.parent().unwrap_or(root);
     std::fs::create_dir_all(dir)?;
-    let tmp = dir.join(format!(
-        ".tmp-{}-{}",
-        std::process::id(),
-        &blake3[..blake3.len().min(16)]
-    ));
-    std::fs::copy(src, &tmp)?;
-    let mut perms = std::fs::metadata(&tmp)?.permissions();
+    // A fresh temporary name per store: two stages of one run may store the same content at
+    // once, and each must rename only a file it wrote completely. (Renaming over an object
+    // another store just put in place is harmless: same name, same bytes.)
+    let tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(dir)?;
+    std::fs::copy(src, tmp.path())?;
+    let mut perms = std::fs::metadata(tmp.path())?.permissions();
     perms.set_readonly(true);
-    std::fs::set_permissions(&tmp, perms)?;
-    std::fs::rename(&tmp, &obj)
+    std::fs::set_permissions(tmp.path(), perms)?;
+    tmp.persist(&obj).map_err(|e| e.error)?;
+    Ok(())
 }
 
 fn store_bytes(root: &Path, bytes: &[u8], blake3: &str) -> io::Result<()> {

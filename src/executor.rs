@@ -717,7 +717,6 @@ impl Executor<'_> {
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
-        // git and the tools are asked once, and only when something runs.
         let mut facts: Option<Arc<RunFacts>> = None;
         let env = self.env_values();
         let jobs = opts.jobs.max(1);
@@ -786,56 +785,26 @@ impl Executor<'_> {
                 if skipped.contains(&s) {
                     continue;
                 }
-                let stage = &stages[s];
-                let inputs = match self.inputs(stage, &env) {
-                    Ok(x) => x,
-                    Err((dep, e)) => {
-                        progress.problem(&format!(
-                            "error: cannot run `{}`: dependency `{dep}` {e}",
-                            stage.id
-                        ));
+                let silent = opts.quiet || progress.bar.is_some();
+                match self.start(s, &env, &mut facts, &tx, silent, &progress) {
+                    Ok(None) => {
+                        summary.up_to_date += 1;
+                        settled += 1;
+                        release(s, &mut ready, &mut waiting);
+                    }
+                    Ok(Some(inputs)) => {
+                        running.insert(s, stages[s].id.clone());
+                        keys.insert(s, inputs);
+                    }
+                    Err(why) => {
+                        // Nothing was executed (no record was written): the stage cannot start.
+                        progress.problem(&format!("error: cannot run `{}`: {why}", stages[s].id));
                         summary.problems += 1;
                         settled += 1;
                         skip_downstream(s, &mut summary, &mut settled, &mut skipped);
                         stop |= !opts.keep_going;
-                        continue;
                     }
-                };
-                let reasons = self.reasons(stage, &inputs);
-                if reasons.is_empty() {
-                    summary.up_to_date += 1;
-                    settled += 1;
-                    release(s, &mut ready, &mut waiting);
-                    continue;
                 }
-                if let Err(e) = self.write_split_lists(stage) {
-                    progress.problem(&format!(
-                        "error: cannot write split lists for `{}`: {e}",
-                        stage.id
-                    ));
-                    summary.problems += 1;
-                    settled += 1;
-                    skip_downstream(s, &mut summary, &mut settled, &mut skipped);
-                    stop |= !opts.keep_going;
-                    continue;
-                }
-                let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
-                progress.line(&format!("run {} ({})", stage.id, why.join("; ")));
-                let facts = Arc::clone(
-                    facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))),
-                );
-                let silent = opts.quiet || progress.bar.is_some();
-                if let Err(p) = self.spawn(s, &inputs, facts, tx.clone(), silent, &env) {
-                    // Nothing was executed (no record was written): the stage cannot start.
-                    progress.problem(&format!("error: cannot run `{}`: {}", stage.id, p.0));
-                    summary.problems += 1;
-                    settled += 1;
-                    skip_downstream(s, &mut summary, &mut settled, &mut skipped);
-                    stop |= !opts.keep_going;
-                    continue;
-                }
-                running.insert(s, stage.id.clone());
-                keys.insert(s, inputs);
                 progress.running(settled, &running.values().cloned().collect());
             }
             if running.is_empty() {
@@ -895,6 +864,37 @@ impl Executor<'_> {
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(summary)
+    }
+
+    /// Starts stage `s` if it is stale: `Ok(None)` when it is up to date, `Ok(Some(inputs))`
+    /// once its command runs, `Err(why)` when it cannot start (nothing was executed).
+    fn start(
+        &mut self,
+        s: usize,
+        env: &BTreeMap<String, String>,
+        facts: &mut Option<Arc<RunFacts>>,
+        tx: &mpsc::Sender<Finished>,
+        silent: bool,
+        progress: &Progress,
+    ) -> Result<Option<Inputs>, String> {
+        let stage = &self.campaign.stages[s];
+        let inputs = self
+            .inputs(stage, env)
+            .map_err(|(dep, e)| format!("dependency `{dep}` {e}"))?;
+        let reasons = self.reasons(stage, &inputs);
+        if reasons.is_empty() {
+            return Ok(None);
+        }
+        self.write_split_lists(stage)
+            .map_err(|e| format!("cannot write its split lists: {e}"))?;
+        let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
+        progress.line(&format!("run {} ({})", stage.id, why.join("; ")));
+        // git and the tools are asked once, and only when something runs.
+        let facts =
+            Arc::clone(facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))));
+        self.spawn(s, &inputs, facts, tx.clone(), silent, env)
+            .map_err(|p| p.0)?;
+        Ok(Some(inputs))
     }
 
     fn write_split_lists(&self, stage: &Stage) -> std::io::Result<()> {
