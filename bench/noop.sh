@@ -108,14 +108,16 @@ echo "== hashing a 1 GiB file"
 h="$work/hash"
 mkdir -p "$h/manifests"
 head -c $((1 << 30)) /dev/urandom > "$h/big.bin"
+sync  # let writeback of the new file finish before anything is timed
 printf 'dossier: 1\nproject: bench\nversion: "1"\ninclude: [manifests/*.yaml]\n' > "$h/dossier.yaml"
 printf 'runs:\n  use:\n    cmd: "true"\n    deps: [big.bin]\n    status: exploratory\n' > "$h/manifests/m.yaml"
-hyperfine -N --warmup 1 --runs 5 --prepare "rm -f $h/.dossier/stat-cache.msgpack" \
+"$bin" -C "$h" status >/dev/null 2>&1
+hyperfine -N --warmup 2 --runs 10 --prepare "rm -f $h/.dossier/stat-cache.msgpack" \
   --export-json "$work/dhash.json" "$bin -C $h status" >/dev/null
 dh=$(mean "$work/dhash.json")
 echo "dossier (status, cold stat cache): $(ms "$dh")"
 if have b3sum; then
-  hyperfine -N --warmup 1 --runs 5 --export-json "$work/b3.json" "b3sum $h/big.bin" >/dev/null
+  hyperfine -N --warmup 2 --runs 10 --export-json "$work/b3.json" "b3sum $h/big.bin" >/dev/null
   bh=$(mean "$work/b3.json")
   echo "b3sum:                             $(ms "$bh")"
   echo "speed dossier / b3sum: $(ratio "$bh" "$dh")  (target >= 0.9)"
