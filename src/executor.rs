@@ -400,6 +400,12 @@ impl<'a> Executor<'a> {
                     {
                         vec![Reason::DependencyAdded { path: dep }]
                     }
+                    Err((dep, HashError::Missing)) => {
+                        return Err(Problem(format!(
+                            "dependency `{dep}` of `{}` does not exist, and no stage produces it",
+                            stage.id
+                        )));
+                    }
                     Err((dep, e)) => {
                         return Err(Problem(format!(
                             "dependency `{dep}` of `{}`: {e}",
