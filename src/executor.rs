@@ -283,9 +283,11 @@ impl<'a> Executor<'a> {
             outs: &stage.outs,
             prereg_digest: None,
         };
-        let bytes = serde_json::to_vec(&key_input).unwrap_or_default();
+        // The key struct is streamed into the hasher: the same bytes as its JSON, unbuffered.
+        let mut hasher = blake3::Hasher::new();
+        let _ = serde_json::to_writer(&mut hasher, &key_input);
         Ok(Inputs {
-            key: blake3::hash(&bytes).to_hex().to_string(),
+            key: hasher.finalize().to_hex().to_string(),
             deps,
             splits,
             env: env.clone(),
