@@ -6,7 +6,7 @@
 #   bash bench/validate-scale.sh [N]
 #
 # Uses hyperfine when it is installed (apt-get install hyperfine), else repeats `dossier
-# validate` five times and reports each wall time; peak memory comes from /usr/bin/time when
+# validate` five times and reports each wall time (python3 does the arithmetic); peak memory comes from /usr/bin/time when
 # present.
 set -euo pipefail
 n=${1:-20000}
@@ -56,7 +56,7 @@ else
     start=$(date +%s.%N)
     "$bin" -C "$dir" validate >/dev/null
     end=$(date +%s.%N)
-    echo "run $i: $(echo "$end - $start" | bc) s"
+    echo "run $i: $(python3 -c "print(f'{$end - $start:.3f}')") s"
   done
 fi
 if [ -x /usr/bin/time ]; then
