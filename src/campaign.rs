@@ -76,6 +76,17 @@ pub struct Campaign {
     pub consulted: BTreeMap<String, FileState>,
 }
 
+impl Campaign {
+    /// For each stage, the stages it reads from directly (from `edges`, in edge order).
+    pub fn inputs_of(&self) -> Vec<Vec<usize>> {
+        let mut inputs = vec![Vec::new(); self.stages.len()];
+        for &(a, b) in &self.edges {
+            inputs[b].push(a);
+        }
+        inputs
+    }
+}
+
 /// What validation saw of a file.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum FileState {

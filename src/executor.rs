@@ -220,10 +220,7 @@ impl<'a> Executor<'a> {
             }
         }
         // Everything upstream of a target is a target too.
-        let mut inputs: Vec<Vec<usize>> = vec![Vec::new(); stages.len()];
-        for &(a, b) in &self.campaign.edges {
-            inputs[b].push(a);
-        }
+        let inputs = self.campaign.inputs_of();
         let mut stack: Vec<usize> = chosen.iter().copied().collect();
         while let Some(i) = stack.pop() {
             for &j in &inputs[i] {
@@ -374,10 +371,7 @@ impl<'a> Executor<'a> {
         let env = self.env_values();
         let mut stale: BTreeSet<usize> = BTreeSet::new();
         let mut out = Vec::new();
-        let mut inputs_of: Vec<Vec<usize>> = vec![Vec::new(); self.campaign.stages.len()];
-        for &(a, b) in &self.campaign.edges {
-            inputs_of[b].push(a);
-        }
+        let inputs_of = self.campaign.inputs_of();
         for i in targets {
             let stage = &self.campaign.stages[i];
             if stage.kind != StageKind::Run {

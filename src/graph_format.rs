@@ -6,10 +6,7 @@ use crate::campaign::{Campaign, StageKind};
 
 /// One line per stage in dependency order: `id (kind) <- inputs`.
 pub fn text(c: &Campaign) -> String {
-    let mut inputs: Vec<Vec<usize>> = vec![Vec::new(); c.stages.len()];
-    for &(a, b) in &c.edges {
-        inputs[b].push(a);
-    }
+    let inputs = c.inputs_of();
     let mut out = String::new();
     for &i in &c.order {
         let s = &c.stages[i];
