@@ -300,8 +300,7 @@ fn run(args: Args) -> i32 {
                 no_wait,
                 quiet,
             };
-            with_executor(&printer, args.root.as_deref(), |ex| {
-                let summary = ex.run(&opts)?;
+            let report = |summary: &crate::executor::Summary| {
                 let mut parts = vec![format!("{} ran", summary.ran)];
                 if dry_run {
                     parts = vec![format!("{} would run", summary.ran)];
@@ -325,55 +324,80 @@ fn run(args: Args) -> i32 {
                         summary.not_built
                     );
                 }
-                Ok(summary.exit_code())
+                summary.exit_code()
+            };
+            let answer = |counts: crate::fresh::UpToDate| {
+                report(&crate::executor::Summary {
+                    up_to_date: counts.runs,
+                    not_built: counts.not_built,
+                    ..Default::default()
+                })
+            };
+            let fast = (opts.selectors.is_empty() && !dry_run).then_some(Fast {
+                run_lock: true,
+                answer: &answer,
+            });
+            with_executor(&printer, args.root.as_deref(), fast, |ex| {
+                let summary = ex.run(&opts)?;
+                Ok(report(&summary))
             })
         }
         Command::Status {
             selectors,
             explain,
             json,
-        } => with_executor(&printer, args.root.as_deref(), |ex| {
-            let status = ex.status(&selectors)?;
-            let stale = status.iter().filter(|(_, r)| !r.is_empty()).count();
-            if json {
-                let stages: Vec<serde_json::Value> = status
-                    .iter()
-                    .map(|(i, reasons)| {
-                        serde_json::json!({
-                            "id": ex.campaign.stages[*i].id,
-                            "state": if reasons.is_empty() { "up-to-date" } else { "stale" },
-                            "reasons": reasons,
+        } => {
+            let answer = |counts: crate::fresh::UpToDate| {
+                eprintln!("0 of {} runs stale", counts.runs);
+                exit_code::OK
+            };
+            let fast = (selectors.is_empty() && !json).then_some(Fast {
+                run_lock: false,
+                answer: &answer,
+            });
+            with_executor(&printer, args.root.as_deref(), fast, |ex| {
+                let status = ex.status(&selectors)?;
+                let stale = status.iter().filter(|(_, r)| !r.is_empty()).count();
+                if json {
+                    let stages: Vec<serde_json::Value> = status
+                        .iter()
+                        .map(|(i, reasons)| {
+                            serde_json::json!({
+                                "id": ex.campaign.stages[*i].id,
+                                "state": if reasons.is_empty() { "up-to-date" } else { "stale" },
+                                "reasons": reasons,
+                            })
                         })
-                    })
-                    .collect();
-                let mut text =
-                    serde_json::to_string_pretty(&serde_json::json!({ "stages": stages }))
-                        .unwrap_or_default();
-                text.push('\n');
-                printer.out(&text);
-            } else {
-                let mut text = String::new();
-                for (i, reasons) in &status {
-                    if reasons.is_empty() {
-                        continue;
-                    }
-                    let id = &ex.campaign.stages[*i].id;
-                    if explain {
-                        text.push_str(&format!("stale {id}\n"));
-                        for r in reasons {
-                            text.push_str(&format!("  - {r}\n"));
+                        .collect();
+                    let mut text =
+                        serde_json::to_string_pretty(&serde_json::json!({ "stages": stages }))
+                            .unwrap_or_default();
+                    text.push('\n');
+                    printer.out(&text);
+                } else {
+                    let mut text = String::new();
+                    for (i, reasons) in &status {
+                        if reasons.is_empty() {
+                            continue;
                         }
-                    } else {
-                        text.push_str(&format!("stale {id}\n"));
+                        let id = &ex.campaign.stages[*i].id;
+                        if explain {
+                            text.push_str(&format!("stale {id}\n"));
+                            for r in reasons {
+                                text.push_str(&format!("  - {r}\n"));
+                            }
+                        } else {
+                            text.push_str(&format!("stale {id}\n"));
+                        }
                     }
+                    printer.out(&text);
+                    eprintln!("{stale} of {} runs stale", status.len());
                 }
-                printer.out(&text);
-                eprintln!("{stale} of {} runs stale", status.len());
-            }
-            Ok(exit_code::OK)
-        }),
+                Ok(exit_code::OK)
+            })
+        }
         Command::Checkout { selectors, force } => {
-            with_executor(&printer, args.root.as_deref(), |ex| {
+            with_executor(&printer, args.root.as_deref(), None, |ex| {
                 let problems = ex.checkout(&selectors, force, &mut |m| eprintln!("{m}"))?;
                 for p in &problems {
                     printer.error(p);
@@ -397,15 +421,41 @@ fn run(args: Args) -> i32 {
 
 /// Runs `f` with an executor over the valid campaign of the project. The executor's state
 /// (lock, stat cache) loads on a second thread while the manifests are read.
+/// How a command answers when the freshness snapshot says every run is up to date
+/// ([`crate::fresh`]); `run_lock`: only while holding the project lock.
+struct Fast<'a> {
+    run_lock: bool,
+    answer: &'a dyn Fn(crate::fresh::UpToDate) -> i32,
+}
+
 fn with_executor(
     printer: &Printer,
     root: Option<&Path>,
+    fast: Option<Fast<'_>>,
     f: impl FnOnce(&mut Executor<'_>) -> Result<i32, crate::executor::Problem>,
 ) -> i32 {
     let root = project_root(root);
+    let loaded = loader::read(&root);
+    let digest = crate::plan_cache::digest(&loaded.sources);
+    if let Some(fast) = fast
+        && loaded.diagnostics.is_empty()
+        && loaded.project.is_some()
+    {
+        let lock = fast
+            .run_lock
+            .then(|| crate::executor::RunLock::try_acquire(&root));
+        if !matches!(lock, Some(None))
+            && let Some(counts) = crate::fresh::check(&root, &digest)
+        {
+            let code = (fast.answer)(counts);
+            std::mem::forget(loaded);
+            return code;
+        }
+    }
+    let plan = digest.clone();
     std::thread::scope(|scope| {
         let state = scope.spawn(|| crate::executor::State::load(&root));
-        with_project(printer, Some(&root), true, |project, c| {
+        with_loaded(printer, &root, loaded, digest, true, |project, c| {
             let state = state
                 .join()
                 .unwrap_or_else(|_| crate::executor::State::load(&project.root));
@@ -418,6 +468,7 @@ fn with_executor(
                     return exit_code::PROBLEMS;
                 }
             };
+            ex.snapshot_plan = Some(plan);
             let code = match f(&mut ex) {
                 Ok(code) => code,
                 Err(p) => {
@@ -447,10 +498,22 @@ fn with_project(
     let root = project_root(root);
     let loaded = loader::read(&root);
     let digest = crate::plan_cache::digest(&loaded.sources);
+    with_loaded(printer, &root, loaded, digest, cached, f)
+}
+
+/// [`with_project`] once the manifests are read.
+fn with_loaded(
+    printer: &Printer,
+    root: &Path,
+    loaded: loader::Loaded,
+    digest: String,
+    cached: bool,
+    f: impl FnOnce(&crate::loader::Project, &Campaign) -> i32,
+) -> i32 {
     if cached
         && loaded.diagnostics.is_empty()
         && let Some(project) = &loaded.project
-        && let Some(campaign) = crate::plan_cache::lookup(&root, &digest)
+        && let Some(campaign) = crate::plan_cache::lookup(root, &digest)
     {
         let code = f(project, &campaign);
         // The process exits right after this; freeing a 20,000-stage campaign piece by
@@ -478,7 +541,7 @@ fn with_project(
         ));
         return exit_code::PROBLEMS;
     }
-    let campaign = campaign.map(|c| crate::plan_cache::store(&root, &digest, c));
+    let campaign = campaign.map(|c| crate::plan_cache::store(root, &digest, c));
     let code = match (&loaded.project, &campaign) {
         (Some(p), Some(c)) => f(p, c),
         _ => exit_code::PROBLEMS,

@@ -114,6 +114,9 @@ pub struct Executor<'a> {
     lock_identity: Option<(u64, u64, std::time::SystemTime)>,
     stat: StatCache,
     producer: HashMap<String, usize>,
+    /// The plan digest, when a whole-campaign verdict "up to date" may be snapshotted
+    /// ([`crate::fresh`]).
+    pub snapshot_plan: Option<String>,
 }
 
 /// What an executor reads before it can judge anything — the lock and the stat cache — loaded
@@ -178,6 +181,7 @@ impl<'a> Executor<'a> {
             lock_identity: state.identity,
             stat: state.stat,
             producer,
+            snapshot_plan: None,
         })
     }
 
@@ -236,6 +240,39 @@ impl<'a> Executor<'a> {
             .copied()
             .filter(|i| chosen.contains(i))
             .collect())
+    }
+
+    /// Starts witnessing what a whole-campaign verdict rests on, if it may be snapshotted.
+    fn begin_verdict(&mut self, selectors: &[String]) -> bool {
+        let on = selectors.is_empty() && self.snapshot_plan.is_some();
+        if on {
+            self.stat.witness();
+        }
+        on
+    }
+
+    /// Snapshots the verdict "every run is up to date" (`fresh`: it was).
+    fn end_verdict(&mut self, on: bool, fresh: bool, counts: crate::fresh::UpToDate) {
+        let witnessed = self.stat.take_witnessed();
+        let Some(plan) = self.snapshot_plan.as_deref().filter(|_| on && fresh) else {
+            return;
+        };
+        let env = self
+            .config
+            .env
+            .iter()
+            .map(|v| (v.value.clone(), std::env::var(&v.value).ok()))
+            .collect();
+        crate::fresh::store(
+            self.root,
+            &crate::fresh::Verdict {
+                plan,
+                env,
+                consulted: &self.campaign.consulted,
+                counts,
+                witnessed,
+            },
+        );
     }
 
     fn env_values(&self) -> BTreeMap<String, String> {
@@ -368,6 +405,11 @@ impl<'a> Executor<'a> {
     /// Staleness of every target run, in order, propagating staleness downstream.
     pub fn status(&mut self, selectors: &[String]) -> Result<Vec<(usize, Vec<Reason>)>, Problem> {
         let targets = self.targets(selectors)?;
+        let verdict = self.begin_verdict(selectors);
+        let not_built = targets
+            .iter()
+            .filter(|&&i| self.campaign.stages[i].kind != StageKind::Run)
+            .count();
         let env = self.env_values();
         let mut stale: BTreeSet<usize> = BTreeSet::new();
         let mut out = Vec::new();
@@ -415,6 +457,11 @@ impl<'a> Executor<'a> {
             }
             out.push((i, reasons));
         }
+        let counts = crate::fresh::UpToDate {
+            runs: out.len(),
+            not_built,
+        };
+        self.end_verdict(verdict, stale.is_empty(), counts);
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(out)
     }
@@ -483,6 +530,19 @@ pub struct RunLock {
 }
 
 impl RunLock {
+    /// The project lock if nobody holds it (without waiting, without a message).
+    pub fn try_acquire(root: &Path) -> Option<RunLock> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(root.join(RUN_LOCK))
+            .ok()?;
+        file.try_lock().ok()?;
+        Some(RunLock { _file: file })
+    }
+
     pub fn acquire(
         root: &Path,
         no_wait: bool,
@@ -713,6 +773,7 @@ impl Executor<'_> {
             return Ok(summary);
         }
         let _lock = RunLock::acquire(self.root, opts.no_wait, &mut |m| progress.problem(&m))?;
+        let verdict = self.begin_verdict(&opts.selectors);
         // Re-read the lock under the project lock (another run may just have finished), and
         // fold in the journal of a run that was killed.
         self.reload_lock()?;
@@ -864,6 +925,12 @@ impl Executor<'_> {
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
+        let fresh = summary.up_to_date == runs.len();
+        let counts = crate::fresh::UpToDate {
+            runs: runs.len(),
+            not_built: summary.not_built,
+        };
+        self.end_verdict(verdict, fresh, counts);
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(summary)
     }
@@ -892,6 +959,9 @@ impl Executor<'_> {
         let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
         progress.line(&format!("run {} ({})", stage.id, why.join("; ")));
         // git and the tools are asked once, and only when something runs.
+        if facts.is_none() {
+            crate::fresh::clear(self.root);
+        }
         let facts =
             Arc::clone(facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))));
         self.spawn(s, &inputs, facts, tx.clone(), silent, env)

@@ -136,7 +136,16 @@ pub fn hash_path(
     if !meta.is_dir() {
         return Err(HashError::Special(path.to_path_buf()));
     }
-    let files = list_tree(path)?;
+    cache.witness_dir(path, &meta);
+    let mut files = Vec::new();
+    let mut dirs = Vec::new();
+    walk(path, Path::new(""), &mut files, &mut dirs)?;
+    files.sort();
+    for dir in dirs {
+        let full = path.join(dir);
+        let meta = std::fs::symlink_metadata(&full).map_err(|e| HashError::Io(full.clone(), e))?;
+        cache.witness_dir(&full, &meta);
+    }
     let mut b3_pairs = Vec::with_capacity(files.len());
     let mut sha_pairs = Vec::with_capacity(files.len());
     let mut size = 0;
@@ -162,7 +171,7 @@ pub fn hash_path(
 /// Relative paths (with `/`), sorted, of every regular file under directory `dir`.
 pub fn list_tree(dir: &Path) -> Result<Vec<String>, HashError> {
     let mut files = Vec::new();
-    walk(dir, Path::new(""), &mut files)?;
+    walk(dir, Path::new(""), &mut files, &mut Vec::new())?;
     files.sort();
     Ok(files)
 }
@@ -176,8 +185,14 @@ pub fn listing(pairs: &[(String, String)]) -> Vec<u8> {
     serde_json::to_vec(&list).unwrap_or_default()
 }
 
-/// Relative paths (with `/`) of every regular file under `dir`.
-fn walk(root: &Path, rel: &Path, out: &mut Vec<String>) -> Result<(), HashError> {
+/// Relative paths (with `/`) of every regular file under `dir` into `out`, and of every
+/// directory below it into `dirs`.
+fn walk(
+    root: &Path,
+    rel: &Path,
+    out: &mut Vec<String>,
+    dirs: &mut Vec<std::path::PathBuf>,
+) -> Result<(), HashError> {
     let dir = root.join(rel);
     let entries = std::fs::read_dir(&dir).map_err(|e| HashError::Io(dir.clone(), e))?;
     for entry in entries {
@@ -189,7 +204,8 @@ fn walk(root: &Path, rel: &Path, out: &mut Vec<String>) -> Result<(), HashError>
         if ty.is_symlink() {
             return Err(HashError::Symlink(root.join(&child)));
         } else if ty.is_dir() {
-            walk(root, &child, out)?;
+            walk(root, &child, out, dirs)?;
+            dirs.push(child);
         } else if ty.is_file() {
             out.push(child.to_string_lossy().replace('\\', "/"));
         } else {

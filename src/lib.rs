@@ -13,6 +13,7 @@ pub mod clock;
 pub mod diagnostic;
 pub mod executor;
 pub mod exit_code;
+pub mod fresh;
 pub mod graph_format;
 pub mod hashing;
 pub mod ids;

@@ -5,17 +5,20 @@
 //! re-reads it but changes no key (keys use content hashes only). Format, version 1:
 //! MessagePack of `{"version": 1, "entries": {PATH: [dev, ino, size, mtime_ns, blake3, sha256 | null]}}`
 //! (binary: it is read on every `status`, and only dossier reads it).
+//! A file whose mtime is less than [`crate::fresh::RACY_MARGIN`] old when it is hashed is not
+//! remembered (it is "racily clean": rewritten within the timestamp granularity, it could keep
+//! its identity), so it is hashed again next time.
 //! A missing, unreadable or newer-version file is an empty cache: the cache only ever saves
 //! work, never decides anything.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::Metadata;
 use std::io;
-use std::os::unix::fs::MetadataExt;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::fresh::{Identity, identity};
 use crate::hashing::{self, Digest};
 
 const VERSION: u32 = 1;
@@ -30,15 +33,36 @@ struct OnDisk {
 
 /// File digests keyed by path and stat identity. (A hash map: looked up once per dependency
 /// and output on every no-op; sorted only when written.)
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct StatCache {
     entries: HashMap<String, Row>,
     dirty: bool,
+    /// When on, every path looked up with the identity it had ([`crate::fresh`]).
+    witnessed: Option<Vec<(String, Identity)>>,
+    /// Files whose mtime (ns) is not older than this are hashed but not remembered: they are
+    /// racily clean (git's term), and could change again within the file system's timestamp
+    /// granularity without changing their identity.
+    young_after: i128,
 }
 
-fn identity(meta: &Metadata) -> (u64, u64, u64, i128) {
-    let mtime = i128::from(meta.mtime()) * 1_000_000_000 + i128::from(meta.mtime_nsec());
-    (meta.dev(), meta.ino(), meta.size(), mtime)
+impl Default for StatCache {
+    fn default() -> StatCache {
+        StatCache {
+            entries: HashMap::new(),
+            dirty: false,
+            witnessed: None,
+            young_after: racy_limit(),
+        }
+    }
+}
+
+/// Nanoseconds since the epoch, [`crate::fresh::RACY_MARGIN`] ago.
+fn racy_limit() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .ok()
+        .and_then(|d| d.checked_sub(crate::fresh::RACY_MARGIN))
+        .map_or(0, |d| d.as_nanos() as i128)
 }
 
 impl StatCache {
@@ -52,6 +76,8 @@ impl StatCache {
         StatCache {
             entries,
             dirty: false,
+            witnessed: None,
+            young_after: racy_limit(),
         }
     }
 
@@ -80,11 +106,31 @@ impl StatCache {
         }
     }
 
+    /// Starts remembering every path looked up, with its identity.
+    pub fn witness(&mut self) {
+        self.witnessed = Some(Vec::new());
+    }
+
+    /// What was looked up since [`StatCache::witness`] (empty if it was not called).
+    pub fn take_witnessed(&mut self) -> Vec<(String, Identity)> {
+        self.witnessed.take().unwrap_or_default()
+    }
+
+    /// Remembers a directory that was listed (its identity changes when entries come or go).
+    pub fn witness_dir(&mut self, path: &Path, meta: &Metadata) {
+        if let Some(w) = &mut self.witnessed {
+            w.push((path.to_string_lossy().into_owned(), identity(meta)));
+        }
+    }
+
     /// The digest of regular file `path` with metadata `meta`, from the cache when its stat
     /// identity is unchanged.
     pub fn file(&mut self, path: &Path, meta: &Metadata, with_sha256: bool) -> io::Result<Digest> {
         let (dev, ino, size, mtime) = identity(meta);
         let key = path.to_string_lossy();
+        if let Some(w) = &mut self.witnessed {
+            w.push((key.to_string(), (dev, ino, size, mtime)));
+        }
         if let Some((d, i, s, m, b3, sha)) = self.entries.get(key.as_ref())
             && (*d, *i, *s, *m) == (dev, ino, size, mtime)
             && (sha.is_some() || !with_sha256)
@@ -100,6 +146,9 @@ impl StatCache {
         } else {
             hashing::blake3_file(path)?
         };
+        if mtime >= self.young_after {
+            return Ok(digest);
+        }
         self.entries.insert(
             key.into_owned(),
             (

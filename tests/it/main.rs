@@ -4,6 +4,7 @@
 mod harness;
 
 mod cli;
+mod fresh;
 mod fuzz_loader;
 mod plan_cache;
 mod run;
