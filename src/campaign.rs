@@ -58,6 +58,9 @@ pub struct Stage {
     pub params: Option<serde_json::Value>,
     /// Resolved audit fields (paths of sources, split names, audit ids, numbers).
     pub fields: BTreeMap<String, serde_json::Value>,
+    /// The seal a run is blind to.
+    #[serde(default)]
+    pub blind_to: Option<String>,
 }
 
 /// A validated campaign.
@@ -74,6 +77,51 @@ pub struct Campaign {
     /// Every file besides the manifests whose content or existence validation depended on
     /// (split sources, preregistration texts, templates): what a cached plan must re-check.
     pub consulted: BTreeMap<String, FileState>,
+    /// Preregistrations, amendments, invalidations, external artifacts and seals.
+    pub decisions: Decisions,
+}
+
+/// What the ledger freezes, records and seals (SPEC §4).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Decisions {
+    pub preregs: BTreeMap<String, Decision>,
+    pub amendments: BTreeMap<String, Decision>,
+    pub invalidations: BTreeMap<String, Decision>,
+    pub artifacts: BTreeMap<String, Decision>,
+    pub seals: BTreeMap<String, Decision>,
+}
+
+/// One declaration of the decision sections.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Decision {
+    pub file: FileId,
+    pub loc: Loc,
+    /// The declaration without positions: what `freeze` commits to, with the files' bytes.
+    pub declaration: serde_json::Value,
+    /// Project-relative paths of the documents frozen with it (`text`, then `files`), or the
+    /// artifact's or sealed file's `path`.
+    pub files: Vec<String>,
+    /// An amendment's preregistration; an artifact's `prereg`.
+    pub prereg: Option<String>,
+    /// The stages an amendment `affects` or an invalidation's `runs` select.
+    pub selects: Vec<usize>,
+    /// An artifact's declared status.
+    pub status: Option<DeclaredStatus>,
+    /// An artifact's `blind_to`.
+    pub blind_to: Option<String>,
+}
+
+impl Decisions {
+    /// The decision `id` of any section that `freeze` takes, with the ledger kind.
+    pub fn freezable(&self, id: &str) -> Option<(&'static str, &Decision)> {
+        if let Some(d) = self.preregs.get(id) {
+            return Some(("freeze", d));
+        }
+        if let Some(d) = self.amendments.get(id) {
+            return Some(("amend", d));
+        }
+        self.invalidations.get(id).map(|d| ("invalidate", d))
+    }
 }
 
 impl Campaign {

@@ -13,6 +13,8 @@ use crate::exit_code;
 use crate::loader::{self, ROOT_FILE};
 use crate::source::SourceMap;
 
+mod ledger;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "dossier",
@@ -75,6 +77,38 @@ pub enum Command {
         /// Say exactly why each stale stage is stale.
         #[arg(long)]
         explain: bool,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// List every target stage with its state and effective status.
+        #[arg(long)]
+        all: bool,
+    },
+    /// Freeze a preregistration, amendment or invalidation into the ledger.
+    Freeze {
+        id: String,
+        /// Confirm without asking (required when stdin is not a terminal).
+        #[arg(long)]
+        yes: bool,
+    },
+    /// Record an external artifact's content hash in the ledger.
+    Record { id: String },
+    /// Commit to a secret file with a fresh nonce (kept under `.dossier/seals/`).
+    Seal { id: String },
+    /// Publish a seal's nonce, once everything blind to it has finished.
+    Unseal { id: String },
+    /// Read the ledger: list its entries, verify the chain, or print its head hash.
+    Ledger {
+        #[command(subcommand)]
+        action: ledger::LedgerAction,
+        /// Print JSON.
+        #[arg(long, global = true)]
+        json: bool,
+    },
+    /// Show one stage (with its effective status), or `prediction ID`.
+    Show {
+        #[arg(required = true, num_args = 1..=2)]
+        what: Vec<String>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -346,12 +380,13 @@ fn run(args: Args) -> i32 {
             selectors,
             explain,
             json,
+            all,
         } => {
             let answer = |counts: crate::fresh::UpToDate| {
                 eprintln!("0 of {} runs stale", counts.runs);
                 exit_code::OK
             };
-            let fast = (selectors.is_empty() && !json).then_some(Fast {
+            let fast = (selectors.is_empty() && !json && !all).then_some(Fast {
                 run_lock: false,
                 answer: &answer,
             });
@@ -365,6 +400,7 @@ fn run(args: Args) -> i32 {
                             serde_json::json!({
                                 "id": ex.campaign.stages[*i].id,
                                 "state": if reasons.is_empty() { "up-to-date" } else { "stale" },
+                            "status": crate::rules::status_str(ex.statuses.stages[*i]),
                                 "reasons": reasons,
                             })
                         })
@@ -377,10 +413,25 @@ fn run(args: Args) -> i32 {
                 } else {
                     let mut text = String::new();
                     for (i, reasons) in &status {
+                        let id = &ex.campaign.stages[*i].id;
+                        if all {
+                            let state = if reasons.is_empty() {
+                                "up-to-date"
+                            } else {
+                                "stale"
+                            };
+                            let label = crate::rules::status_str(ex.statuses.stages[*i]);
+                            text.push_str(&format!("{state:<10}  {label:<12}  {id}\n"));
+                            if explain {
+                                for r in reasons {
+                                    text.push_str(&format!("  - {r}\n"));
+                                }
+                            }
+                            continue;
+                        }
                         if reasons.is_empty() {
                             continue;
                         }
-                        let id = &ex.campaign.stages[*i].id;
                         if explain {
                             text.push_str(&format!("stale {id}\n"));
                             for r in reasons {
@@ -409,6 +460,25 @@ fn run(args: Args) -> i32 {
                 })
             })
         }
+        Command::Freeze { id, yes } => ledger::write(
+            &printer,
+            args.root.as_deref(),
+            ledger::Write::Freeze { yes },
+            &id,
+        ),
+        Command::Record { id } => {
+            ledger::write(&printer, args.root.as_deref(), ledger::Write::Record, &id)
+        }
+        Command::Seal { id } => {
+            ledger::write(&printer, args.root.as_deref(), ledger::Write::Seal, &id)
+        }
+        Command::Unseal { id } => {
+            ledger::write(&printer, args.root.as_deref(), ledger::Write::Unseal, &id)
+        }
+        Command::Ledger { action, json } => {
+            ledger::ledger(&printer, args.root.as_deref(), &action, json)
+        }
+        Command::Show { what, json } => ledger::show(&printer, args.root.as_deref(), &what, json),
         Command::Graph { format } => with_campaign(&printer, args.root.as_deref(), |c| {
             printer.out(&match format {
                 GraphFormat::Text => crate::graph_format::text(c),
@@ -501,6 +571,18 @@ fn with_project(
     with_loaded(printer, &root, loaded, digest, cached, f)
 }
 
+/// The rules validation checks against the ledger: R2 (frozen documents unchanged) and R6's
+/// static half (no blind run reads its sealed file).
+fn decision_rules(root: &Path, c: &mut Campaign) -> Vec<Diagnostic> {
+    let ledger = match crate::ledger::Ledger::load(root) {
+        Ok(l) => l,
+        Err(e) => return vec![Diagnostic::new(e.to_string())],
+    };
+    let mut diags = crate::rules::check_frozen(root, c, &ledger);
+    diags.extend(crate::rules::check_blind(c));
+    diags
+}
+
 /// [`with_project`] once the manifests are read.
 fn with_loaded(
     printer: &Printer,
@@ -526,8 +608,13 @@ fn with_loaded(
     let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(project) if diags.is_empty() => {
-            let (campaign, more) = crate::validator::validate(project, &loaded.sources);
+            let (mut campaign, more) = crate::validator::validate(project, &loaded.sources);
             diags.extend(more);
+            if let Some(c) = campaign.as_mut()
+                && diags.is_empty()
+            {
+                diags.extend(decision_rules(root, c));
+            }
             campaign
         }
         _ => None,

@@ -26,9 +26,11 @@ use crate::campaign::{Campaign, Stage, StageKind};
 use crate::clock::{Clock, rfc3339};
 use crate::exit_code;
 use crate::hashing::{self, HashError};
+use crate::ledger::Ledger;
 use crate::lockfile::{Lock, LockEntry, LockedOut};
 use crate::manifest::RootConfig;
 use crate::record::{self, Byproducts, Ended, Git, Line, Material, Outcome, Started};
+use crate::rules::Statuses;
 use crate::selector::{Selector, StageIndex};
 use crate::stat_cache::StatCache;
 use crate::template::split_path;
@@ -47,8 +49,7 @@ struct KeyInput<'a> {
     splits: &'a BTreeMap<String, String>,
     env: &'a BTreeMap<String, String>,
     outs: &'a BTreeMap<String, String>,
-    /// The digest of the frozen preregistration governing the stage: `None` until the ledger
-    /// (issue 4) freezes documents.
+    /// The digest of the frozen preregistration governing a confirmatory run.
     prereg_digest: Option<&'a str>,
 }
 
@@ -114,6 +115,9 @@ pub struct Executor<'a> {
     lock_identity: Option<(u64, u64, std::time::SystemTime)>,
     stat: StatCache,
     producer: HashMap<String, usize>,
+    pub ledger: Ledger,
+    /// Effective statuses, from the campaign and the ledger.
+    pub statuses: Statuses,
     /// The plan digest, when a whole-campaign verdict "up to date" may be snapshotted
     /// ([`crate::fresh`]).
     pub snapshot_plan: Option<String>,
@@ -125,6 +129,7 @@ pub struct State {
     identity: Option<(u64, u64, std::time::SystemTime)>,
     lock: Result<Lock, crate::lockfile::LockError>,
     stat: StatCache,
+    ledger: Result<Ledger, crate::ledger::LedgerError>,
 }
 
 impl State {
@@ -137,6 +142,7 @@ impl State {
                 identity,
                 lock,
                 stat: stat.join().unwrap_or_default(),
+                ledger: Ledger::load(root),
             }
         })
     }
@@ -172,6 +178,8 @@ impl<'a> Executor<'a> {
             }
         }
         let lock = state.lock.map_err(|e| Problem(e.to_string()))?;
+        let ledger = state.ledger.map_err(|e| Problem(e.to_string()))?;
+        let statuses = crate::rules::effective(campaign, &ledger);
         Ok(Executor {
             root,
             campaign,
@@ -181,6 +189,8 @@ impl<'a> Executor<'a> {
             lock_identity: state.identity,
             stat: state.stat,
             producer,
+            ledger,
+            statuses,
             snapshot_plan: None,
         })
     }
@@ -240,6 +250,15 @@ impl<'a> Executor<'a> {
             .copied()
             .filter(|i| chosen.contains(i))
             .collect())
+    }
+
+    /// The ledger digest of the frozen preregistration of a confirmatory run.
+    fn prereg_digest(&self, stage: &Stage) -> Option<String> {
+        if stage.status != Some(crate::manifest::DeclaredStatus::Confirmatory) {
+            return None;
+        }
+        let p = stage.prereg.as_deref()?;
+        self.ledger.frozen(p).map(|e| e.digest.clone())
     }
 
     /// Starts witnessing what a whole-campaign verdict rests on, if it may be snapshotted.
@@ -307,6 +326,7 @@ impl<'a> Executor<'a> {
             })
             .collect();
         let null = serde_json::Value::Null;
+        let prereg_digest = self.prereg_digest(stage);
         let key_input = KeyInput {
             format: crate::lockfile::FORMAT_VERSION,
             cmd: stage.cmd.as_deref().unwrap_or(""),
@@ -315,7 +335,7 @@ impl<'a> Executor<'a> {
             splits: &splits,
             env,
             outs: &stage.outs,
-            prereg_digest: None,
+            prereg_digest: prereg_digest.as_deref(),
         };
         // The key struct is streamed into the hasher: the same bytes as its JSON, unbuffered.
         let mut hasher = blake3::Hasher::new();
@@ -597,37 +617,7 @@ struct RunFacts {
 }
 
 fn run_facts(root: &Path, config: &RootConfig) -> RunFacts {
-    let git = (|| {
-        let out = Command::new("git")
-            .arg("-C")
-            .arg(root)
-            .args(["rev-parse", "HEAD"])
-            .stderr(Stdio::null())
-            .output()
-            .ok()?;
-        if !out.status.success() {
-            return None;
-        }
-        let commit = String::from_utf8_lossy(&out.stdout).trim().to_owned();
-        // dossier's own files do not make the tree dirty.
-        let status = Command::new("git")
-            .arg("-C")
-            .arg(root)
-            .args(["status", "--porcelain", "--untracked-files=no", "--", "."])
-            .args([
-                ":(exclude)dossier.lock",
-                ":(exclude)dossier.ledger",
-                ":(exclude)records",
-                ":(exclude).dossier",
-            ])
-            .stderr(Stdio::null())
-            .output()
-            .ok()?;
-        Some(Git {
-            commit,
-            dirty: !status.stdout.is_empty(),
-        })
-    })();
+    let git = crate::git::Git::head(&crate::git::SystemGit::new(root));
     let tools = config
         .tools
         .iter()
@@ -755,6 +745,18 @@ impl Executor<'_> {
         let (runs, others): (Vec<usize>, Vec<usize>) = targets
             .into_iter()
             .partition(|&i| stages[i].kind == StageKind::Run);
+        let mut refused = crate::rules::preflight(self.campaign, &self.ledger, &runs);
+        refused.extend(crate::rules::table_refusals(
+            self.campaign,
+            &self.statuses,
+            &others,
+        ));
+        if !refused.is_empty() {
+            return Err(Problem(format!(
+                "{}\nerror: nothing was run",
+                refused.join("\nerror: ")
+            )));
+        }
         let progress = Progress::new(runs.len(), opts.quiet);
         let mut summary = Summary {
             not_built: others.len(),
@@ -1071,6 +1073,8 @@ impl Executor<'_> {
         let start_text = rfc3339(start);
         let key = inputs.key.clone();
         let clock = Arc::clone(&self.clock);
+        let status = self.statuses.stages[s];
+        let prereg_digest = self.prereg_digest(&stage);
         std::thread::spawn(move || {
             let log_rel = log_path(&stage.id);
             let (outcome, exit_code, message, products, stat) =
@@ -1088,9 +1092,9 @@ impl Executor<'_> {
                 host: facts.host.clone(),
                 dossier_version: env!("CARGO_PKG_VERSION").to_owned(),
                 git: facts.git.clone(),
-                status: stage.status,
+                status: Some(status),
                 prereg: stage.prereg.clone(),
-                prereg_digest: None,
+                prereg_digest,
                 materials,
                 products: products.clone(),
                 byproducts: Byproducts {

@@ -75,6 +75,17 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for Decls<T> {
     }
 }
 
+impl<T: Serialize> Serialize for Decls<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            map.serialize_entry(&k.value, v)?;
+        }
+        map.end()
+    }
+}
+
 impl<T: JsonSchema> JsonSchema for Decls<T> {
     fn schema_name() -> Cow<'static, str> {
         format!("Decls_{}", T::schema_name()).into()
@@ -371,7 +382,7 @@ pub struct SampleDecl {
     pub seed: Sp<u64>,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PreregDecl {
     pub title: Sp<String>,
@@ -387,7 +398,7 @@ pub struct PreregDecl {
     pub predictions: Decls<Sp<PredictionDecl>>,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PredictionDecl {
     /// The prediction, verbatim.
@@ -396,7 +407,7 @@ pub struct PredictionDecl {
     pub rule: Option<Sp<String>>,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AmendmentDecl {
     /// The preregistration it amends.
@@ -412,7 +423,7 @@ pub struct AmendmentDecl {
 }
 
 /// An amendment's word on a prediction: `{status: not_applicable, reason}` or a replacement.
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AmendedPrediction {
     pub status: Option<Sp<AmendedPredictionStatus>>,
@@ -421,13 +432,13 @@ pub struct AmendedPrediction {
     pub rule: Option<Sp<String>>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, JsonSchema)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum AmendedPredictionStatus {
     NotApplicable,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct InvalidationDecl {
     pub date: Sp<String>,
@@ -436,7 +447,7 @@ pub struct InvalidationDecl {
     pub runs: Vec<Sp<String>>,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ArtifactDecl {
     pub path: Sp<String>,
@@ -446,7 +457,7 @@ pub struct ArtifactDecl {
     pub blind_to: Option<Sp<String>>,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SealDecl {
     /// The secret file; it must not be tracked by git.

@@ -82,7 +82,8 @@ pub struct Ended {
     pub host: String,
     pub dossier_version: String,
     pub git: Option<Git>,
-    pub status: Option<crate::manifest::DeclaredStatus>,
+    /// The effective status (SPEC §4.2) when it ran.
+    pub status: Option<crate::manifest::Status>,
     pub prereg: Option<String>,
     pub prereg_digest: Option<String>,
     pub materials: BTreeMap<String, Material>,

@@ -85,6 +85,14 @@ impl<T> Sp<T> {
     }
 }
 
+/// A spanned value serializes as the bare value: spans are where a value was written, never
+/// part of what it is (canonical declarations are compared across edits).
+impl<T: serde::Serialize> serde::Serialize for Sp<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.value.serialize(s)
+    }
+}
+
 impl<T> std::ops::Deref for Sp<T> {
     type Target = T;
     fn deref(&self) -> &T {

@@ -3,6 +3,7 @@
 //! touch).
 
 use super::*;
+use crate::manifest::{ArtifactDecl, SealDecl};
 
 impl Validator<'_> {
     pub(super) fn check_preregs(&mut self, preregs: &[Entry<'_, PreregDecl>]) {
@@ -187,4 +188,82 @@ impl Validator<'_> {
             }
         }
     }
+}
+
+/// The decisions of the campaign, resolved (selectors that match nothing were reported by
+/// [`Validator::check_amendments`] and select nothing here).
+pub(super) fn decisions(
+    preregs: &[Entry<'_, PreregDecl>],
+    amendments: &[Entry<'_, AmendmentDecl>],
+    invalidations: &[Entry<'_, InvalidationDecl>],
+    artifacts: &[Entry<'_, ArtifactDecl>],
+    sealed: &[Entry<'_, SealDecl>],
+    stages: &[Stage],
+) -> crate::campaign::Decisions {
+    use crate::campaign::Decision;
+    let mut run_index = StageIndex::default();
+    let mut run_stage = Vec::new();
+    for (i, s) in stages.iter().enumerate() {
+        if s.kind == StageKind::Run {
+            run_index.push(&s.decl, s.vars.clone());
+            run_stage.push(i);
+        }
+    }
+    let select = |sels: &[Sp<String>]| -> Vec<usize> {
+        let mut hits: BTreeSet<usize> = BTreeSet::new();
+        for sel in sels {
+            if let Ok(parsed) = Selector::parse(&sel.value)
+                && let Ok(found) = run_index.select(&parsed)
+            {
+                hits.extend(found.into_iter().map(|i| run_stage[i]));
+            }
+        }
+        hits.into_iter().collect()
+    };
+    fn base<T: serde::Serialize>(e: &Entry<'_, T>, files: Vec<String>) -> Decision {
+        Decision {
+            file: e.file,
+            loc: e.id.loc,
+            declaration: serde_json::to_value(&e.decl.value).unwrap_or(serde_json::Value::Null),
+            files,
+            prereg: None,
+            selects: Vec::new(),
+            status: None,
+            blind_to: None,
+        }
+    }
+    let mut out = crate::campaign::Decisions::default();
+    for e in preregs {
+        let d = &e.decl.value;
+        let mut files = vec![d.text.value.clone()];
+        files.extend(d.files.iter().map(|f| f.value.clone()));
+        out.preregs.insert(e.id.value.clone(), base(e, files));
+    }
+    for e in amendments {
+        let d = &e.decl.value;
+        let mut decision = base(e, d.text.iter().map(|t| t.value.clone()).collect());
+        decision.prereg = Some(d.amends.value.clone());
+        decision.selects = select(&d.affects);
+        out.amendments.insert(e.id.value.clone(), decision);
+    }
+    for e in invalidations {
+        let mut decision = base(e, Vec::new());
+        decision.selects = select(&e.decl.value.runs);
+        out.invalidations.insert(e.id.value.clone(), decision);
+    }
+    for e in artifacts {
+        let d = &e.decl.value;
+        let mut decision = base(e, vec![d.path.value.clone()]);
+        decision.prereg = d.prereg.as_ref().map(|p| p.value.clone());
+        decision.status = Some(d.status.value);
+        decision.blind_to = d.blind_to.as_ref().map(|b| b.value.clone());
+        out.artifacts.insert(e.id.value.clone(), decision);
+    }
+    for e in sealed {
+        out.seals.insert(
+            e.id.value.clone(),
+            base(e, vec![e.decl.value.path.value.clone()]),
+        );
+    }
+    out
 }

@@ -227,6 +227,14 @@ impl<'a> Validator<'a> {
         self.check_amendments(&amendments, &invalidations, &prereg_ids, &stages);
 
         self.check_outputs(&stages);
+        campaign.decisions = decisions::decisions(
+            &preregs,
+            &amendments,
+            &invalidations,
+            &artifacts,
+            &sealed,
+            &stages,
+        );
         campaign.stages = stages;
         if let Some(plan) = planner::plan(&campaign.stages, &mut self.diags) {
             campaign.edges = plan.edges;
@@ -570,6 +578,7 @@ fn new_stage(
         detail: None,
         params: None,
         fields: BTreeMap::new(),
+        blind_to: None,
     }
 }
 

@@ -45,6 +45,7 @@ impl Validator<'_> {
                     d.prereg.as_ref().map(|p| p.value.clone()),
                 );
                 stage.params = params.clone();
+                stage.blind_to = d.blind_to.as_ref().map(|b| b.value.clone());
                 stages.push(stage);
             }
             ranges.push(Some(start..stages.len()));

@@ -87,6 +87,15 @@ impl Validator<'_> {
                 let mut s = new_stage(e.id, &vars, StageKind::Table, e.file, None, None);
                 s.detail = Some(t.clone());
                 s.after = reads.clone();
+                if let Some(r) = &d.require {
+                    s.fields
+                        .insert("require".to_owned(), serde_json::json!(r.value));
+                }
+                if !d.allow.is_empty() {
+                    let allow: Vec<_> = d.allow.iter().map(|a| a.value).collect();
+                    s.fields
+                        .insert("allow".to_owned(), serde_json::json!(allow));
+                }
                 let ctx = context(&s.vars, None, None, None);
                 templates.take_log();
                 match out_t.render(&ctx) {

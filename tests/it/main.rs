@@ -6,6 +6,7 @@ mod harness;
 mod cli;
 mod fresh;
 mod fuzz_loader;
+mod ledger;
 mod plan_cache;
 mod run;
 mod schema;

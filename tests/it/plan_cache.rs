@@ -9,6 +9,8 @@ fn project() -> Project {
     let p = Project::with_manifest(MANIFEST)
         .file("ids.txt", "1\n2\n")
         .file("prereg.md", "plan\n");
+    let out = p.run(&["freeze", "p", "--yes"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
     let out = p.run(&["run"]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(p.join(".dossier/plan.msgpack").is_file());

@@ -1,0 +1,213 @@
+//! Predictions (SPEC §4.4): the frozen rules of a preregistration, evaluated over audit results.
+//!
+//! A prediction's text and rule are those frozen with its preregistration (never the manifest's
+//! current ones, which R2 keeps equal anyway); a frozen amendment may declare it
+//! `not_applicable` (with its reason) or replace its text and rule. The outcome is `confirmed`
+//! (the rule is true), `refuted` (false), `not_evaluated` (no rule, the preregistration is not
+//! frozen, or an audit it reads has no result yet) or `not_applicable`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::campaign::Campaign;
+use crate::ledger::Ledger;
+
+/// Where the result of audit `id` is written (the audit executor writes it; tables, predictions
+/// and `dossier show` read it).
+pub fn audit_result_path(id: &str) -> String {
+    let file = crate::record::path(Path::new(""), id);
+    let name = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    format!("results/audits/{name}.json")
+}
+
+/// The results of every audit that has one.
+pub fn audit_results(root: &Path, c: &Campaign) -> BTreeMap<String, serde_json::Value> {
+    c.stages
+        .iter()
+        .filter(|s| s.kind == crate::campaign::StageKind::Audit)
+        .filter_map(|s| {
+            let bytes = std::fs::read(root.join(audit_result_path(&s.id))).ok()?;
+            let v = serde_json::from_slice(&bytes).ok()?;
+            Some((s.id.clone(), v))
+        })
+        .collect()
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Confirmed,
+    Refuted,
+    NotEvaluated,
+    NotApplicable,
+}
+
+/// One prediction and its outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct Prediction {
+    pub id: String,
+    pub prereg: String,
+    pub text: String,
+    pub rule: Option<String>,
+    pub outcome: Outcome,
+    /// Why it is `not_evaluated` or `not_applicable`.
+    pub reason: Option<String>,
+    /// The amendment that changed it.
+    pub amended_by: Option<String>,
+}
+
+/// Every prediction of every preregistration, in declaration order of preregistrations.
+pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Prediction> {
+    let audits = audit_results(root, c);
+    let mut out = Vec::new();
+    for (pid, p) in &c.decisions.preregs {
+        let frozen = ledger.frozen(pid);
+        let decl = frozen
+            .and_then(|e| e.body.get("declaration"))
+            .unwrap_or(&p.declaration);
+        let Some(serde_json::Value::Object(preds)) = decl.get("predictions") else {
+            continue;
+        };
+        for (id, pred) in preds {
+            let mut text = pred
+                .get("text")
+                .and_then(|t| t.as_str())
+                .unwrap_or("")
+                .to_owned();
+            let mut rule = pred.get("rule").and_then(|r| r.as_str()).map(str::to_owned);
+            let mut amended_by = None;
+            let mut not_applicable = None;
+            for (aid, a) in &c.decisions.amendments {
+                if a.prereg.as_deref() != Some(pid.as_str()) {
+                    continue;
+                }
+                let Some(entry) = ledger.frozen(aid) else {
+                    continue;
+                };
+                let Some(change) = entry
+                    .body
+                    .get("declaration")
+                    .and_then(|d| d.get("predictions"))
+                    .and_then(|ps| ps.get(id))
+                else {
+                    continue;
+                };
+                amended_by = Some(aid.clone());
+                if change.get("status").and_then(|s| s.as_str()) == Some("not_applicable") {
+                    not_applicable = Some(
+                        change
+                            .get("reason")
+                            .and_then(|r| r.as_str())
+                            .unwrap_or("")
+                            .to_owned(),
+                    );
+                } else {
+                    if let Some(t) = change.get("text").and_then(|t| t.as_str()) {
+                        text = t.to_owned();
+                    }
+                    rule = change
+                        .get("rule")
+                        .and_then(|r| r.as_str())
+                        .map(str::to_owned);
+                }
+            }
+            let (outcome, reason) = if let Some(why) = not_applicable {
+                (Outcome::NotApplicable, Some(why))
+            } else if frozen.is_none() {
+                (
+                    Outcome::NotEvaluated,
+                    Some(format!("`{pid}` is not frozen")),
+                )
+            } else {
+                match &rule {
+                    None => (Outcome::NotEvaluated, Some("no machine rule".to_owned())),
+                    Some(r) => judge(r, &audits),
+                }
+            };
+            out.push(Prediction {
+                id: id.clone(),
+                prereg: pid.clone(),
+                text,
+                rule,
+                outcome,
+                reason,
+                amended_by,
+            });
+        }
+    }
+    out
+}
+
+/// Evaluates `rule` over `audits`: true confirms, false refutes, a missing input (or a rule
+/// that does not evaluate) leaves it not evaluated.
+fn judge(rule: &str, audits: &BTreeMap<String, serde_json::Value>) -> (Outcome, Option<String>) {
+    let mut env = minijinja::Environment::new();
+    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+    let expr = match env.compile_expression(rule) {
+        Ok(e) => e,
+        Err(e) => {
+            return (
+                Outcome::NotEvaluated,
+                Some(format!("rule does not parse: {e}")),
+            );
+        }
+    };
+    for name in crate::validator::audit_refs(rule) {
+        if !audits.contains_key(name) {
+            return (
+                Outcome::NotEvaluated,
+                Some(format!("audit `{name}` has no result yet")),
+            );
+        }
+    }
+    let ctx =
+        minijinja::context! { audits => minijinja::Value::from(minijinja::value::Serde(audits)) };
+    match expr.eval(ctx) {
+        Ok(v) if v.is_true() => (Outcome::Confirmed, None),
+        Ok(_) => (Outcome::Refuted, None),
+        Err(e) => (
+            Outcome::NotEvaluated,
+            Some(format!("rule does not evaluate: {e}")),
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn audits() -> BTreeMap<String, serde_json::Value> {
+        BTreeMap::from([(
+            "gate".to_owned(),
+            serde_json::json!({"p": 0.018, "gap": 12.5}),
+        )])
+    }
+
+    #[test]
+    fn a_true_rule_confirms_and_a_false_one_refutes() {
+        let a = audits();
+        assert_eq!(
+            judge(
+                r#"audits["gate"].p < 0.05 and audits["gate"].gap >= 10"#,
+                &a
+            )
+            .0,
+            Outcome::Confirmed
+        );
+        assert_eq!(judge(r#"audits["gate"].p < 0.01"#, &a).0, Outcome::Refuted);
+    }
+
+    #[test]
+    fn a_missing_input_is_not_evaluated() {
+        let (o, why) = judge(r#"audits["other"].p < 0.05"#, &audits());
+        assert_eq!(o, Outcome::NotEvaluated);
+        assert_eq!(why.as_deref(), Some("audit `other` has no result yet"));
+        let (o, _) = judge(r#"audits["gate"].missing_field < 0.05"#, &audits());
+        assert_eq!(o, Outcome::NotEvaluated);
+    }
+}
