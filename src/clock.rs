@@ -1,5 +1,5 @@
 //! The clock, behind a trait so that rules about time can be tested with a fake. Only the
-//! recorder (execution records) and, later, the ledger read it.
+//! recorder (execution records) and the ledger read it.
 
 use std::time::SystemTime;
 
@@ -14,6 +14,31 @@ pub struct SystemClock;
 impl Clock for SystemClock {
     fn now(&self) -> SystemTime {
         SystemTime::now()
+    }
+}
+
+/// A clock that says what it is told (tests of the rules about time).
+#[derive(Debug)]
+pub struct FakeClock(std::sync::Mutex<SystemTime>);
+
+impl FakeClock {
+    /// A clock at `secs` seconds after the epoch.
+    pub fn at(secs: u64) -> FakeClock {
+        FakeClock(std::sync::Mutex::new(
+            SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(secs),
+        ))
+    }
+
+    pub fn set(&self, secs: u64) {
+        if let Ok(mut t) = self.0.lock() {
+            *t = SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(secs);
+        }
+    }
+}
+
+impl Clock for FakeClock {
+    fn now(&self) -> SystemTime {
+        self.0.lock().map_or(SystemTime::UNIX_EPOCH, |t| *t)
     }
 }
 

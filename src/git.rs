@@ -81,3 +81,19 @@ impl Git for NoGit {
         false
     }
 }
+
+/// A repository that says what it is told (tests).
+#[derive(Debug, Clone, Default)]
+pub struct FakeGit {
+    pub head: Option<Head>,
+    pub tracked: Vec<String>,
+}
+
+impl Git for FakeGit {
+    fn head(&self) -> Option<Head> {
+        self.head.clone()
+    }
+    fn tracks(&self, path: &str) -> bool {
+        self.tracked.iter().any(|t| t == path)
+    }
+}

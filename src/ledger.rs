@@ -342,28 +342,7 @@ impl Ledger {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::Mutex;
-    use std::time::Duration;
-
-    /// A clock that says what it is told.
-    struct FakeClock(Mutex<SystemTime>);
-
-    impl FakeClock {
-        fn at(secs: u64) -> FakeClock {
-            FakeClock(Mutex::new(
-                SystemTime::UNIX_EPOCH + Duration::from_secs(secs),
-            ))
-        }
-        fn set(&self, secs: u64) {
-            *self.0.lock().unwrap() = SystemTime::UNIX_EPOCH + Duration::from_secs(secs);
-        }
-    }
-
-    impl Clock for FakeClock {
-        fn now(&self) -> SystemTime {
-            *self.0.lock().unwrap()
-        }
-    }
+    use crate::clock::FakeClock;
 
     fn freeze(ledger: &mut Ledger, root: &Path, clock: &FakeClock, id: &str) -> Entry {
         let decl = serde_json::json!({"title": id});

@@ -512,7 +512,15 @@ pub fn audit(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Finding> {
         if let Some(seal) = &s.blind_to
             && let Some(reveal) = ledger.find(Kind::Unseal, seal).and_then(|e| e.at_time())
         {
-            for x in &runs {
+            // The first result of each key counts; a later one with the same key reproduces it.
+            let mut results: BTreeMap<&str, &Execution> = BTreeMap::new();
+            for x in runs
+                .iter()
+                .filter(|x| x.outcome == Some(Outcome::Succeeded))
+            {
+                results.entry(x.key.as_str()).or_insert(x);
+            }
+            for x in results.values() {
                 let late = x.end.as_deref().and_then(time).is_none_or(|e| e > reveal);
                 if late {
                     find(
@@ -603,5 +611,343 @@ fn declared_count(v: &serde_json::Value) -> Option<usize> {
             .and_then(|n| n.as_u64())
             .map(|n| n as usize),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every rule judged over a history written with a fake clock and a fake git.
+    use super::*;
+    use crate::clock::{FakeClock, rfc3339};
+    use crate::decide::{Context, Refusal};
+    use crate::git::{FakeGit, NoGit};
+    use crate::record::{Byproducts, Ended, Started};
+    use std::time::{Duration, SystemTime};
+
+    const T0: u64 = 1_800_000_000;
+
+    const MANIFEST: &str = r#"preregistrations:
+  plan:
+    title: T
+    text: plan.md
+    plan: {train: {seeds: 2}}
+amendments:
+  fix:
+    amends: plan
+    date: "2027-01-01"
+    reason: r
+    affects: ["train@seed=2"]
+artifacts:
+  trials:
+    path: trials.csv
+    status: confirmatory
+    prereg: plan
+    blind_to: key
+sealed:
+  key:
+    path: key.json
+runs:
+  train:
+    matrix: {seed: [1, 2]}
+    cmd: "true"
+    status: confirmatory
+    prereg: plan
+  score:
+    cmd: "true"
+    status: exploratory
+    blind_to: key
+"#;
+
+    fn project() -> (tempfile::TempDir, Campaign) {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path();
+        std::fs::write(
+            root.join("dossier.yaml"),
+            "dossier: 1\nproject: t\nversion: \"1\"\ninclude: [m.yaml]\n",
+        )
+        .unwrap();
+        std::fs::write(root.join("m.yaml"), MANIFEST).unwrap();
+        std::fs::write(root.join("plan.md"), "plan\n").unwrap();
+        std::fs::write(root.join("trials.csv"), "1\n").unwrap();
+        std::fs::write(root.join("key.json"), "{}\n").unwrap();
+        let loaded = crate::loader::load(root);
+        assert!(loaded.diagnostics.is_empty(), "{:?}", loaded.diagnostics);
+        let (c, diags) =
+            crate::validator::validate(loaded.project.as_ref().unwrap(), &loaded.sources);
+        assert!(diags.is_empty(), "{diags:?}");
+        (dir, c.unwrap())
+    }
+
+    fn t(secs: u64) -> String {
+        rfc3339(SystemTime::UNIX_EPOCH + Duration::from_secs(secs))
+    }
+
+    /// An execution of `stage` from `start` to `end` (seconds after T0); `None`: killed.
+    fn executed(root: &Path, stage: &str, key: &str, start: u64, end: Option<u64>) {
+        let execution = format!("{stage}-{start}");
+        crate::record::append(
+            root,
+            stage,
+            &Line::Started(Started {
+                version: 1,
+                execution: execution.clone(),
+                stage: stage.to_owned(),
+                key: key.to_owned(),
+                command: "true".to_owned(),
+                start: t(T0 + start),
+                host: "h".to_owned(),
+            }),
+        )
+        .unwrap();
+        let Some(end) = end else { return };
+        crate::record::append(
+            root,
+            stage,
+            &Line::Ended(Box::new(Ended {
+                version: 1,
+                execution,
+                stage: stage.to_owned(),
+                key: key.to_owned(),
+                command: "true".to_owned(),
+                start: t(T0 + start),
+                end: t(T0 + end),
+                outcome: Outcome::Succeeded,
+                exit_code: Some(0),
+                host: "h".to_owned(),
+                dossier_version: "0".to_owned(),
+                git: None,
+                status: None,
+                prereg: None,
+                prereg_digest: None,
+                materials: BTreeMap::new(),
+                products: BTreeMap::new(),
+                byproducts: Byproducts {
+                    log: String::new(),
+                    message: None,
+                },
+                env: BTreeMap::new(),
+                tools: BTreeMap::new(),
+            })),
+        )
+        .unwrap();
+    }
+
+    fn cx<'a>(
+        root: &'a Path,
+        c: &'a Campaign,
+        clock: &'a FakeClock,
+        git: &'a dyn crate::git::Git,
+        say: &'a mut dyn FnMut(&str),
+    ) -> Context<'a> {
+        Context {
+            root,
+            campaign: c,
+            ledger: Ledger::load(root).unwrap(),
+            clock,
+            git,
+            say,
+        }
+    }
+
+    fn rules_of(findings: &[Finding]) -> Vec<(&str, &str)> {
+        findings
+            .iter()
+            .map(|f| (f.rule, f.subject.as_str()))
+            .collect()
+    }
+
+    #[test]
+    fn r1_a_first_execution_before_the_freeze_is_flagged_and_a_reproduction_is_not_first() {
+        let (dir, c) = project();
+        let root = dir.path();
+        let clock = FakeClock::at(T0 + 100);
+        let mut say = |_: &str| {};
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("plan", true)
+            .unwrap();
+        clock.set(T0 + 110);
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("fix", true)
+            .unwrap();
+        executed(root, "train@seed=1", "k1", 50, Some(60));
+        executed(root, "train@seed=2", "k2", 200, Some(210));
+        // The same key again later (a reproduction) changes nothing.
+        executed(root, "train@seed=2", "k2", 300, Some(310));
+        let ledger = Ledger::load(root).unwrap();
+        let findings = audit(root, &c, &ledger);
+        assert_eq!(rules_of(&findings), vec![("R1", "train@seed=1")]);
+        assert_eq!(
+            findings[0].message,
+            format!(
+                "confirmatory run `train@seed=1` executed at {}, before `plan` was frozen",
+                t(T0 + 50)
+            )
+        );
+    }
+
+    #[test]
+    fn r3_an_amendment_after_the_first_start_is_refused_and_flagged() {
+        let (dir, c) = project();
+        let root = dir.path();
+        let clock = FakeClock::at(T0);
+        let mut say = |_: &str| {};
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("plan", true)
+            .unwrap();
+        executed(root, "train@seed=2", "k", 10, None);
+        clock.set(T0 + 20);
+        let err = cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("fix", true)
+            .unwrap_err();
+        assert_eq!(
+            err,
+            Refusal::Problem(format!(
+                "amendment `fix` comes too late: `train@seed=2` first started at {} (R3)\n  = hint: an amendment must be frozen before the first execution of any run it affects; declare new runs, or an invalidation",
+                t(T0 + 10)
+            ))
+        );
+        // A history forged past the refusal is still caught.
+        let mut ledger = Ledger::load(root).unwrap();
+        let (_, d) = c.decisions.freezable("fix").unwrap();
+        let digest =
+            crate::ledger::decision_digest(Kind::Amend, "fix", &d.declaration, &BTreeMap::new());
+        ledger
+            .append(
+                root,
+                &clock,
+                &NoGit,
+                Kind::Amend,
+                "fix",
+                digest,
+                BTreeMap::from([
+                    ("declaration".to_owned(), d.declaration.clone()),
+                    ("files".to_owned(), serde_json::json!({})),
+                ]),
+            )
+            .unwrap();
+        let findings = audit(root, &c, &ledger);
+        assert!(
+            rules_of(&findings).contains(&("R3", "train@seed=2")),
+            "{findings:?}"
+        );
+        assert!(
+            rules_of(&findings).contains(&("R7", "train@seed=2")),
+            "killed: {findings:?}"
+        );
+    }
+
+    #[test]
+    fn r5_a_confirmatory_artifact_needs_its_prereg_frozen_first() {
+        let (dir, c) = project();
+        let root = dir.path();
+        let clock = FakeClock::at(T0);
+        let mut say = |_: &str| {};
+        let err = cx(root, &c, &clock, &NoGit, &mut say)
+            .record("trials")
+            .unwrap_err();
+        assert!(matches!(err, Refusal::Problem(m) if m.contains("(R5)")));
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("plan", true)
+            .unwrap();
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .record("trials")
+            .unwrap();
+        let ledger = Ledger::load(root).unwrap();
+        assert!(
+            !rules_of(&audit(root, &c, &ledger))
+                .iter()
+                .any(|(r, _)| *r == "R5")
+        );
+    }
+
+    #[test]
+    fn r6_unseal_waits_for_blind_work_and_a_late_end_is_flagged() {
+        let (dir, c) = project();
+        let root = dir.path();
+        let clock = FakeClock::at(T0);
+        let mut say = |_: &str| {};
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("plan", true)
+            .unwrap();
+        // A tracked file cannot be sealed: it is not secret.
+        let tracked = FakeGit {
+            head: None,
+            tracked: vec!["key.json".to_owned()],
+        };
+        let err = cx(root, &c, &clock, &tracked, &mut say)
+            .seal("key")
+            .unwrap_err();
+        assert!(
+            matches!(&err, Refusal::Problem(m) if m.starts_with("`key.json` is tracked by git")),
+            "{err:?}"
+        );
+        cx(root, &c, &clock, &NoGit, &mut say).seal("key").unwrap();
+        executed(root, "score", "k", 10, None);
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .record("trials")
+            .unwrap();
+        let err = cx(root, &c, &clock, &NoGit, &mut say)
+            .unseal("key")
+            .unwrap_err();
+        assert_eq!(
+            err,
+            Refusal::Problem(
+                "cannot unseal `key`: what is blind to it has not finished: run `score` (running, or killed) (R6)".to_owned()
+            )
+        );
+        executed(root, "score", "k", 20, Some(30));
+        clock.set(T0 + 40);
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .unseal("key")
+            .unwrap();
+        let ledger = Ledger::load(root).unwrap();
+        assert!(!rules_of(&audit(root, &c, &ledger)).contains(&("R6", "score")));
+        // An execution ending after the reveal is not blind.
+        executed(root, "score", "k2", 50, Some(60));
+        let findings = audit(root, &c, &ledger);
+        assert!(
+            rules_of(&findings).contains(&("R6", "score")),
+            "{findings:?}"
+        );
+    }
+
+    #[test]
+    fn r7_the_file_drawer_and_the_planned_sample_size() {
+        let (dir, c) = project();
+        let root = dir.path();
+        let clock = FakeClock::at(T0);
+        let mut say = |_: &str| {};
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("plan", true)
+            .unwrap();
+        executed(root, "train@seed=1", "k", 10, Some(20));
+        let ledger = Ledger::load(root).unwrap();
+        let findings = audit(root, &c, &ledger);
+        assert_eq!(rules_of(&findings), vec![("R7", "train")]);
+        assert_eq!(
+            findings[0].message,
+            "`plan` plans 2 executions of `train`; 1 succeeded"
+        );
+    }
+
+    #[test]
+    fn statuses_are_the_weakest_of_own_and_inputs() {
+        let (dir, c) = project();
+        let root = dir.path();
+        let none = effective(&c, &Ledger::load(root).unwrap());
+        let id = |s: &str| c.stages.iter().position(|x| x.id == s).unwrap();
+        assert_eq!(none.stages[id("train@seed=2")], Status::Confirmatory);
+        let clock = FakeClock::at(T0);
+        let mut say = |_: &str| {};
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("plan", true)
+            .unwrap();
+        cx(root, &c, &clock, &NoGit, &mut say)
+            .freeze("fix", true)
+            .unwrap();
+        let after = effective(&c, &Ledger::load(root).unwrap());
+        assert_eq!(after.stages[id("train@seed=2")], Status::Amended);
+        assert_eq!(after.stages[id("train@seed=1")], Status::Confirmatory);
+        assert_eq!(after.stages[id("score")], Status::Exploratory);
     }
 }
