@@ -10,7 +10,7 @@
 #   - first-run overhead per stage beyond the command itself: (dossier first run - ninja first
 #     run) / N, both with -j 2 (ninja's own overhead is well under a millisecond per edge);
 #   - hashing a 1 GiB file: `dossier` (via a one-stage project whose dependency is the file,
-#     status with an empty stat cache) against `b3sum`.
+#     status with an empty stat cache and no freshness snapshot) against `b3sum`.
 # ninja (Debian `ninja-build`), hyperfine, b3sum and dvc (`pip install dvc`) are used when
 # present; a missing one is skipped with a message.
 set -euo pipefail
@@ -112,7 +112,7 @@ sync  # let writeback of the new file finish before anything is timed
 printf 'dossier: 1\nproject: bench\nversion: "1"\ninclude: [manifests/*.yaml]\n' > "$h/dossier.yaml"
 printf 'runs:\n  use:\n    cmd: "true"\n    deps: [big.bin]\n    status: exploratory\n' > "$h/manifests/m.yaml"
 "$bin" -C "$h" status >/dev/null 2>&1
-hyperfine -N --warmup 2 --runs 10 --prepare "rm -f $h/.dossier/stat-cache.msgpack" \
+hyperfine -N --warmup 2 --runs 10 --prepare "rm -f $h/.dossier/stat-cache.msgpack $h/.dossier/fresh.msgpack" \
   --export-json "$work/dhash.json" "$bin -C $h status" >/dev/null
 dh=$(mean "$work/dhash.json")
 echo "dossier (status, cold stat cache): $(ms "$dh")"

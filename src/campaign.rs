@@ -157,3 +157,14 @@ impl FileState {
         }
     }
 }
+
+/// Where the result of audit `id` is written (by the auditor; tables, predictions and
+/// `dossier show` read it). Long ids are shortened as record files are.
+pub fn audit_result_path(id: &str) -> String {
+    let file = crate::record::path(std::path::Path::new(""), id);
+    let name = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    format!("results/audits/{name}.json")
+}

@@ -14,16 +14,7 @@ use serde::Serialize;
 use crate::campaign::Campaign;
 use crate::ledger::Ledger;
 
-/// Where the result of audit `id` is written (the audit executor writes it; tables, predictions
-/// and `dossier show` read it).
-pub fn audit_result_path(id: &str) -> String {
-    let file = crate::record::path(Path::new(""), id);
-    let name = file
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    format!("results/audits/{name}.json")
-}
+pub use crate::campaign::audit_result_path;
 
 /// The results of every audit that has one.
 pub fn audit_results(root: &Path, c: &Campaign) -> BTreeMap<String, serde_json::Value> {

@@ -221,6 +221,7 @@ impl<'a> Validator<'a> {
         let audit_range = self.expand_audits(&audits, &mut stages);
         self.resolve_audits(&audits, &audit_range, &templates, &mut stages);
         self.expand_tables(&tables, &templates, &mut stages);
+        internal_stages(&mut stages);
 
         self.check_prediction_rules(&preregs, &stages);
 
@@ -900,5 +901,50 @@ mod tests {
     fn words() {
         assert_eq!(find_word("{{ seeds }} {{ seed }}", "seed"), Some(15));
         assert_eq!(find_word("abc", "x"), None);
+    }
+}
+
+/// Audits and tables are computed by dossier itself: each gets its command line (what records
+/// show and keys hash, with dossier's version, since the numbers are its code's), its
+/// parameters, its result outputs, and a dependency on every audit result it reads.
+fn internal_stages(stages: &mut [Stage]) {
+    let results: Vec<Option<String>> = stages
+        .iter()
+        .map(|s| (s.kind == StageKind::Audit).then(|| crate::campaign::audit_result_path(&s.id)))
+        .collect();
+    let version = env!("CARGO_PKG_VERSION");
+    for s in stages.iter_mut() {
+        match s.kind {
+            StageKind::Run => continue,
+            StageKind::Audit => {
+                let kind = s.detail.clone().unwrap_or_default();
+                s.cmd = Some(format!("dossier {version} audit {kind}"));
+                s.params = Some(serde_json::Value::Object(
+                    s.fields.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                ));
+                s.outs
+                    .insert("result".to_owned(), crate::campaign::audit_result_path(&s.id));
+            }
+            StageKind::Table => {
+                let template = s.detail.clone().unwrap_or_default();
+                s.cmd = Some(format!("dossier {version} table {template}"));
+                s.params = Some(serde_json::Value::Object(
+                    s.fields.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                ));
+                if let Some(tex) = s.outs.get("tex").cloned() {
+                    s.outs.insert("sidecar".to_owned(), format!("{tex}.json"));
+                    if let Some(loc) = s.out_locs.get("tex").copied() {
+                        s.out_locs.insert("sidecar".to_owned(), loc);
+                    }
+                }
+            }
+        }
+        let mut deps: BTreeSet<String> = s.deps.iter().cloned().collect();
+        for &j in &s.after {
+            if let Some(r) = &results[j] {
+                deps.insert(r.clone());
+            }
+        }
+        s.deps = deps.into_iter().collect();
     }
 }

@@ -87,6 +87,9 @@ impl Validator<'_> {
                 let mut s = new_stage(e.id, &vars, StageKind::Table, e.file, None, None);
                 s.detail = Some(t.clone());
                 s.after = reads.clone();
+                if let Some(c) = &d.context {
+                    s.fields.insert("context".to_owned(), c.value.clone());
+                }
                 if let Some(r) = &d.require {
                     s.fields
                         .insert("require".to_owned(), serde_json::json!(r.value));
