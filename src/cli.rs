@@ -383,7 +383,7 @@ fn run(args: Args) -> i32 {
             all,
         } => {
             let answer = |counts: crate::fresh::UpToDate| {
-                eprintln!("0 of {} runs stale", counts.runs);
+                eprintln!("0 of {} stages stale", counts.runs);
                 exit_code::OK
             };
             let fast = (selectors.is_empty() && !json && !all).then_some(Fast {
@@ -442,7 +442,7 @@ fn run(args: Args) -> i32 {
                         }
                     }
                     printer.out(&text);
-                    eprintln!("{stale} of {} runs stale", status.len());
+                    eprintln!("{stale} of {} stages stale", status.len());
                 }
                 Ok(exit_code::OK)
             })

@@ -29,6 +29,7 @@ use crate::hashing::{self, HashError};
 use crate::ledger::Ledger;
 use crate::lockfile::{Lock, LockEntry, LockedOut};
 use crate::manifest::RootConfig;
+use crate::manifest::Status;
 use crate::record::{self, Byproducts, Ended, Git, Line, Material, Outcome, Started};
 use crate::rules::Statuses;
 use crate::selector::{Selector, StageIndex};
@@ -51,6 +52,9 @@ struct KeyInput<'a> {
     outs: &'a BTreeMap<String, String>,
     /// The digest of the frozen preregistration governing a confirmatory run.
     prereg_digest: Option<&'a str>,
+    /// The effective status of an audit or table (a later invalidation recomputes it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    status: Option<&'a str>,
 }
 
 /// Why a stage must run.
@@ -208,12 +212,12 @@ impl<'a> Executor<'a> {
         Ok(())
     }
 
-    /// The stage numbers `selectors` name (all runs when empty), plus every run upstream.
+    /// The stage numbers `selectors` name (every stage when empty), plus everything upstream.
     pub fn targets(&self, selectors: &[String]) -> Result<Vec<usize>, Problem> {
         let stages = &self.campaign.stages;
         let mut chosen = BTreeSet::new();
         if selectors.is_empty() {
-            chosen.extend((0..stages.len()).filter(|&i| stages[i].kind == StageKind::Run));
+            chosen.extend(0..stages.len());
         } else {
             let mut index = StageIndex::default();
             for s in stages {
@@ -250,6 +254,11 @@ impl<'a> Executor<'a> {
             .copied()
             .filter(|i| chosen.contains(i))
             .collect())
+    }
+
+    /// The number of stage `id`.
+    fn index_of(&self, id: &str) -> Option<usize> {
+        self.campaign.stages.iter().position(|s| s.id == id)
     }
 
     /// The ledger digest of the frozen preregistration of a confirmatory run.
@@ -327,6 +336,10 @@ impl<'a> Executor<'a> {
             .collect();
         let null = serde_json::Value::Null;
         let prereg_digest = self.prereg_digest(stage);
+        let status = (stage.kind != StageKind::Run).then(|| {
+            let i = self.index_of(&stage.id);
+            crate::rules::status_str(i.map_or(Status::Exploratory, |i| self.statuses.stages[i]))
+        });
         let key_input = KeyInput {
             format: crate::lockfile::FORMAT_VERSION,
             cmd: stage.cmd.as_deref().unwrap_or(""),
@@ -336,6 +349,7 @@ impl<'a> Executor<'a> {
             env,
             outs: &stage.outs,
             prereg_digest: prereg_digest.as_deref(),
+            status,
         };
         // The key struct is streamed into the hasher: the same bytes as its JSON, unbuffered.
         let mut hasher = blake3::Hasher::new();
@@ -422,13 +436,14 @@ impl<'a> Executor<'a> {
         reasons
     }
 
-    /// Staleness of every target run, in order, propagating staleness downstream.
+    /// Staleness of every target stage this build computes, in order, propagating staleness
+    /// downstream.
     pub fn status(&mut self, selectors: &[String]) -> Result<Vec<(usize, Vec<Reason>)>, Problem> {
         let targets = self.targets(selectors)?;
         let verdict = self.begin_verdict(selectors);
         let not_built = targets
             .iter()
-            .filter(|&&i| self.campaign.stages[i].kind != StageKind::Run)
+            .filter(|&&i| !computable(&self.campaign.stages[i]))
             .count();
         let env = self.env_values();
         let mut stale: BTreeSet<usize> = BTreeSet::new();
@@ -436,7 +451,7 @@ impl<'a> Executor<'a> {
         let inputs_of = self.campaign.inputs_of();
         for i in targets {
             let stage = &self.campaign.stages[i];
-            if stage.kind != StageKind::Run {
+            if !computable(stage) {
                 continue;
             }
             let upstream: Vec<Reason> = inputs_of[i]
@@ -742,15 +757,14 @@ impl Executor<'_> {
     pub fn run(&mut self, opts: &RunOptions) -> Result<Summary, Problem> {
         let targets = self.targets(&opts.selectors)?;
         let stages = &self.campaign.stages;
-        let (runs, others): (Vec<usize>, Vec<usize>) = targets
-            .into_iter()
-            .partition(|&i| stages[i].kind == StageKind::Run);
-        let mut refused = crate::rules::preflight(self.campaign, &self.ledger, &runs);
+        let mut refused = crate::rules::preflight(self.campaign, &self.ledger, &targets);
         refused.extend(crate::rules::table_refusals(
             self.campaign,
             &self.statuses,
-            &others,
+            &targets,
         ));
+        let (runs, others): (Vec<usize>, Vec<usize>) =
+            targets.into_iter().partition(|&i| computable(&stages[i]));
         if !refused.is_empty() {
             return Err(Problem(format!(
                 "{}\nerror: nothing was run",
@@ -998,6 +1012,16 @@ impl Executor<'_> {
         let stage = self.campaign.stages[s].clone();
         let root = self.root.to_path_buf();
         let cmd = stage.cmd.clone().unwrap_or_default();
+        let work = match stage.kind {
+            StageKind::Run => Work::Shell(cmd.clone()),
+            StageKind::Audit => {
+                let job = crate::auditor::Job::new(self.campaign, &stage, self.statuses.stages[s]);
+                Work::Internal(Box::new(move |root: &Path| job.run(root)))
+            }
+            StageKind::Table => Work::Internal(Box::new(|_: &Path| {
+                Err("tables are not rendered by this build of dossier".to_owned())
+            })),
+        };
         let start = self.clock.now();
         let execution = blake3::hash(
             format!(
@@ -1078,7 +1102,7 @@ impl Executor<'_> {
         std::thread::spawn(move || {
             let log_rel = log_path(&stage.id);
             let (outcome, exit_code, message, products, stat) =
-                execute(&root, &stage, &cmd, &log_rel, silent);
+                execute(&root, &stage, work, &log_rel, silent);
             let ended = Ended {
                 version: record::FORMAT_VERSION,
                 execution,
@@ -1144,9 +1168,25 @@ type Execution = (
     StatCache,
 );
 
-/// Runs one command to completion, then hashes and caches its outputs.
-fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -> Execution {
-    let mut stat = StatCache::default();
+/// What a stage executes: a shell command (runs), or dossier's own computation (audits,
+/// tables), which writes the stage's outputs itself.
+pub enum Work {
+    Shell(String),
+    Internal(Box<dyn FnOnce(&Path) -> Result<(), String> + Send>),
+}
+
+/// Whether this build computes `stage` (every run; audits of the kinds the auditor knows).
+pub fn computable(stage: &Stage) -> bool {
+    match stage.kind {
+        StageKind::Run => true,
+        StageKind::Audit => crate::auditor::supports(stage.detail.as_deref().unwrap_or("")),
+        StageKind::Table => false,
+    }
+}
+
+/// Runs one stage's work to completion, then hashes and caches its outputs.
+fn execute(root: &Path, stage: &Stage, work: Work, log_rel: &str, silent: bool) -> Execution {
+    let stat = StatCache::default();
     let fail =
         |msg: String, stat: StatCache| (Outcome::Failed, None, Some(msg), BTreeMap::new(), stat);
     let log_path = root.join(log_rel);
@@ -1159,9 +1199,22 @@ fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -
         Ok(f) => Arc::new(Mutex::new(f)),
         Err(e) => return fail(format!("cannot create `{log_rel}`: {e}"), stat),
     };
+    let cmd = match work {
+        Work::Shell(cmd) => cmd,
+        Work::Internal(f) => {
+            if let Err(why) = f(root) {
+                if let Ok(mut log) = log.lock() {
+                    let _ = writeln!(log, "{why}");
+                    let _ = log.sync_all();
+                }
+                return fail(why, stat);
+            }
+            return hash_products(root, stage, stat);
+        }
+    };
     let child = Command::new("sh")
         .arg("-c")
-        .arg(cmd)
+        .arg(&cmd)
         .current_dir(root)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -1234,6 +1287,12 @@ fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -
             stat,
         );
     }
+    let (outcome, _, message, products, stat) = hash_products(root, stage, stat);
+    (outcome, status.code(), message, products, stat)
+}
+
+/// Hashes and caches the declared outputs of a stage whose work succeeded.
+fn hash_products(root: &Path, stage: &Stage, mut stat: StatCache) -> Execution {
     let mut products = BTreeMap::new();
     for (name, path) in &stage.outs {
         let full = root.join(path);
@@ -1244,7 +1303,7 @@ fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -
                 let msg = format!("declared output `{name}` (`{path}`) {e}");
                 return (
                     Outcome::MissingOutput,
-                    status.code(),
+                    None,
                     Some(msg),
                     BTreeMap::new(),
                     stat,
@@ -1252,9 +1311,15 @@ fn execute(root: &Path, stage: &Stage, cmd: &str, log_rel: &str, silent: bool) -
             }
         };
         if let Err(e) = cache::store(root, &full, is_dir, &digest, &mut stat) {
-            return fail(format!("cannot cache output `{path}`: {e}"), stat);
+            return (
+                Outcome::Failed,
+                None,
+                Some(format!("cannot cache output `{path}`: {e}")),
+                BTreeMap::new(),
+                stat,
+            );
         }
         products.insert(name.clone(), LockedOut::new(path.clone(), is_dir, digest));
     }
-    (Outcome::Succeeded, status.code(), None, products, stat)
+    (Outcome::Succeeded, Some(0), None, products, stat)
 }

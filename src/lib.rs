@@ -6,6 +6,7 @@
 
 pub mod atomic;
 pub mod audit_kind;
+pub mod auditor;
 pub mod cache;
 pub mod campaign;
 pub mod canonical;

@@ -920,16 +920,24 @@ fn internal_stages(stages: &mut [Stage]) {
                 let kind = s.detail.clone().unwrap_or_default();
                 s.cmd = Some(format!("dossier {version} audit {kind}"));
                 s.params = Some(serde_json::Value::Object(
-                    s.fields.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                    s.fields
+                        .iter()
+                        .map(|(k, v)| (k.clone(), v.clone()))
+                        .collect(),
                 ));
-                s.outs
-                    .insert("result".to_owned(), crate::campaign::audit_result_path(&s.id));
+                s.outs.insert(
+                    "result".to_owned(),
+                    crate::campaign::audit_result_path(&s.id),
+                );
             }
             StageKind::Table => {
                 let template = s.detail.clone().unwrap_or_default();
                 s.cmd = Some(format!("dossier {version} table {template}"));
                 s.params = Some(serde_json::Value::Object(
-                    s.fields.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                    s.fields
+                        .iter()
+                        .map(|(k, v)| (k.clone(), v.clone()))
+                        .collect(),
                 ));
                 if let Some(tex) = s.outs.get("tex").cloned() {
                     s.outs.insert("sidecar".to_owned(), format!("{tex}.json"));

@@ -76,7 +76,7 @@ fn a_noop_answers_from_the_snapshot_with_the_same_words() {
     let p = settled();
     let st = ok(&p, &["status"]);
     assert_eq!(st.stdout, "");
-    assert_eq!(st.stderr, "0 of 3 runs stale\n");
+    assert_eq!(st.stderr, "0 of 3 stages stale\n");
     let run = ok(&p, &["run"]);
     assert_eq!(run.stderr, "0 ran, 3 up to date\n");
     assert_eq!(ok(&p, &["run", "-q"]).stderr, "");
@@ -90,7 +90,7 @@ fn a_noop_answers_from_the_snapshot_with_the_same_words() {
     let f = std::fs::File::options().write(true).open(&lock).unwrap();
     f.set_modified(mtime).unwrap();
     drop(f);
-    assert_eq!(ok(&p, &["status"]).stderr, "0 of 3 runs stale\n");
+    assert_eq!(ok(&p, &["status"]).stderr, "0 of 3 stages stale\n");
     // ... while the full path reads the lock.
     let full = p.run(&["status", "--json"]);
     assert_eq!(full.code, 1, "{}", full.stderr);
@@ -98,7 +98,7 @@ fn a_noop_answers_from_the_snapshot_with_the_same_words() {
     // --json and selectors take the full path and agree.
     let json = ok(&p, &["status", "--json"]).stdout;
     assert_eq!(json.matches("up-to-date").count(), 3, "{json}");
-    assert_eq!(ok(&p, &["status", "join"]).stderr, "0 of 2 runs stale\n");
+    assert_eq!(ok(&p, &["status", "join"]).stderr, "0 of 2 stages stale\n");
 }
 
 #[test]

@@ -169,7 +169,7 @@ fn second_run_is_up_to_date_and_touches_nothing() {
     let status = ok(&p, &["status"]);
     assert_eq!(status.stdout, "");
     assert!(
-        status.stderr.contains("0 of 3 runs stale"),
+        status.stderr.contains("0 of 3 stages stale"),
         "{}",
         status.stderr
     );
@@ -244,7 +244,11 @@ fn status_explain_names_every_reason() {
     write(&p, "out/outmod.txt", "edited by hand\n");
 
     let out = ok(&p, &["status", "--explain"]);
-    assert!(out.stderr.contains("9 of 10 runs stale"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("9 of 10 stages stale"),
+        "{}",
+        out.stderr
+    );
     insta::assert_snapshot!(out.stdout);
 
     // Without --explain: one line per stale run, in the same order.
