@@ -1172,8 +1172,11 @@ type Execution = (
 /// tables), which writes the stage's outputs itself.
 pub enum Work {
     Shell(String),
-    Internal(Box<dyn FnOnce(&Path) -> Result<(), String> + Send>),
+    Internal(InternalWork),
 }
+
+/// Computes a stage's outputs under the project root; `Err` says why it failed.
+pub type InternalWork = Box<dyn FnOnce(&Path) -> Result<(), String> + Send>;
 
 /// Whether this build computes `stage` (every run; audits of the kinds the auditor knows).
 pub fn computable(stage: &Stage) -> bool {

@@ -858,52 +858,6 @@ fn collect_strings(v: &serde_json::Value, f: &mut impl FnMut(&str)) {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn paths() {
-        assert!(path_problem("runs/a.json").is_none());
-        assert!(path_problem("runs/../a.json").is_none());
-        assert_eq!(path_problem("/tmp/a").unwrap().0, "is absolute");
-        assert_eq!(path_problem("../a").unwrap().0, "escapes the project root");
-        assert_eq!(
-            path_problem("a/../../b").unwrap().0,
-            "escapes the project root"
-        );
-        assert_eq!(path_problem(".dossier/x").unwrap().0, "lies in `.dossier/`");
-        assert_eq!(
-            path_problem("./.dossier/x").unwrap().0,
-            "lies in `.dossier/`"
-        );
-        assert_eq!(normalize("a/./b/../c/"), "a/c");
-    }
-
-    #[test]
-    fn dates() {
-        assert!(is_iso_date("2024-02-29"));
-        assert!(!is_iso_date("2023-02-29"));
-        assert!(!is_iso_date("2024-13-01"));
-        assert!(!is_iso_date("24-01-01"));
-    }
-
-    #[test]
-    fn audit_references() {
-        assert_eq!(
-            audit_refs("audits[\"a\"].p < 0.05 and audits[ 'b@k=1' ].gap >= 10"),
-            ["a", "b@k=1"]
-        );
-        assert!(audit_refs("audits[x]").is_empty());
-    }
-
-    #[test]
-    fn words() {
-        assert_eq!(find_word("{{ seeds }} {{ seed }}", "seed"), Some(15));
-        assert_eq!(find_word("abc", "x"), None);
-    }
-}
-
 /// Audits and tables are computed by dossier itself: each gets its command line (what records
 /// show and keys hash, with dossier's version, since the numbers are its code's), its
 /// parameters, its result outputs, and a dependency on every audit result it reads.
@@ -954,5 +908,51 @@ fn internal_stages(stages: &mut [Stage]) {
             }
         }
         s.deps = deps.into_iter().collect();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths() {
+        assert!(path_problem("runs/a.json").is_none());
+        assert!(path_problem("runs/../a.json").is_none());
+        assert_eq!(path_problem("/tmp/a").unwrap().0, "is absolute");
+        assert_eq!(path_problem("../a").unwrap().0, "escapes the project root");
+        assert_eq!(
+            path_problem("a/../../b").unwrap().0,
+            "escapes the project root"
+        );
+        assert_eq!(path_problem(".dossier/x").unwrap().0, "lies in `.dossier/`");
+        assert_eq!(
+            path_problem("./.dossier/x").unwrap().0,
+            "lies in `.dossier/`"
+        );
+        assert_eq!(normalize("a/./b/../c/"), "a/c");
+    }
+
+    #[test]
+    fn dates() {
+        assert!(is_iso_date("2024-02-29"));
+        assert!(!is_iso_date("2023-02-29"));
+        assert!(!is_iso_date("2024-13-01"));
+        assert!(!is_iso_date("24-01-01"));
+    }
+
+    #[test]
+    fn audit_references() {
+        assert_eq!(
+            audit_refs("audits[\"a\"].p < 0.05 and audits[ 'b@k=1' ].gap >= 10"),
+            ["a", "b@k=1"]
+        );
+        assert!(audit_refs("audits[x]").is_empty());
+    }
+
+    #[test]
+    fn words() {
+        assert_eq!(find_word("{{ seeds }} {{ seed }}", "seed"), Some(15));
+        assert_eq!(find_word("abc", "x"), None);
     }
 }
