@@ -30,6 +30,7 @@ pub mod selector;
 pub mod source;
 pub mod splits;
 pub mod stat_cache;
+pub mod stats;
 pub mod template;
 pub mod validator;
 pub mod yaml;
