@@ -86,6 +86,14 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Compute one audit statistic on inline numbers (SPEC §6).
+    Stats {
+        #[command(subcommand)]
+        kind: crate::cli_stats::StatsKind,
+        /// Print the result as JSON.
+        #[arg(long, global = true)]
+        json: bool,
+    },
     /// Print the JSON Schema of dossier.yaml and manifest files.
     Schema,
     /// Print a shell completion script.
@@ -199,6 +207,9 @@ fn run(args: Args) -> i32 {
                     exit_code::PROBLEMS
                 }
             }
+        }
+        Command::Stats { kind, json } => {
+            crate::cli_stats::run(kind, json, args.root.as_deref().unwrap_or(Path::new(".")))
         }
         Command::Schema => {
             printer.out(&crate::schema::schema_json());

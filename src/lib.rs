@@ -9,6 +9,7 @@ pub mod audit_kind;
 pub mod cache;
 pub mod campaign;
 pub mod cli;
+pub mod cli_stats;
 pub mod clock;
 pub mod diagnostic;
 pub mod executor;

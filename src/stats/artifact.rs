@@ -123,6 +123,27 @@ pub enum Losses {
     Frames(Vec<Frame>),
 }
 
+impl Losses {
+    /// One number per episode: the scores as given, or each episode's mean frame loss (SPEC
+    /// §6.2: "per-episode loss = mean of its frames' losses").
+    pub fn per_episode(&self) -> BTreeMap<u64, f64> {
+        match self {
+            Losses::Episodes(scores) => scores.clone(),
+            Losses::Frames(frames) => {
+                let mut sums: BTreeMap<u64, (f64, usize)> = BTreeMap::new();
+                for f in frames {
+                    let e = sums.entry(f.episode).or_insert((0.0, 0));
+                    e.0 += f.loss;
+                    e.1 += 1;
+                }
+                sums.into_iter()
+                    .map(|(ep, (sum, n))| (ep, sum / n as f64))
+                    .collect()
+            }
+        }
+    }
+}
+
 /// The file format, from the extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
@@ -584,6 +605,17 @@ mod tests {
     }
 
     #[test]
+    fn per_frame_losses_average_to_episodes() {
+        let f = parse_losses(
+            "f.csv",
+            Format::Csv,
+            b"episode,frame,loss\n2,0,1\n1,0,0.5\n2,1,2\n1,1,0.25\n1,2,0.75\n",
+        )
+        .unwrap();
+        assert_eq!(f.per_episode(), BTreeMap::from([(1, 0.5), (2, 1.5)]));
+    }
+
+    #[test]
     fn csv_scores_and_frames() {
         let l = parse_losses("s.csv", Format::Csv, b"episode,score\n3,0.5\n 10 , 1\n").unwrap();
         assert_eq!(l, Losses::Episodes(BTreeMap::from([(3, 0.5), (10, 1.0)])));
@@ -644,7 +676,7 @@ mod tests {
             if fortran { "True" } else { "False" }
         );
         let mut header = dict.into_bytes();
-        while (10 + header.len() + 1) % 64 != 0 {
+        while !(10 + header.len() + 1).is_multiple_of(64) {
             header.push(b' ');
         }
         header.push(b'\n');

@@ -9,5 +9,6 @@ mod plan_cache;
 mod run;
 mod schema;
 mod splits;
+mod stats;
 mod templating;
 mod validate;

@@ -113,7 +113,35 @@ def auc():
     print("permutation 199 seed 3: auc, p, band:", r(obs), r(p), r(blo), r(bhi))
 
 
-SECTIONS = {f.__name__: f for f in [quantiles, wilson, mcnemar, welch, stouffer, auc]}
+def conformal_scores(replicas, candidate):
+    """SPEC 6.1: candidate standardized by all K replicas, replica i by the other K - 1
+    (leave-one-out), sample SDs, sup-norm; p = (1 + #{replica scores >= candidate's})/(K + 1)."""
+    R = np.array(replicas, dtype=float)
+    k = len(R)
+    loo = []
+    for i in range(k):
+        others = np.delete(R, i, axis=0)
+        loo.append(np.max(np.abs((R[i] - others.mean(0)) / others.std(0, ddof=1))))
+    score = np.max(np.abs((np.array(candidate) - R.mean(0)) / R.std(0, ddof=1)))
+    p = (1 + sum(1 for s in loo if s >= score)) / (k + 1)
+    return loo, score, p
+
+
+# 19 replicas of 3 coordinates (BRANCH divergence, |log mem/null|, |AUC - null|), spread
+# deterministically (a Weyl sequence), as in the paper's K = 19 fleet.
+FLEET = [[round(1.8 + 0.1 * ((i * 0.618034) % 1), 6), round(0.2 * ((i * 0.414214) % 1), 6),
+          round(0.05 * ((i * 0.732051) % 1), 6)] for i in range(19)]
+
+
+def conformal():
+    print("fleet:", json.dumps(FLEET))
+    for cand in ([4.0, 1.54, 0.34], [1.85, 0.1, 0.02]):
+        loo, score, p = conformal_scores(FLEET, cand)
+        print(f"candidate {cand}: score", r(score), "p", r(p))
+    print("replica scores:", json.dumps([float(x) for x in loo]))
+
+
+SECTIONS = {f.__name__: f for f in [quantiles, wilson, mcnemar, welch, stouffer, auc, conformal]}
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or SECTIONS:
