@@ -13,6 +13,7 @@
 //! members' indices first, then non-members'. The result is therefore fixed by the seed and
 //! could be computed in any order or in parallel without changing a bit.
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{StatsError, finite, open_unit, percentile_interval};
@@ -134,59 +135,56 @@ impl Ranked {
         2.0 * self.n_members() as f64 * self.n_nonmembers() as f64
     }
 
-    /// Twice the Mann–Whitney U from per-group member and non-member counts.
-    fn u2(member_count: &[u32], nonmember_count: &[u32]) -> u128 {
+    /// Twice the Mann–Whitney U from per-group `[member, non-member]` counts. It never
+    /// exceeds 2·m·n, and `new` caps m + n at 2^32, so 2·m·n ≤ 2^63 fits a u64.
+    fn u2(counts: &[[u32; 2]]) -> u64 {
         let mut below: u64 = 0;
-        let mut u2: u128 = 0;
-        for (&m, &n) in member_count.iter().zip(nonmember_count) {
-            if m != 0 {
-                u2 += u128::from(m) * u128::from(2 * below + u64::from(n));
-            }
+        let mut u2: u64 = 0;
+        for &[m, n] in counts {
+            u2 += u64::from(m) * (2 * below + u64::from(n));
             below += u64::from(n);
         }
         u2
     }
 
-    fn counts(groups: &[u32], n_groups: usize) -> Vec<u32> {
-        let mut count = vec![0u32; n_groups];
-        for &g in groups {
-            count[g as usize] += 1;
-        }
-        count
-    }
-
     /// The observed AUC.
     pub fn auc(&self) -> f64 {
-        let n_groups = self.group_size.len();
-        let u2 = Ranked::u2(
-            &Ranked::counts(&self.member_group, n_groups),
-            &Ranked::counts(&self.nonmember_group, n_groups),
-        );
-        u2 as f64 / self.pairs2()
+        let mut counts = vec![[0u32; 2]; self.group_size.len()];
+        for &g in &self.member_group {
+            counts[g as usize][0] += 1;
+        }
+        for &g in &self.nonmember_group {
+            counts[g as usize][1] += 1;
+        }
+        Ranked::u2(&counts) as f64 / self.pairs2()
     }
 
     /// The AUC of each stratified bootstrap resample, in resample order: members and
     /// non-members are each resampled with replacement to their own size.
     pub fn bootstrap(&self, resamples: usize, seed: u64) -> Vec<f64> {
-        let n_groups = self.group_size.len();
         let (nm, nn) = (self.n_members() as u64, self.n_nonmembers() as u64);
-        let mut member_count = vec![0u32; n_groups];
-        let mut nonmember_count = vec![0u32; n_groups];
         let pairs2 = self.pairs2();
-        let mut out = Vec::with_capacity(resamples);
-        for r in 0..resamples {
-            let mut rng = PortableRng::with_stream(seed, r as u64);
-            member_count.fill(0);
-            nonmember_count.fill(0);
-            for _ in 0..nm {
-                member_count[self.member_group[rng.below(nm) as usize] as usize] += 1;
-            }
-            for _ in 0..nn {
-                nonmember_count[self.nonmember_group[rng.below(nn) as usize] as usize] += 1;
-            }
-            out.push(Ranked::u2(&member_count, &nonmember_count) as f64 / pairs2);
-        }
-        out
+        // Resamples run in parallel, each from its own stream, and are collected in resample
+        // order, so the result is the same on any number of threads. Member and non-member
+        // counts sit side by side: the increments and the pass over the groups touch one
+        // array, allocated once per worker.
+        (0..resamples)
+            .into_par_iter()
+            .map_init(
+                || vec![[0u32; 2]; self.group_size.len()],
+                |counts, r| {
+                    let mut rng = PortableRng::with_stream(seed, r as u64);
+                    counts.fill([0, 0]);
+                    for _ in 0..nm {
+                        counts[self.member_group[rng.below(nm) as usize] as usize][0] += 1;
+                    }
+                    for _ in 0..nn {
+                        counts[self.nonmember_group[rng.below(nn) as usize] as usize][1] += 1;
+                    }
+                    Ranked::u2(counts) as f64 / pairs2
+                },
+            )
+            .collect()
     }
 
     /// The observed AUC and the AUC of each label permutation, in permutation order:
@@ -214,7 +212,9 @@ impl Ranked {
             idx.map(|i| u128::from(weight[i])).sum::<u128>() - offset
         };
         let observed = sum(&mut (0..self.n_members()));
+        // In parallel, each permutation from its own stream, collected in order.
         let perms = (0..permutations)
+            .into_par_iter()
             .map(|r| {
                 let mut rng = PortableRng::with_stream(seed, r as u64);
                 sum(&mut rng
@@ -401,6 +401,30 @@ mod tests {
         assert!(lo < hi);
         assert_eq!(r, auc(&m, &n, false, b(1)).unwrap());
         assert_ne!(r.lo, auc(&m, &n, false, b(2)).unwrap().lo);
+    }
+
+    /// Parallel resampling: the bytes are the same on one thread and on several.
+    #[test]
+    fn results_do_not_depend_on_the_number_of_threads() {
+        let m = scores(300, 11, 40);
+        let n = scores(280, 12, 40);
+        let b = Some(Bootstrap {
+            resamples: 400,
+            seed: 5,
+            level: 0.95,
+        });
+        let on = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let a = auc(&m, &n, false, b).unwrap();
+                let p = permutation(&m, &n, false, 300, 5).unwrap();
+                format!("{}{}", serde_json::json!(a), serde_json::json!(p))
+            })
+        };
+        assert_eq!(on(1), on(4));
     }
 
     #[test]
