@@ -11,19 +11,24 @@
 //!
 //! One file per statistic family: [`proportion`] (Wilson, McNemar), [`location`] (Welch,
 //! summary), [`combine`] (Stouffer), [`rank`] (AUC, its bootstrap, the permutation test),
-//! [`conformal`] (the joint retrain-consistency test); [`artifact`] reads the files they are
-//! computed from.
+//! [`conformal`] (the joint retrain-consistency test), [`membership`] (MIA, LiRA), [`bank`]
+//! (action-bank divergence, the retrain floor, gap closure); [`artifact`] reads the files they
+//! are computed from.
 
 pub mod artifact;
+pub mod bank;
 pub mod combine;
 pub mod conformal;
 pub mod location;
+pub mod membership;
 pub mod proportion;
 pub mod rank;
 
+pub use bank::{Bank, Closure, Divergence, Floor, closure, divergence, floor};
 pub use combine::{Stouffer, stouffer};
 pub use conformal::{Calibration, Conformal, conformal};
 pub use location::{Summary, Welch, summary, welch};
+pub use membership::{Lira, Mia, lira, mia};
 pub use proportion::{McNemar, Wilson, mcnemar, mcnemar_counts, wilson};
 pub use rank::{Auc, Bootstrap, Permutation, auc, permutation};
 
@@ -71,6 +76,12 @@ pub enum StatsError {
     Zero { what: &'static str },
     #[error("both samples have zero variance, so the t statistic is undefined")]
     ZeroVariance,
+    #[error("episode {episode} of split `{split}` is absent from the scores of `{scores}`")]
+    MissingEpisode {
+        episode: u64,
+        split: String,
+        scores: String,
+    },
     #[error("{0}")]
     Shape(String),
 }
