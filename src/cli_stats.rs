@@ -232,7 +232,7 @@ fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
                 let refr = inputs.numbers("reference", &refr)?;
                 Output::McNemar(stats::mcnemar(&cond, &refr)?)
             }
-            (None, None, Some(b), Some(c)) => Output::McNemar(stats::mcnemar_counts(b, c)),
+            (None, None, Some(b), Some(c)) => Output::McNemar(stats::mcnemar_counts(b, c)?),
             _ => {
                 return Err(Failure::Usage(
                     "mcnemar takes `--condition LIST --reference LIST` or `--b B --c C`".into(),

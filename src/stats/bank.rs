@@ -176,9 +176,7 @@ pub struct Divergence {
 fn check_bootstrap(b: Option<Bootstrap>) -> Result<(), StatsError> {
     if let Some(b) = b {
         open_unit("level", b.level)?;
-        if b.resamples == 0 {
-            return Err(StatsError::Zero { what: "resamples" });
-        }
+        super::rank::check_count("resamples", b.resamples)?;
     }
     Ok(())
 }

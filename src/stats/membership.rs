@@ -253,9 +253,7 @@ pub fn mia(
 ) -> Result<Mia, StatsError> {
     if let Some(b) = bootstrap {
         open_unit("level", b.level)?;
-        if b.resamples == 0 {
-            return Err(StatsError::Zero { what: "resamples" });
-        }
+        super::rank::check_count("resamples", b.resamples)?;
     }
     if members.is_empty() {
         return Err(StatsError::Empty { what: "members" });

@@ -56,8 +56,10 @@ pub struct McNemar {
 }
 
 /// McNemar from the two discordant counts.
-pub fn mcnemar_counts(b: u64, c: u64) -> McNemar {
-    let n = b + c;
+pub fn mcnemar_counts(b: u64, c: u64) -> Result<McNemar, StatsError> {
+    let n = b
+        .checked_add(c)
+        .ok_or_else(|| StatsError::Shape(format!("b + c overflows ({b} + {c})")))?;
     let k = b.min(c);
     let p = if n == 0 {
         1.0
@@ -78,7 +80,7 @@ pub fn mcnemar_counts(b: u64, c: u64) -> McNemar {
         // this total without an unwrap.
         Binomial::new(0.5, n).map_or(1.0, |bin| (2.0 * bin.cdf(k)).min(1.0))
     };
-    McNemar { b, c, p }
+    Ok(McNemar { b, c, p })
 }
 
 /// Up to this many discordant pairs the binomial sum is exact in u128 (Σ C(n, i) ≤ 2^n).
@@ -107,7 +109,7 @@ pub fn mcnemar(condition: &[f64], reference: &[f64]) -> Result<McNemar, StatsErr
             _ => {}
         }
     }
-    Ok(mcnemar_counts(b, c))
+    mcnemar_counts(b, c)
 }
 
 fn binary(what: &'static str, index: usize, value: f64) -> Result<bool, StatsError> {
@@ -188,13 +190,14 @@ mod tests {
     /// 2·14/8192 = 0.00341796875, by hand: P[Bin(13, ½) ≤ 1] = (1 + 13)/2^13), (2, 1) → 1.
     #[test]
     fn exact_mcnemar_reproduces_the_paper() {
-        assert_eq!(mcnemar_counts(2, 0).p, 0.5);
-        assert_eq!(mcnemar_counts(3, 1).p, 0.625);
-        assert!((mcnemar_counts(12, 1).p - 0.00341796875).abs() < 1e-15);
-        assert_eq!(mcnemar_counts(2, 1).p, 1.0);
-        assert_eq!(mcnemar_counts(0, 0).p, 1.0);
+        assert_eq!(mcnemar_counts(2, 0).unwrap().p, 0.5);
+        assert_eq!(mcnemar_counts(3, 1).unwrap().p, 0.625);
+        assert!((mcnemar_counts(12, 1).unwrap().p - 0.00341796875).abs() < 1e-15);
+        assert_eq!(mcnemar_counts(2, 1).unwrap().p, 1.0);
+        assert_eq!(mcnemar_counts(0, 0).unwrap().p, 1.0);
+        assert!(mcnemar_counts(u64::MAX, 1).is_err());
         // scipy.stats.binomtest(15, 15, 0.5).pvalue = 2^-14 = 6.103515625e-05
-        assert_eq!(mcnemar_counts(15, 0).p, 6.103515625e-05);
+        assert_eq!(mcnemar_counts(15, 0).unwrap().p, 6.103515625e-05);
     }
 
     /// Either side of the exact range the two routes agree: scipy.stats.binomtest(k, n, 0.5)
@@ -202,7 +205,7 @@ mod tests {
     #[test]
     fn mcnemar_matches_scipy_in_and_beyond_the_exact_range() {
         for (b, c, p) in REF_MCNEMAR {
-            let got = mcnemar_counts(b, c).p;
+            let got = mcnemar_counts(b, c).unwrap().p;
             assert!((got - p).abs() <= 1e-12 * p, "({b}, {c}): {got} vs {p}");
         }
     }

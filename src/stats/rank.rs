@@ -62,6 +62,22 @@ pub struct Permutation {
 /// The level of the permutation band.
 pub const BAND_LEVEL: f64 = 0.95;
 
+/// The most resamples or permutations one call takes: their AUCs are held in memory (8 bytes
+/// each) to take percentiles, so an absurd count is refused rather than left to exhaust it.
+pub const MAX_RESAMPLES: usize = 10_000_000;
+
+pub(crate) fn check_count(what: &'static str, n: usize) -> Result<(), StatsError> {
+    if n == 0 {
+        Err(StatsError::Zero { what })
+    } else if n > MAX_RESAMPLES {
+        Err(StatsError::Shape(format!(
+            "{n} {what} are more than the {MAX_RESAMPLES} one call takes"
+        )))
+    } else {
+        Ok(())
+    }
+}
+
 /// Member and non-member scores reduced to tie groups (0 = least member-like).
 #[derive(Debug, Clone)]
 pub struct Ranked {
@@ -236,9 +252,7 @@ pub fn auc(
 ) -> Result<Auc, StatsError> {
     if let Some(b) = bootstrap {
         open_unit("level", b.level)?;
-        if b.resamples == 0 {
-            return Err(StatsError::Zero { what: "resamples" });
-        }
+        check_count("resamples", b.resamples)?;
     }
     let ranked = Ranked::new(members, nonmembers, lower_is_member)?;
     let (lo, hi) = match bootstrap {
@@ -270,11 +284,7 @@ pub fn permutation(
     permutations: usize,
     seed: u64,
 ) -> Result<Permutation, StatsError> {
-    if permutations == 0 {
-        return Err(StatsError::Zero {
-            what: "permutations",
-        });
-    }
+    check_count("permutations", permutations)?;
     let ranked = Ranked::new(members, nonmembers, lower_is_member)?;
     let (observed, perms) = ranked.permutations(permutations, seed);
     let at_least = perms.iter().filter(|&&u2| u2 >= observed).count();

@@ -567,4 +567,43 @@ fn malformed_input_is_a_clear_error_never_a_panic() {
     fails(&p, &["mcnemar", "--b", "1"], 2);
     fails(&p, &["kolmogorov"], 2);
     fails(&p, &["stouffer", "--p", "0.5,1"], 2);
+    // Regression: b + c overflowed and panicked; an absurd resample count must be refused
+    // before anything is allocated for it.
+    let e = fails(
+        &p,
+        &["mcnemar", "--b", "18446744073709551615", "--c", "1"],
+        2,
+    );
+    assert!(e.contains("overflows"), "{e}");
+    let e = fails(
+        &p,
+        &[
+            "auc",
+            "--members",
+            "1",
+            "--nonmembers",
+            "2",
+            "--bootstrap",
+            "100000000000",
+            "--seed",
+            "1",
+        ],
+        2,
+    );
+    assert!(e.contains("more than the 10000000 one call takes"), "{e}");
+    fails(
+        &p,
+        &[
+            "auc",
+            "--members",
+            "1",
+            "--nonmembers",
+            "2",
+            "--bootstrap",
+            "0",
+            "--seed",
+            "1",
+        ],
+        2,
+    );
 }
