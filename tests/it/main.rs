@@ -11,5 +11,6 @@ mod plan_cache;
 mod run;
 mod schema;
 mod splits;
+mod stats;
 mod templating;
 mod validate;
