@@ -148,6 +148,7 @@ pub const KINDS: &[KindSpec] = &[
         fields: &[
             req("outcomes", Source, "per-trial 0/1 outcomes"),
             opt("level", Level, "interval level (default 0.95)"),
+            opt("field", Name, "the CSV column or JSON key of the outcomes"),
         ],
     },
     KindSpec {
@@ -164,6 +165,7 @@ pub const KINDS: &[KindSpec] = &[
                 Source,
                 "per-trial 0/1 outcomes of the reference, matched by trial",
             ),
+            opt("field", Name, "the CSV column or JSON key of the outcomes"),
         ],
     },
     KindSpec {

@@ -153,7 +153,7 @@ fn pair(
 }
 
 /// One region's divergence with its bootstrap interval.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct RegionDivergence {
     pub mean: f64,
     pub lo: Option<f64>,
@@ -162,7 +162,7 @@ pub struct RegionDivergence {
 }
 
 /// A model's divergence to the references, per region.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Divergence {
     pub regions: BTreeMap<String, RegionDivergence>,
     pub profile: BTreeMap<String, Vec<f64>>,
@@ -293,7 +293,7 @@ pub fn divergence(
 }
 
 /// One region's floor: the divergence between independent retrains, over pairs.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct RegionFloor {
     pub mean: f64,
     /// Sample SD over pairs; null for a single pair.
@@ -301,7 +301,7 @@ pub struct RegionFloor {
     pub pairs: usize,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Floor {
     pub regions: BTreeMap<String, RegionFloor>,
     /// Region → per-step mean over pairs.

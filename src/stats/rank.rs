@@ -20,7 +20,7 @@ use super::{StatsError, finite, open_unit, percentile_interval};
 use crate::rng::PortableRng;
 
 /// The stratified percentile bootstrap's parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Bootstrap {
     pub resamples: usize,
     pub seed: u64,

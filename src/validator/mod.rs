@@ -867,6 +867,54 @@ fn internal_stages(stages: &mut [Stage]) {
         .map(|s| (s.kind == StageKind::Audit).then(|| crate::campaign::audit_result_path(&s.id)))
         .collect();
     let version = env!("CARGO_PKG_VERSION");
+    // Audits that expressions name (`derive`'s `expr`, `conformal`'s `coordinates`) are
+    // inputs too: by expanded id, or by a declaration's single expansion.
+    let mut by_name: HashMap<&str, Vec<usize>> = HashMap::new();
+    for (i, s) in stages.iter().enumerate() {
+        if s.kind == StageKind::Audit {
+            by_name.entry(s.id.as_str()).or_default().push(i);
+            if s.id != s.decl {
+                by_name.entry(s.decl.as_str()).or_default().push(i);
+            }
+        }
+    }
+    let named: Vec<Vec<usize>> = stages
+        .iter()
+        .map(|s| {
+            let exprs = ["expr", "coordinates"]
+                .iter()
+                .filter_map(|f| s.fields.get(*f))
+                .flat_map(|v| match v {
+                    serde_json::Value::String(x) => vec![x.clone()],
+                    serde_json::Value::Array(xs) => xs
+                        .iter()
+                        .filter_map(|x| x.as_str().map(str::to_owned))
+                        .collect(),
+                    _ => Vec::new(),
+                })
+                .collect::<Vec<_>>();
+            exprs
+                .iter()
+                .flat_map(|e| {
+                    audit_refs(e)
+                        .into_iter()
+                        .map(str::to_owned)
+                        .collect::<Vec<_>>()
+                })
+                .filter_map(|n| {
+                    by_name
+                        .get(n.as_str())
+                        .filter(|v| v.len() == 1)
+                        .map(|v| v[0])
+                })
+                .collect()
+        })
+        .collect();
+    for (i, s) in stages.iter_mut().enumerate() {
+        if s.kind == StageKind::Audit {
+            s.after.extend(named[i].iter().copied().filter(|&j| j != i));
+        }
+    }
     for s in stages.iter_mut() {
         match s.kind {
             StageKind::Run => continue,
