@@ -122,6 +122,11 @@ pub enum Command {
     },
     /// Print the JSON Schema of dossier.yaml and manifest files.
     Schema,
+    /// List the built-in table templates, or print one (`show NAME`).
+    Templates {
+        #[command(subcommand)]
+        action: Option<crate::cli_templates::TemplatesAction>,
+    },
     /// Print a shell completion script.
     Completions { shell: clap_complete::Shell },
 }
@@ -238,6 +243,7 @@ fn run(args: Args) -> i32 {
             printer.out(&crate::schema::schema_json());
             exit_code::OK
         }
+        Command::Templates { action } => crate::cli_templates::run(action),
         Command::Completions { shell } => {
             let mut cmd = Args::command();
             clap_complete::generate(shell, &mut cmd, "dossier", &mut std::io::stdout());

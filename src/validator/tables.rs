@@ -29,14 +29,20 @@ impl Validator<'_> {
                     d.template.loc,
                     &format!("`template` of {what}"),
                 );
-            } else {
+            } else if crate::latex::builtin(t).is_none() {
+                let names = crate::latex::builtins().iter().map(|(n, _)| *n);
+                let hint = crate::diagnostic::did_you_mean(t, names).unwrap_or_else(|| {
+                    "`dossier templates` lists the built-in templates; or give the path of a \
+                     `.tex.j2` file of the project"
+                        .to_owned()
+                });
                 self.push(
                     Diagnostic::at(
                         format!("unknown built-in template `{t}` in {what}"),
                         e.file,
                         d.template.loc,
                     )
-                    .with_hint("give the path of a `.tex.j2` file of the project"),
+                    .with_hint(hint),
                 );
             }
             if let Some(req) = &d.require

@@ -11,5 +11,6 @@ mod plan_cache;
 mod run;
 mod schema;
 mod splits;
+mod tables;
 mod templating;
 mod validate;
