@@ -92,66 +92,63 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
     // One (row, column) per open tabular.
     let mut tables: Vec<(usize, usize)> = Vec::new();
     let mut line = 1;
+    // Inside a `%` comment, `&` and `\\` mean nothing, but cells are still cells.
+    let mut comment = false;
     let mut chars = raw.char_indices().peekable();
     while let Some((i, ch)) = chars.next() {
+        if ch == OPEN {
+            let mut digits = String::new();
+            let mut closed = false;
+            for (_, c) in chars.by_ref() {
+                if c == CLOSE {
+                    closed = true;
+                    break;
+                }
+                digits.push(c);
+            }
+            let e = digits
+                .parse::<usize>()
+                .ok()
+                .filter(|_| closed)
+                .and_then(|k| emitted.get(k))
+                .ok_or_else(|| format!("a stray cell marker on line {line}"))?;
+            let (row, column) = match tables.last() {
+                Some(&(r, c)) => (Some(r), Some(c)),
+                None => (None, None),
+            };
+            cells.push(SidecarCell {
+                index: cells.len(),
+                line,
+                row,
+                column,
+                audit: e.audit.clone(),
+                fields: e.fields.clone(),
+                filter: e.filter,
+                status: e.status,
+                hash: e.hash.clone(),
+                shown: e.shown,
+                reason: e.reason.clone(),
+                text: e.text.clone(),
+            });
+            continue;
+        }
+        if ch == CLOSE {
+            return Err(format!("a stray cell marker on line {line}"));
+        }
+        out.push(ch);
         match ch {
-            OPEN => {
-                let mut digits = String::new();
-                let mut closed = false;
-                for (_, c) in chars.by_ref() {
-                    if c == CLOSE {
-                        closed = true;
-                        break;
-                    }
-                    digits.push(c);
-                }
-                let e = digits
-                    .parse::<usize>()
-                    .ok()
-                    .filter(|_| closed)
-                    .and_then(|k| emitted.get(k))
-                    .ok_or_else(|| format!("a stray cell marker on line {line}"))?;
-                let (row, column) = match tables.last() {
-                    Some(&(r, c)) => (Some(r), Some(c)),
-                    None => (None, None),
-                };
-                cells.push(SidecarCell {
-                    index: cells.len(),
-                    line,
-                    row,
-                    column,
-                    audit: e.audit.clone(),
-                    fields: e.fields.clone(),
-                    filter: e.filter,
-                    status: e.status,
-                    hash: e.hash.clone(),
-                    shown: e.shown,
-                    reason: e.reason.clone(),
-                    text: e.text.clone(),
-                });
-                continue;
+            '\n' => {
+                line += 1;
+                comment = false;
             }
-            CLOSE => return Err(format!("a stray cell marker on line {line}")),
-            '\n' => line += 1,
-            '%' => {
-                // A comment runs to the end of the line.
-                out.push(ch);
-                while let Some(&(_, c)) = chars.peek() {
-                    if c == '\n' {
-                        break;
-                    }
-                    out.push(c);
-                    chars.next();
-                }
-                continue;
-            }
+            _ if comment => {}
+            '%' => comment = true,
             '&' => {
                 if let Some(t) = tables.last_mut() {
                     t.1 += 1;
                 }
             }
             '\\' => {
-                out.push(ch);
                 let rest = &raw[i + 1..];
                 if rest.starts_with('\\') || rest.starts_with("tabularnewline") {
                     if let Some(t) = tables.last_mut() {
@@ -164,9 +161,8 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
                 }
                 // Skip the control sequence's name (or its one symbol), so `\&`, `\%` and
                 // `\\` are not read again.
-                match chars.next() {
-                    Some((_, c)) if c.is_ascii_alphabetic() => {
-                        out.push(c);
+                match chars.peek() {
+                    Some(&(_, c)) if c.is_ascii_alphabetic() => {
                         while let Some(&(_, c)) = chars.peek() {
                             if !c.is_ascii_alphabetic() {
                                 break;
@@ -175,22 +171,15 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
                             chars.next();
                         }
                     }
-                    Some((_, c)) => {
-                        if c == '\n' {
-                            line += 1;
-                        }
-                        if c == OPEN || c == CLOSE {
-                            return Err(format!("a stray cell marker on line {line}"));
-                        }
+                    Some(&(_, c)) if c != OPEN && c != CLOSE && c != '\n' => {
                         out.push(c);
+                        chars.next();
                     }
-                    None => {}
+                    _ => {}
                 }
-                continue;
             }
             _ => {}
         }
-        out.push(ch);
     }
     Ok((out, cells))
 }
@@ -237,6 +226,19 @@ mod tests {
                 (8, None, None)
             ]
         );
+    }
+
+    #[test]
+    fn a_cell_in_a_comment_is_still_listed_and_the_comment_counts_nothing() {
+        let raw = format!(
+            "\\begin{{tabular}}{{ll}}\n% a & b \\\\ {}\n{} & x \\\\\n\\end{{tabular}}",
+            cell(0, "1"),
+            cell(1, "2")
+        );
+        let (tex, cells) = finish(&raw, &[e("1"), e("2")]).unwrap();
+        assert!(!tex.contains(OPEN), "{tex}");
+        let at: Vec<_> = cells.iter().map(|c| (c.line, c.row, c.column)).collect();
+        assert_eq!(at, [(2, Some(0), Some(0)), (3, Some(0), Some(0))]);
     }
 
     #[test]
