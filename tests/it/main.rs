@@ -13,5 +13,6 @@ mod run;
 mod schema;
 mod splits;
 mod stats;
+mod tables;
 mod templating;
 mod validate;
