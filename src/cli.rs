@@ -70,6 +70,9 @@ pub enum Command {
         /// Print only problems.
         #[arg(short, long)]
         quiet: bool,
+        /// Fail a table that shows a placeholder (a value that does not exist).
+        #[arg(long)]
+        strict: bool,
     },
     /// Say which stages are stale.
     Status {
@@ -341,6 +344,7 @@ fn run(args: Args) -> i32 {
             keep_going,
             no_wait,
             quiet,
+            strict,
         } => {
             let opts = RunOptions {
                 selectors,
@@ -350,6 +354,7 @@ fn run(args: Args) -> i32 {
                 keep_going,
                 no_wait,
                 quiet,
+                strict,
             };
             let report = |summary: &crate::executor::Summary| {
                 let mut parts = vec![format!("{} ran", summary.ran)];
@@ -384,7 +389,7 @@ fn run(args: Args) -> i32 {
                     ..Default::default()
                 })
             };
-            let fast = (opts.selectors.is_empty() && !dry_run).then_some(Fast {
+            let fast = (opts.selectors.is_empty() && !dry_run && !strict).then_some(Fast {
                 run_lock: true,
                 answer: &answer,
             });

@@ -120,6 +120,8 @@ pub struct Executor<'a> {
     stat: StatCache,
     producer: HashMap<String, usize>,
     pub ledger: Ledger,
+    /// `--strict`: a table with a placeholder fails.
+    pub strict: bool,
     /// Effective statuses, from the campaign and the ledger.
     pub statuses: Statuses,
     /// The plan digest, when a whole-campaign verdict "up to date" may be snapshotted
@@ -161,6 +163,8 @@ pub struct RunOptions {
     pub keep_going: bool,
     pub no_wait: bool,
     pub quiet: bool,
+    /// Fail a table with a placeholder.
+    pub strict: bool,
 }
 
 /// A problem that stops a command before or outside any stage.
@@ -194,6 +198,7 @@ impl<'a> Executor<'a> {
             stat: state.stat,
             producer,
             ledger,
+            strict: false,
             statuses,
             snapshot_plan: None,
         })
@@ -733,6 +738,8 @@ impl Progress {
 #[derive(Debug, Default)]
 pub struct Summary {
     pub ran: usize,
+    /// Stages that succeeded with a warning (tables with placeholders).
+    pub warnings: usize,
     pub up_to_date: usize,
     pub failed: usize,
     pub skipped: usize,
@@ -755,6 +762,7 @@ impl Summary {
 impl Executor<'_> {
     /// `dossier run`.
     pub fn run(&mut self, opts: &RunOptions) -> Result<Summary, Problem> {
+        self.strict = opts.strict;
         let targets = self.targets(&opts.selectors)?;
         let stages = &self.campaign.stages;
         let mut refused = crate::rules::preflight(self.campaign, &self.ledger, &targets);
@@ -914,6 +922,10 @@ impl Executor<'_> {
                         .map_err(|e| Problem(format!("cannot write the lock journal: {e}")))?;
                     summary.ran += 1;
                     progress.line(&format!("done {} in {secs:.2}s", stage.id));
+                    if let Some(w) = &f.message {
+                        progress.problem(&format!("warning: {w}"));
+                        summary.warnings += 1;
+                    }
                     release(f.stage, &mut ready, &mut waiting);
                 }
                 _ => {
@@ -1016,11 +1028,22 @@ impl Executor<'_> {
             StageKind::Run => Work::Shell(cmd.clone()),
             StageKind::Audit => {
                 let job = crate::auditor::Job::new(self.campaign, &stage, self.statuses.stages[s]);
+                Work::Internal(Box::new(move |root: &Path| {
+                    job.run(root).map(|()| Vec::new())
+                }))
+            }
+            StageKind::Table => {
+                let job = crate::tabler::Job::new(
+                    self.root,
+                    self.campaign,
+                    &stage,
+                    &self.statuses,
+                    &self.ledger,
+                    &self.config.markers,
+                    self.strict,
+                );
                 Work::Internal(Box::new(move |root: &Path| job.run(root)))
             }
-            StageKind::Table => Work::Internal(Box::new(|_: &Path| {
-                Err("tables are not rendered by this build of dossier".to_owned())
-            })),
         };
         let start = self.clock.now();
         let execution = blake3::hash(
@@ -1175,15 +1198,16 @@ pub enum Work {
     Internal(InternalWork),
 }
 
-/// Computes a stage's outputs under the project root; `Err` says why it failed.
-pub type InternalWork = Box<dyn FnOnce(&Path) -> Result<(), String> + Send>;
+/// Computes a stage's outputs under the project root; `Ok` carries warnings to report, `Err`
+/// says why it failed.
+pub type InternalWork = Box<dyn FnOnce(&Path) -> Result<Vec<String>, String> + Send>;
 
 /// Whether this build computes `stage` (every run; audits of the kinds the auditor knows).
 pub fn computable(stage: &Stage) -> bool {
     match stage.kind {
         StageKind::Run => true,
         StageKind::Audit => crate::auditor::supports(stage.detail.as_deref().unwrap_or("")),
-        StageKind::Table => false,
+        StageKind::Table => true,
     }
 }
 
@@ -1205,14 +1229,25 @@ fn execute(root: &Path, stage: &Stage, work: Work, log_rel: &str, silent: bool) 
     let cmd = match work {
         Work::Shell(cmd) => cmd,
         Work::Internal(f) => {
-            if let Err(why) = f(root) {
-                if let Ok(mut log) = log.lock() {
-                    let _ = writeln!(log, "{why}");
-                    let _ = log.sync_all();
+            let warnings = match f(root) {
+                Ok(w) => w,
+                Err(why) => {
+                    if let Ok(mut log) = log.lock() {
+                        let _ = writeln!(log, "{why}");
+                        let _ = log.sync_all();
+                    }
+                    return fail(why, stat);
                 }
-                return fail(why, stat);
+            };
+            if let Ok(mut log) = log.lock() {
+                for w in &warnings {
+                    let _ = writeln!(log, "warning: {w}");
+                }
+                let _ = log.sync_all();
             }
-            return hash_products(root, stage, stat);
+            let (outcome, code, message, products, stat) = hash_products(root, stage, stat);
+            let message = message.or_else(|| (!warnings.is_empty()).then(|| warnings.join("; ")));
+            return (outcome, code, message, products, stat);
         }
     };
     let child = Command::new("sh")

@@ -42,6 +42,7 @@ pub mod source;
 pub mod splits;
 pub mod stat_cache;
 pub mod stats;
+pub mod tabler;
 pub mod template;
 pub mod validator;
 pub mod yaml;

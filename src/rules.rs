@@ -6,7 +6,7 @@
 //! of their own). Then every stage takes the weakest status of its own and its inputs', in the
 //! order confirmatory > amended > exploratory > invalidated. An input file that no stage
 //! produces, no artifact declares and no frozen preregistration froze is undeclared: allowed,
-//! but exploratory.
+//! but exploratory (a table's template is not an input: it draws, it does not report).
 //!
 //! The rules are checked where they can be: R1 and R3 by [`preflight`] before `dossier run`
 //! starts anything; R2 and R6's static half by [`check_frozen`] and [`check_blind`] at
@@ -120,6 +120,10 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
             eff = eff.max(st[j]);
         }
         for dep in &s.deps {
+            // A table's own template is how it is drawn, not what it reports.
+            if s.kind == StageKind::Table && s.detail.as_deref() == Some(dep.as_str()) {
+                continue;
+            }
             let dep = crate::validator::normalize(dep);
             if produced.contains(&dep) || frozen_files.contains(&dep) {
                 continue;

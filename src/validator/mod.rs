@@ -935,6 +935,9 @@ fn internal_stages(stages: &mut [Stage]) {
             StageKind::Table => {
                 let template = s.detail.clone().unwrap_or_default();
                 s.cmd = Some(format!("dossier {version} table {template}"));
+                if crate::latex::builtin(&template).is_none() {
+                    s.deps.push(template.clone());
+                }
                 s.params = Some(serde_json::Value::Object(
                     s.fields
                         .iter()

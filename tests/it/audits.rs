@@ -277,3 +277,80 @@ fn an_episode_missing_from_the_scores_is_an_error() {
     assert!(out.stderr.contains("39"), "{}", out.stderr);
     assert!(!p.join("results/audits/auc.json").exists());
 }
+
+const TABLE: &str = r#"tables:
+  main:
+    template: templates/main.tex.j2
+    out: tables/main.tex
+    context: {rows: [{label: "AUC_1 & co", audit: auc}]}
+"#;
+
+const TEMPLATE: &str = r#"\begin{tabular}{lcc}
+{% for row in context.rows %}{{ row | label }} & {{ audits[row.audit].auc | num(3) }} & {{ audits[row.audit].no_such_field | num(2) }} \\
+{% endfor %}\end{tabular}
+"#;
+
+#[test]
+fn a_table_renders_from_audit_results_reports_placeholders_and_strict_fails() {
+    let p = Project::with_manifest(&format!("{CAMPAIGN}{TABLE}"))
+        .file("plan.md", "plan\n")
+        .file("scores.json", &scores())
+        .file("trials.csv", TRIALS)
+        .file("templates/main.tex.j2", TEMPLATE);
+    let out = ok(&p, &["run"]);
+    assert!(
+        out.stderr.contains(
+            "warning: table `main` has 1 placeholder (`??`: a value that does not exist)"
+        ),
+        "{}",
+        out.stderr
+    );
+    let auc = result(&p, "auc")["auc"].as_f64().unwrap();
+    let tex = std::fs::read_to_string(p.join("tables/main.tex")).unwrap();
+    assert_eq!(
+        tex,
+        format!(
+            "\\begin{{tabular}}{{lcc}}\nAUC\\_1 \\& co & {auc:.3}$^\\dagger$ & \\textcolor{{red}}{{\\textbf{{??}}}} \\\\\n\\end{{tabular}}\n"
+        )
+    );
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("tables/main.tex.json")).unwrap())
+            .unwrap();
+    // Every cell is listed, with the sha256 of the result it came from and its status.
+    let result_sha = {
+        use sha2::Digest as _;
+        let bytes = std::fs::read(p.join("results/audits/auc.json")).unwrap();
+        sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect::<String>()
+    };
+    let cells = sidecar["cells"].as_array().unwrap();
+    let from_audits: Vec<_> = cells.iter().filter(|c| c["audit"] == "auc").collect();
+    assert_eq!(from_audits.len(), 2, "{sidecar}");
+    for c in &from_audits {
+        assert_eq!(c["hash"], result_sha.as_str(), "{c}");
+        assert_eq!(c["status"], "exploratory", "{c}");
+        assert_eq!(c["row"], 0, "{c}");
+    }
+    assert_eq!(sidecar["placeholders"], 1);
+    let again = ok(&p, &["run"]);
+    assert!(
+        again.stderr.contains("0 ran, 7 up to date"),
+        "{}",
+        again.stderr
+    );
+    // --strict refuses any placeholder: the table fails (exit 3) and keeps its last good output.
+    std::fs::write(
+        p.join("templates/main.tex.j2"),
+        TEMPLATE.replace("num(2)", "num(1)"),
+    )
+    .unwrap();
+    let strict = p.run(&["run", "--strict"]);
+    assert_eq!(strict.code, 3, "{}", strict.stderr);
+    assert!(
+        strict.stderr.contains("table `main` has 1 placeholder (`??`: a value that does not exist), and `--strict` refuses any"),
+        "{}",
+        strict.stderr
+    );
+}

@@ -257,7 +257,7 @@ fn an_amendment_makes_its_runs_amended_and_its_prediction_not_applicable() {
     let all = ok(&p, &["status", "--all"]).stdout;
     assert_eq!(
         all,
-        "up-to-date  confirmatory  train@seed=1\nup-to-date  amended       train@seed=2\nup-to-date  exploratory   explore\nup-to-date  confirmatory  summary\n"
+        "up-to-date  confirmatory  train@seed=1\nup-to-date  amended       train@seed=2\nup-to-date  exploratory   explore\nup-to-date  confirmatory  summary\nup-to-date  confirmatory  main\n"
     );
     let rec = std::fs::read_to_string(p.join("records/train@seed=2.jsonl")).unwrap();
     let ended: serde_json::Value = serde_json::from_str(rec.lines().nth(1).unwrap()).unwrap();

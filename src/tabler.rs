@@ -1,0 +1,179 @@
+//! The tabler: renders table stages in-process (SPEC §7) with [`crate::latex`], from the
+//! results of the audits they read, and writes the `.tex` and its `.tex.json` sidecar.
+//!
+//! A [`Job`] is built on the scheduler's thread once the table's inputs are done: the
+//! template's text (a built-in name, or a project path), every audit result it may read with
+//! its sha256 and effective status, the predictions, the runs' statuses, the splits and the
+//! table's `context`, `require` and `allow`. A refused cell (R4) fails the table; a placeholder
+//! is reported, and fails it under `dossier run --strict`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde_json::{Value, json};
+
+use crate::campaign::{Campaign, Stage, StageKind};
+use crate::latex::{AuditInput, TableInput};
+use crate::manifest::Status;
+
+/// One table to render.
+pub struct Job {
+    pub id: String,
+    pub template: String,
+    pub source: Result<String, String>,
+    pub audits: BTreeMap<String, AuditInput>,
+    pub predictions: Value,
+    pub runs: Value,
+    pub splits: Value,
+    pub context: Value,
+    pub markers: BTreeMap<Status, String>,
+    pub require: Status,
+    pub allow: Vec<Status>,
+    pub tex: String,
+    pub sidecar: String,
+    pub strict: bool,
+}
+
+/// The text of `template`: a built-in name, or a project path.
+pub fn template_source(root: &Path, template: &str) -> Result<String, String> {
+    if let Some(s) = crate::latex::builtin(template) {
+        return Ok(s.to_owned());
+    }
+    std::fs::read_to_string(root.join(template))
+        .map_err(|e| format!("cannot read template `{template}`: {e}"))
+}
+
+impl Job {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        root: &Path,
+        c: &Campaign,
+        stage: &Stage,
+        statuses: &crate::rules::Statuses,
+        ledger: &crate::ledger::Ledger,
+        markers: &BTreeMap<Status, String>,
+        strict: bool,
+    ) -> Job {
+        let template = stage.detail.clone().unwrap_or_default();
+        // Every audit the table reads, by expanded id and (when it has one expansion) by its
+        // declaration's name; an audit without a result is absent (a placeholder).
+        let mut per_decl: BTreeMap<&str, usize> = BTreeMap::new();
+        for s in &c.stages {
+            if s.kind == StageKind::Audit {
+                *per_decl.entry(s.decl.as_str()).or_default() += 1;
+            }
+        }
+        let mut audits = BTreeMap::new();
+        for &j in &stage.after {
+            let a = &c.stages[j];
+            if a.kind != StageKind::Audit {
+                continue;
+            }
+            let path = crate::campaign::audit_result_path(&a.id);
+            let Ok(bytes) = std::fs::read(root.join(&path)) else {
+                continue;
+            };
+            let Ok(result) = serde_json::from_slice::<Value>(&bytes) else {
+                continue;
+            };
+            let input = || AuditInput {
+                result: result.clone(),
+                status: statuses.stages[j],
+                hash: crate::canonical::sha256_hex(&bytes),
+            };
+            if a.decl != a.id && per_decl.get(a.decl.as_str()) == Some(&1) {
+                audits.insert(a.decl.clone(), input());
+            }
+            audits.insert(a.id.clone(), input());
+        }
+        let runs: serde_json::Map<String, Value> = c
+            .stages
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.kind == StageKind::Run)
+            .map(|(i, s)| {
+                (
+                    s.id.clone(),
+                    json!({ "status": crate::rules::status_str(statuses.stages[i]) }),
+                )
+            })
+            .collect();
+        let splits: serde_json::Map<String, Value> = c
+            .splits
+            .iter()
+            .map(|(k, v)| (k.clone(), json!({ "size": v.ids.len(), "hash": v.hash })))
+            .collect();
+        let predictions = serde_json::to_value(crate::predictions::evaluate_all(root, c, ledger))
+            .unwrap_or(Value::Null);
+        let field = |name: &str| stage.fields.get(name).cloned();
+        Job {
+            id: stage.id.clone(),
+            source: template_source(root, &template),
+            template,
+            audits,
+            predictions,
+            runs: Value::Object(runs),
+            splits: Value::Object(splits),
+            context: field("context").unwrap_or(Value::Null),
+            markers: markers.clone(),
+            require: field("require")
+                .and_then(|v| serde_json::from_value(v).ok())
+                .unwrap_or(Status::Exploratory),
+            allow: field("allow")
+                .and_then(|v| serde_json::from_value(v).ok())
+                .unwrap_or_default(),
+            tex: stage.outs.get("tex").cloned().unwrap_or_default(),
+            sidecar: stage.outs.get("sidecar").cloned().unwrap_or_default(),
+            strict,
+        }
+    }
+
+    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
+    pub fn run(self, root: &Path) -> Result<Vec<String>, String> {
+        let source = self.source?;
+        let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
+        input.predictions = self.predictions;
+        input.runs = self.runs;
+        input.splits = self.splits;
+        input.context = self.context;
+        input.require = self.require;
+        input.allow = &self.allow;
+        let rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
+        if !rendered.refused.is_empty() {
+            return Err(format!(
+                "table `{}` refuses {} (weaker than its `require`, and not in its `allow`) (R4)",
+                self.id,
+                rendered
+                    .refused
+                    .iter()
+                    .map(|a| format!("`{a}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        let n = rendered.placeholders;
+        if n > 0 && self.strict {
+            return Err(format!(
+                "table `{}` has {n} placeholder{} (`??`: a value that does not exist), and `--strict` refuses any",
+                self.id,
+                if n == 1 { "" } else { "s" }
+            ));
+        }
+        crate::atomic::write(&root.join(&self.tex), rendered.tex.as_bytes())
+            .map_err(|e| format!("cannot write `{}`: {e}", self.tex))?;
+        let mut sidecar =
+            serde_json::to_string_pretty(&rendered.sidecar).map_err(|e| e.to_string())?;
+        sidecar.push('\n');
+        crate::atomic::write(&root.join(&self.sidecar), sidecar.as_bytes())
+            .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))?;
+        Ok(if n > 0 {
+            vec![format!(
+                "table `{}` has {n} placeholder{} (`??`: a value that does not exist)",
+                self.id,
+                if n == 1 { "" } else { "s" }
+            )]
+        } else {
+            Vec::new()
+        })
+    }
+}
