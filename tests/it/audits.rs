@@ -354,3 +354,197 @@ fn a_table_renders_from_audit_results_reports_placeholders_and_strict_fails() {
         strict.stderr
     );
 }
+
+/// A `.npy` file (format 1.0) of little-endian float64 in C order.
+fn npy(shape: &[usize], data: &[f64]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+    let mut header = format!(
+        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({},), }}",
+        dims.join(", ")
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend((header.len() as u16).to_le_bytes());
+    out.extend(header.as_bytes());
+    for x in data {
+        out.extend(x.to_le_bytes());
+    }
+    out
+}
+
+/// A bank of 4 observations × 2 samples × 3 steps × 2 dims, every action `v`.
+fn bank(v: f64) -> Vec<u8> {
+    npy(&[4, 2, 3, 2], &[v; 48])
+}
+
+const BANKS: &str = r#"runs:
+  banks:
+    cmd: cp -r banks/. {{ outs.d }}
+    deps: [banks]
+    outs: {d: out/banks}
+    status: exploratory
+audits:
+  floor:
+    kind: floor
+    banks: [banks/r1.npy, banks/r2.npy, banks/r3.npy]
+    regions: regions.json
+    horizon: [0, 3]
+  div-model:
+    kind: divergence
+    bank: banks/model.npy
+    references: [banks/r1.npy, banks/r2.npy, banks/r3.npy]
+    regions: regions.json
+    horizon: [0, 3]
+    bootstrap: {resamples: 100, seed: 1}
+  div-base:
+    kind: divergence
+    bank: banks/base.npy
+    references: [banks/r1.npy, banks/r2.npy, banks/r3.npy]
+    regions: regions.json
+    horizon: [0, 3]
+    bootstrap: {resamples: 100, seed: 1}
+  closure:
+    kind: closure
+    model: div-model
+    base: div-base
+    floor: floor
+    bootstrap: {resamples: 100, seed: 1}
+"#;
+
+#[test]
+fn bank_audits_divergence_floor_and_closure_as_stages() {
+    let p = Project::with_manifest(BANKS).file(
+        "regions.json",
+        "[\"PRE\", \"BRANCH\", \"BRANCH\", \"POST\"]\n",
+    );
+    std::fs::create_dir_all(p.join("banks")).unwrap();
+    for (name, v) in [
+        ("r1", 0.1),
+        ("r2", 0.2),
+        ("r3", 0.3),
+        ("model", 0.0),
+        ("base", 1.0),
+    ] {
+        std::fs::write(p.join(&format!("banks/{name}.npy")), bank(v)).unwrap();
+    }
+    ok(&p, &["run"]);
+    // By hand: every action of retrain k is 0.1k, so a pair's divergence is the L1 norm over
+    // the 2 dims of the difference: 0.2|a - b|; pairs (1,2), (1,3), (2,3) give 0.2, 0.4, 0.2.
+    let floor = result(&p, "floor");
+    let branch = &floor["regions"]["BRANCH"];
+    assert!(
+        (branch["mean"].as_f64().unwrap() - 0.8 / 3.0).abs() < 1e-12,
+        "{floor}"
+    );
+    // Sample SD of [0.2, 0.4, 0.2] = 0.2/sqrt(3).
+    assert!(
+        (branch["sd"].as_f64().unwrap() - 0.2 / 3f64.sqrt()).abs() < 1e-12,
+        "{floor}"
+    );
+    assert_eq!(branch["pairs"], 3);
+    // The model (all 0) is 0.2k from retrain k: 0.4 on average; the base (all 1) 1.6.
+    let model = result(&p, "div-model");
+    assert!(
+        (model["regions"]["PRE"]["mean"].as_f64().unwrap() - 0.4).abs() < 1e-12,
+        "{model}"
+    );
+    let base = result(&p, "div-base");
+    assert!(
+        (base["regions"]["POST"]["mean"].as_f64().unwrap() - 1.6).abs() < 1e-12,
+        "{base}"
+    );
+    // Closure = 100 (base - model) / (base - floor) = 100 · 1.2 / (1.6 - 0.8/3) = 90.
+    let closure = result(&p, "closure");
+    let c = closure["regions"]["BRANCH"]["closure_pct"]
+        .as_f64()
+        .unwrap();
+    assert!((c - 90.0).abs() < 1e-9, "{closure}");
+    assert_eq!(
+        closure["inputs"].as_object().unwrap().len(),
+        3,
+        "reads the three results"
+    );
+}
+
+#[test]
+fn per_frame_mia_with_draws_as_a_stage() {
+    // 20 episodes of 8 frames; members (0..10) have low losses under the model, the three
+    // null models see no difference.
+    let frames = |shift: f64, member_gap: f64| {
+        let mut s = String::from("episode,frame,region,loss\n");
+        for e in 0..20 {
+            for f in 0..8 {
+                let region = if f < 4 { "PRE" } else { "BRANCH" };
+                let base = 1.0 + shift + f64::from((e * 7 + f * 3) % 5) / 10.0;
+                let loss = if e < 10 { base - member_gap } else { base };
+                s.push_str(&format!("{e},{f},{region},{loss}\n"));
+            }
+        }
+        s
+    };
+    let p = Project::with_manifest(
+        r#"splits:
+  members: {range: [0, 10]}
+  holdout: {range: [10, 20]}
+audits:
+  mia:
+    kind: mia
+    model: model.csv
+    null_models: [n1.csv, n2.csv, n3.csv]
+    members: members
+    nonmembers: holdout
+    frames: 4
+    draws: 2
+    frame_seed: 3
+    bootstrap: {resamples: 100, seed: 7}
+"#,
+    )
+    .file("model.csv", &frames(0.0, 0.5))
+    .file("n1.csv", &frames(0.01, 0.0))
+    .file("n2.csv", &frames(0.02, 0.0))
+    .file("n3.csv", &frames(0.03, 0.0));
+    ok(&p, &["run"]);
+    let mia = result(&p, "mia");
+    assert_eq!(mia["n_members"], 10, "{mia}");
+    assert_eq!(mia["null_readings"], 6, "3 null models × 2 draws: {mia}");
+    let auc = mia["auc"].as_f64().unwrap();
+    assert!(auc > 0.9, "members have lower loss: {mia}");
+    assert!(mia["mem_over_null"].as_f64().unwrap() < 1.0, "{mia}");
+    assert!(
+        mia["by_region"]["BRANCH"]["mem_over_null"].is_number(),
+        "{mia}"
+    );
+}
+
+#[test]
+fn a_conformal_audit_reads_its_coordinates_from_other_audits() {
+    let p = Project::with_manifest(
+        r#"audits:
+  r1: {kind: derive, expr: "1.1"}
+  r2: {kind: derive, expr: "1.2"}
+  r3: {kind: derive, expr: "0.9"}
+  r4: {kind: derive, expr: "1.05"}
+  cand:
+    kind: derive
+    expr: "5.0"
+  joint:
+    kind: conformal
+    replicas: [r1, r2, r3, r4]
+    candidates: [cand]
+    coordinates: ["this.value"]
+"#,
+    );
+    ok(&p, &["run"]);
+    let joint = result(&p, "joint");
+    assert_eq!(joint["K"], 4, "{joint}");
+    // More atypical than all 4 replicas: p = (1 + 0)/(4 + 1).
+    assert!(
+        (joint["candidates"]["cand"]["p"].as_f64().unwrap() - 0.2).abs() < 1e-12,
+        "{joint}"
+    );
+    assert_eq!(joint["candidates"]["cand"]["reject"], false);
+    assert_eq!(joint["replica_scores"].as_array().unwrap().len(), 4);
+}
