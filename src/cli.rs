@@ -374,6 +374,9 @@ fn run(args: Args) -> i32 {
                 if !quiet || summary.exit_code() != exit_code::OK {
                     eprintln!("{}", parts.join(", "));
                 }
+                for n in &summary.notes {
+                    eprintln!("warning: {n}");
+                }
                 if summary.not_built > 0 && !quiet {
                     eprintln!(
                         "note: {} audit and table stages are planned but not computed by this build of dossier",
@@ -386,6 +389,7 @@ fn run(args: Args) -> i32 {
                 report(&crate::executor::Summary {
                     up_to_date: counts.runs,
                     not_built: counts.not_built,
+                    notes: counts.notes,
                     ..Default::default()
                 })
             };

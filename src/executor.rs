@@ -500,6 +500,7 @@ impl<'a> Executor<'a> {
         let counts = crate::fresh::UpToDate {
             runs: out.len(),
             not_built,
+            notes: Vec::new(),
         };
         self.end_verdict(verdict, stale.is_empty(), counts);
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
@@ -740,6 +741,8 @@ pub struct Summary {
     pub ran: usize,
     /// Stages that succeeded with a warning (tables with placeholders).
     pub warnings: usize,
+    /// What up-to-date stages still say (a table's placeholders).
+    pub notes: Vec<String>,
     pub up_to_date: usize,
     pub failed: usize,
     pub skipped: usize,
@@ -876,6 +879,12 @@ impl Executor<'_> {
                 match self.start(s, &env, &mut facts, &tx, silent, &progress) {
                     Ok(None) => {
                         summary.up_to_date += 1;
+                        if stages[s].kind == StageKind::Table
+                            && let Some(note) =
+                                crate::tabler::placeholder_note(self.root, &stages[s])
+                        {
+                            summary.notes.push(note);
+                        }
                         settled += 1;
                         release(s, &mut ready, &mut waiting);
                     }
@@ -957,6 +966,7 @@ impl Executor<'_> {
         let counts = crate::fresh::UpToDate {
             runs: runs.len(),
             not_built: summary.not_built,
+            notes: summary.notes.clone(),
         };
         self.end_verdict(verdict, fresh, counts);
         let _ = self.stat.save(&self.root.join(STAT_CACHE));

@@ -56,16 +56,19 @@ struct Snapshot<'a> {
     consulted: Vec<(&'a str, FileState)>,
     runs: usize,
     not_built: usize,
+    notes: Vec<String>,
     /// Project-relative paths of every file and directory hashed, with their identities.
     #[serde(borrow)]
     files: Vec<(&'a str, Identity)>,
 }
 
 /// The counts an up-to-date `status` or `run` prints.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct UpToDate {
     pub runs: usize,
     pub not_built: usize,
+    /// What up-to-date stages still say (a table's placeholders).
+    pub notes: Vec<String>,
 }
 
 /// What a whole-campaign check saw, to be written as a snapshot if everything was fresh.
@@ -118,6 +121,7 @@ pub fn store(root: &Path, verdict: &Verdict<'_>) {
             .collect(),
         runs: verdict.counts.runs,
         not_built: verdict.counts.not_built,
+        notes: verdict.counts.notes.clone(),
         files,
     };
     if let Ok(bytes) = rmp_serde::to_vec(&snapshot) {
@@ -168,6 +172,7 @@ pub fn check(root: &Path, plan: &str) -> Option<UpToDate> {
     Some(UpToDate {
         runs: s.runs,
         not_built: s.not_built,
+        notes: s.notes,
     })
 }
 
@@ -186,6 +191,7 @@ mod tests {
             counts: UpToDate {
                 runs: 1,
                 not_built: 0,
+                notes: Vec::new(),
             },
             witnessed,
         }
@@ -220,6 +226,7 @@ mod tests {
         let counts = UpToDate {
             runs: 1,
             not_built: 0,
+            notes: Vec::new(),
         };
         assert_eq!(check(root, "plan"), Some(counts));
         assert_eq!(check(root, "another plan"), None);

@@ -43,6 +43,20 @@ pub fn template_source(root: &Path, template: &str) -> Result<String, String> {
         .map_err(|e| format!("cannot read template `{template}`: {e}"))
 }
 
+/// `table X has N placeholders` for an up-to-date table whose sidecar counts any.
+pub fn placeholder_note(root: &Path, stage: &Stage) -> Option<String> {
+    let sidecar = stage.outs.get("sidecar")?;
+    let v: Value = serde_json::from_slice(&std::fs::read(root.join(sidecar)).ok()?).ok()?;
+    let n = v.get("placeholders")?.as_u64()?;
+    (n > 0).then(|| {
+        format!(
+            "table `{}` has {n} placeholder{} (`??`: a value that does not exist)",
+            stage.id,
+            if n == 1 { "" } else { "s" }
+        )
+    })
+}
+
 impl Job {
     #[allow(clippy::too_many_arguments)]
     pub fn new(

@@ -334,12 +334,23 @@ fn a_table_renders_from_audit_results_reports_placeholders_and_strict_fails() {
         assert_eq!(c["row"], 0, "{c}");
     }
     assert_eq!(sidecar["placeholders"], 1);
-    let again = ok(&p, &["run"]);
-    assert!(
-        again.stderr.contains("0 ran, 7 up to date"),
-        "{}",
-        again.stderr
-    );
+    // A no-op still says so (from the sidecar), also when the freshness snapshot answers.
+    for _ in 0..2 {
+        let again = ok(&p, &["run"]);
+        assert!(
+            again.stderr.contains("0 ran, 7 up to date"),
+            "{}",
+            again.stderr
+        );
+        assert!(
+            again
+                .stderr
+                .contains("warning: table `main` has 1 placeholder"),
+            "{}",
+            again.stderr
+        );
+        std::thread::sleep(std::time::Duration::from_millis(300));
+    }
     // --strict refuses any placeholder: the table fails (exit 3) and keeps its last good output.
     std::fs::write(
         p.join("templates/main.tex.j2"),
