@@ -2,20 +2,7 @@
 //! recorded and cached like any output, carrying inputs, parameters and effective status; and
 //! equal to what `dossier stats` prints for the same data.
 
-use crate::harness::{Output, Project};
-
-fn ok(p: &Project, args: &[&str]) -> Output {
-    let out = p.run(args);
-    assert_eq!(
-        out.code,
-        0,
-        "`dossier {}` failed\nstdout:\n{}\nstderr:\n{}",
-        args.join(" "),
-        out.stdout,
-        out.stderr
-    );
-    out
-}
+use crate::harness::{Project, ok};
 
 fn result(p: &Project, id: &str) -> serde_json::Value {
     let text = std::fs::read_to_string(p.join(&format!("results/audits/{id}.json")))

@@ -97,3 +97,17 @@ pub fn run_in(dir: &Path, args: &[&str]) -> Output {
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     }
 }
+
+/// Runs `dossier ARGS...` in `p`, expecting exit 0.
+pub fn ok(p: &Project, args: &[&str]) -> Output {
+    let out = p.run(args);
+    assert_eq!(
+        out.code,
+        0,
+        "`dossier {}` failed\nstdout:\n{}\nstderr:\n{}",
+        args.join(" "),
+        out.stdout,
+        out.stderr
+    );
+    out
+}

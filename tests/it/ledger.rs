@@ -4,20 +4,7 @@
 
 use std::time::SystemTime;
 
-use crate::harness::{Output, Project};
-
-fn ok(p: &Project, args: &[&str]) -> Output {
-    let out = p.run(args);
-    assert_eq!(
-        out.code,
-        0,
-        "`dossier {}` failed\nstdout:\n{}\nstderr:\n{}",
-        args.join(" "),
-        out.stdout,
-        out.stderr
-    );
-    out
-}
+use crate::harness::{Project, ok};
 
 fn fails(p: &Project, args: &[&str], code: i32) -> String {
     let out = p.run(args);

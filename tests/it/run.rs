@@ -7,21 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use crate::harness::{Output, Project};
-
-/// Runs `dossier ARGS...` in `p`, expecting exit 0.
-fn ok(p: &Project, args: &[&str]) -> Output {
-    let out = p.run(args);
-    assert_eq!(
-        out.code,
-        0,
-        "`dossier {}` failed\nstdout:\n{}\nstderr:\n{}",
-        args.join(" "),
-        out.stdout,
-        out.stderr
-    );
-    out
-}
+use crate::harness::{Project, ok};
 
 /// The ids of the `run ID (reason)` progress lines, in order.
 fn ran(stderr: &str) -> Vec<String> {
