@@ -13,6 +13,8 @@ use crate::exit_code;
 use crate::loader::{self, ROOT_FILE};
 use crate::source::SourceMap;
 
+#[path = "cli_archive.rs"]
+mod archive;
 mod ledger;
 
 #[derive(Parser, Debug)]
@@ -120,6 +122,18 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Write the release archive: a deterministic BagIt bag in a tar (SPEC §8).
+    Pack {
+        /// Where to write it (default `NAME-VERSION.tar` in the project root; `.tar.gz` or
+        /// `.tgz` compresses).
+        #[arg(long, value_name = "PATH")]
+        out: Option<PathBuf>,
+        /// Pack tables that still show placeholders.
+        #[arg(long)]
+        allow_placeholders: bool,
+    },
+    /// Verify a release archive in one streaming pass, without extracting it.
+    Verify(archive::VerifyArgs),
     /// Print the JSON Schema of dossier.yaml and manifest files.
     Schema,
     /// Print a shell completion script.
@@ -478,6 +492,11 @@ fn run(args: Args) -> i32 {
         Command::Ledger { action, json } => {
             ledger::ledger(&printer, args.root.as_deref(), &action, json)
         }
+        Command::Pack {
+            out,
+            allow_placeholders,
+        } => archive::pack(&printer, args.root.as_deref(), out, allow_placeholders),
+        Command::Verify(v) => archive::verify(&printer, &v),
         Command::Show { what, json } => ledger::show(&printer, args.root.as_deref(), &what, json),
         Command::Graph { format } => with_campaign(&printer, args.root.as_deref(), |c| {
             printer.out(&match format {

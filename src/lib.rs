@@ -4,6 +4,7 @@
 //! the manifest format in [`manifest`], diagnostics in [`diagnostic`] and the command line in
 //! [`cli`]. See ARCHITECTURE.md for the map and the invariants.
 
+pub mod archive;
 pub mod atomic;
 pub mod audit_kind;
 pub mod cache;

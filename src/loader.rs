@@ -4,8 +4,9 @@
 //! templates, the graph) is the validator's. It never panics and never stops at the first bad
 //! file: each file is parsed on its own, and every failure becomes a diagnostic.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use serde::Deserialize;
 
@@ -17,13 +18,53 @@ use crate::yaml;
 /// The project file at the root.
 pub const ROOT_FILE: &str = "dossier.yaml";
 
-/// A project as read from disk.
+/// A project as read from disk (or, for the release verifier, from memory).
 #[derive(Debug)]
 pub struct Project {
     pub root: PathBuf,
     pub config: RootConfig,
     pub config_file: FileId,
     pub manifests: Vec<(FileId, ManifestFile)>,
+    /// Where the project's files are read from.
+    pub files: Files,
+}
+
+/// Where a project's files come from: the disk under the root, or a map of project-relative
+/// paths held in memory (an archive being verified, which is never extracted). A file in the
+/// map without bytes exists but was too large to hold; reading it fails.
+#[derive(Debug, Clone, Default)]
+pub enum Files {
+    #[default]
+    Disk,
+    Memory(Arc<BTreeMap<String, Option<Arc<Vec<u8>>>>>),
+}
+
+impl Files {
+    /// The bytes of `rel` (relative to `root`).
+    pub fn read(&self, root: &Path, rel: &str) -> std::io::Result<Vec<u8>> {
+        match self {
+            Files::Disk => std::fs::read(root.join(rel)),
+            Files::Memory(map) => match map.get(rel) {
+                Some(Some(bytes)) => Ok(bytes.as_ref().clone()),
+                Some(None) => Err(std::io::Error::other("too large to hold in memory")),
+                None => Err(std::io::ErrorKind::NotFound.into()),
+            },
+        }
+    }
+
+    /// The text of `rel`.
+    pub fn read_to_string(&self, root: &Path, rel: &str) -> std::io::Result<String> {
+        String::from_utf8(self.read(root, rel)?)
+            .map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "not valid UTF-8"))
+    }
+
+    /// Whether `rel` is a regular file.
+    pub fn is_file(&self, root: &Path, rel: &str) -> bool {
+        match self {
+            Files::Disk => root.join(rel).is_file(),
+            Files::Memory(map) => map.contains_key(rel),
+        }
+    }
 }
 
 /// What loading produced: every file read (for rendering diagnostics), the project when its
@@ -53,10 +94,21 @@ pub fn load(root: &Path) -> Loaded {
 /// (without parsing) every manifest file, so a caller can decide from their bytes whether a
 /// cached plan still holds.
 pub fn read(root: &Path) -> Loaded {
+    read_from(root, Files::Disk)
+}
+
+/// Reads and parses a project held in memory (paths relative to the project root); `root`
+/// is only shown in messages.
+pub fn load_memory(root: &Path, files: Files) -> Loaded {
+    parse(read_from(root, files))
+}
+
+/// [`read`] from `files`.
+pub fn read_from(root: &Path, files: Files) -> Loaded {
     let mut sources = SourceMap::default();
     let mut diagnostics = Vec::new();
     let root_path = root.join(ROOT_FILE);
-    let text = match std::fs::read_to_string(&root_path) {
+    let text = match files.read_to_string(root, ROOT_FILE) {
         Ok(t) => t,
         Err(e) => {
             let d = if e.kind() == std::io::ErrorKind::NotFound {
@@ -94,9 +146,9 @@ pub fn read(root: &Path) -> Loaded {
         }
     };
     let mut manifest_files = Vec::new();
-    for path in expand_includes(root, &config, config_file, &mut diagnostics) {
+    for path in expand_includes(root, &files, &config, config_file, &mut diagnostics) {
         let display = display_path(root, &path);
-        let text = match std::fs::read(&path) {
+        let text = match files.read(root, &display) {
             Ok(bytes) => match String::from_utf8(bytes) {
                 Ok(t) => t,
                 Err(_) => {
@@ -118,6 +170,7 @@ pub fn read(root: &Path) -> Loaded {
             config,
             config_file,
             manifests: Vec::new(),
+            files,
         }),
         diagnostics,
         unparsed: manifest_files,
@@ -168,6 +221,7 @@ fn check_version(sources: &SourceMap, file: FileId) -> Option<Diagnostic> {
 /// matches nothing, is absolute or climbs out of the root is an error.
 fn expand_includes(
     root: &Path,
+    source: &Files,
     config: &RootConfig,
     config_file: FileId,
     diagnostics: &mut Vec<Diagnostic>,
@@ -188,11 +242,27 @@ fn expand_includes(
         }
         let escaped_root = glob::Pattern::escape(&root.to_string_lossy());
         let full_pattern = format!("{escaped_root}/{p}");
-        let matches = match glob::glob(&full_pattern) {
-            Ok(paths) => paths
-                .filter_map(Result::ok)
-                .filter(|m| m.is_file())
-                .collect::<Vec<_>>(),
+        let found = match source {
+            Files::Disk => glob::glob(&full_pattern).map(|paths| {
+                paths
+                    .filter_map(Result::ok)
+                    .filter(|m| m.is_file())
+                    .collect::<Vec<_>>()
+            }),
+            // The same matching as the directory walk: `*` stays inside one component.
+            Files::Memory(map) => glob::Pattern::new(p).map(|pat| {
+                let opts = glob::MatchOptions {
+                    require_literal_separator: true,
+                    ..glob::MatchOptions::new()
+                };
+                map.keys()
+                    .filter(|k| pat.matches_with(k, opts))
+                    .map(|k| root.join(k))
+                    .collect::<Vec<_>>()
+            }),
+        };
+        let matches = match found {
+            Ok(paths) => paths,
             Err(e) => {
                 diagnostics.push(Diagnostic::at(
                     format!("invalid include glob `{p}`: {}", e.msg),

@@ -127,10 +127,14 @@ pub fn read(root: &Path, stage: &str) -> io::Result<Vec<Line>> {
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(e),
     };
-    Ok(text
-        .lines()
+    Ok(parse(&text))
+}
+
+/// Every parseable line of a records file's text (a torn last line is dropped).
+pub fn parse(text: &str) -> Vec<Line> {
+    text.lines()
         .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
+        .collect()
 }
 
 pub const FORMAT_VERSION: u32 = VERSION;

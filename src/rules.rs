@@ -366,9 +366,14 @@ pub struct Execution {
 /// The executions of `stage` in `records/`, in order (a `started` without `ended` was killed or
 /// is running).
 pub fn executions(root: &Path, stage: &str) -> Vec<Execution> {
+    executions_of(crate::record::read(root, stage).unwrap_or_default())
+}
+
+/// The executions that the record `lines` of one stage tell, in order.
+pub fn executions_of(lines: Vec<Line>) -> Vec<Execution> {
     let mut out: Vec<Execution> = Vec::new();
     let mut open: BTreeMap<String, usize> = BTreeMap::new();
-    for line in crate::record::read(root, stage).unwrap_or_default() {
+    for line in lines {
         match line {
             Line::Started(s) => {
                 open.insert(s.execution.clone(), out.len());
@@ -411,6 +416,18 @@ pub struct Finding {
 /// Judges a whole history — ledger and execution records — against R1, R3, R5, R6 and R7, as
 /// the release verifier does. Each rule judges the first execution of each (stage, key).
 pub fn audit(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Finding> {
+    audit_records(c, ledger, &|stage| {
+        crate::record::read(root, stage).unwrap_or_default()
+    })
+}
+
+/// [`audit`] over records from anywhere: `records(stage)` gives the record lines of a stage
+/// (the release verifier reads them from the archive, in memory).
+pub fn audit_records(
+    c: &Campaign,
+    ledger: &Ledger,
+    records: &dyn Fn(&str) -> Vec<Line>,
+) -> Vec<Finding> {
     let mut findings = Vec::new();
     let mut find = |rule: &'static str, subject: &str, message: String| {
         findings.push(Finding {
@@ -428,7 +445,7 @@ pub fn audit(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Finding> {
         if s.kind != StageKind::Run {
             continue;
         }
-        let runs = executions(root, &s.id);
+        let runs = executions_of(records(&s.id));
         let mut firsts: BTreeMap<&str, &Execution> = BTreeMap::new();
         for x in &runs {
             firsts.entry(x.key.as_str()).or_insert(x);

@@ -157,9 +157,10 @@ impl<'a> Validator<'a> {
             }
         }
         let root = self.project.root.clone();
+        let files = self.project.files.clone();
         let consulted = std::cell::RefCell::new(BTreeMap::new());
         let read = |p: &str| -> Result<String, String> {
-            let result = std::fs::read_to_string(root.join(p));
+            let result = files.read_to_string(&root, p);
             let state = match &result {
                 Ok(t) => FileState::Content(blake3::hash(t.as_bytes()).to_hex().to_string()),
                 Err(_) => FileState::Missing,
@@ -398,7 +399,7 @@ impl<'a> Validator<'a> {
         if !self.check_path(path, file, loc, what) {
             return;
         }
-        let present = self.project.root.join(path).is_file();
+        let present = self.project.files.is_file(&self.project.root, path);
         let state = if present {
             FileState::Present
         } else {
@@ -859,6 +860,7 @@ fn collect_strings(v: &serde_json::Value, f: &mut impl FnMut(&str)) {
 }
 
 #[cfg(test)]
+#[allow(clippy::items_after_test_module)] // `internal_stages` below predates this lint's notice
 mod tests {
     use super::*;
 
@@ -920,16 +922,24 @@ fn internal_stages(stages: &mut [Stage]) {
                 let kind = s.detail.clone().unwrap_or_default();
                 s.cmd = Some(format!("dossier {version} audit {kind}"));
                 s.params = Some(serde_json::Value::Object(
-                    s.fields.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                    s.fields
+                        .iter()
+                        .map(|(k, v)| (k.clone(), v.clone()))
+                        .collect(),
                 ));
-                s.outs
-                    .insert("result".to_owned(), crate::campaign::audit_result_path(&s.id));
+                s.outs.insert(
+                    "result".to_owned(),
+                    crate::campaign::audit_result_path(&s.id),
+                );
             }
             StageKind::Table => {
                 let template = s.detail.clone().unwrap_or_default();
                 s.cmd = Some(format!("dossier {version} table {template}"));
                 s.params = Some(serde_json::Value::Object(
-                    s.fields.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                    s.fields
+                        .iter()
+                        .map(|(k, v)| (k.clone(), v.clone()))
+                        .collect(),
                 ));
                 if let Some(tex) = s.outs.get("tex").cloned() {
                     s.outs.insert("sidecar".to_owned(), format!("{tex}.json"));

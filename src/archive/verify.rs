@@ -1,0 +1,1058 @@
+//! The verifier: `dossier verify ARCHIVE`, the reviewer's command (SPEC §8).
+//!
+//! Four stages over one streaming pass. (1) [`super::tar_read`] reads the tar (or gzipped tar)
+//! once, rejecting anything unsafe, while every file is hashed (sha256 and sha512 on two
+//! threads) and only small or control files (the ledger, lock, records, manifests, checklist,
+//! tables, sidecars, audit results) are held in memory: nothing is extracted, nothing is
+//! written. (2) BagIt completeness and validity. (3) Semantics: the ledger chain and
+//! `--expect-head`, frozen documents, the archived project re-validated from memory, rules
+//! R1–R7 over the archived records, the lock against the archived artifacts, recorded
+//! artifacts, sealed files, placeholders, sidecars, and the checklist item by item. (4) With
+//! `--recompute`, [`recompute`].
+//!
+//! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
+//! codes are listed in README.md ("Release").
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Read;
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::Serialize;
+use sha2::{Digest as _, Sha256, Sha512};
+
+use super::bagit::{self, Sums};
+use super::checklist;
+use super::pack::PLACEHOLDER;
+use super::tar_read::{self, Entry, Kind, Limits, Reject};
+use crate::campaign::{Campaign, StageKind};
+use crate::ledger::{Kind as LedgerKind, Ledger};
+use crate::lockfile::Lock;
+
+/// Tag files and control files up to this size are held in memory.
+const HOLD_CONTROL: u64 = 256 << 20;
+/// Other payload files up to this size are held too (split sources and texts validation reads).
+const HOLD_SMALL: u64 = 1 << 20;
+/// At most this much is held in all.
+const HOLD_TOTAL: u64 = 2 << 30;
+
+/// One problem: a stable code, the file or entry it concerns, and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Finding {
+    pub code: String,
+    pub subject: String,
+    pub message: String,
+}
+
+fn finding(code: &str, subject: &str, message: impl Into<String>) -> Finding {
+    Finding {
+        code: code.to_owned(),
+        subject: subject.to_owned(),
+        message: message.into(),
+    }
+}
+
+impl From<Reject> for Finding {
+    fn from(r: Reject) -> Finding {
+        Finding {
+            code: r.code.to_owned(),
+            subject: r.entry,
+            message: r.message,
+        }
+    }
+}
+
+/// How to verify.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    pub limits: Limits,
+    pub expect_head: Option<String>,
+    pub recompute: bool,
+}
+
+/// One archived file, by its path inside the bag.
+#[derive(Debug, Clone)]
+pub struct ArchivedFile {
+    pub sums: Sums,
+    /// Its bytes, when held.
+    pub bytes: Option<Arc<Vec<u8>>>,
+}
+
+/// The archive as the single pass saw it.
+#[derive(Debug, Clone, Default)]
+pub struct Archived {
+    pub top: String,
+    pub gzip: bool,
+    /// Path inside the bag (`bagit.txt`, `data/…`) → file.
+    pub files: BTreeMap<String, ArchivedFile>,
+}
+
+impl Archived {
+    /// A payload file by its path relative to the project root.
+    pub fn payload(&self, rel: &str) -> Option<&ArchivedFile> {
+        self.files.get(&format!("data/{rel}"))
+    }
+
+    /// The held text of a payload file: `Ok(None)` when absent.
+    pub fn text(&self, rel: &str) -> Result<Option<String>, Finding> {
+        let Some(f) = self.payload(rel) else {
+            return Ok(None);
+        };
+        match &f.bytes {
+            Some(b) => match std::str::from_utf8(b) {
+                Ok(t) => Ok(Some(t.to_owned())),
+                Err(_) => Err(finding(
+                    "not-text",
+                    &format!("data/{rel}"),
+                    "not UTF-8 text",
+                )),
+            },
+            None => Err(finding(
+                "not-held",
+                &format!("data/{rel}"),
+                "too large to hold in memory for checking",
+            )),
+        }
+    }
+
+    /// Payload paths (relative to the project root) → sums.
+    pub fn payload_sums(&self) -> BTreeMap<String, Sums> {
+        self.files
+            .iter()
+            .filter_map(|(p, f)| {
+                p.strip_prefix("data/")
+                    .map(|r| (r.to_owned(), f.sums.clone()))
+            })
+            .collect()
+    }
+}
+
+/// The checklist verdict on one item, as reported.
+#[derive(Debug, Clone, Serialize)]
+pub struct ItemReport {
+    pub id: String,
+    pub text: String,
+    pub satisfied: bool,
+    pub missing: Vec<String>,
+}
+
+/// Everything `verify` says.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Report {
+    pub ok: bool,
+    pub top: String,
+    pub gzip: bool,
+    pub files: usize,
+    pub bytes: u64,
+    pub ledger_head: Option<String>,
+    pub findings: Vec<Finding>,
+    /// `None` when the archive has no checklist.
+    pub checklist: Option<Vec<ItemReport>>,
+    pub warnings: Vec<String>,
+    /// Whether the semantic stage ran (it does not after a rejection in stage 1).
+    pub checked_semantics: bool,
+}
+
+/// Collects the stream: hashes every file, holds what is needed.
+struct Collector {
+    archived: Archived,
+    held: u64,
+    current: Option<Current>,
+    top_seen: Option<String>,
+}
+
+struct Current {
+    path: String,
+    sha256: Sha256,
+    sha512: Sha512,
+    size: u64,
+    bytes: Option<Vec<u8>>,
+}
+
+/// Whether a file is one of the small control files the semantic checks read.
+fn is_control(rel_in_bag: &str) -> bool {
+    let Some(rel) = rel_in_bag.strip_prefix("data/") else {
+        return true; // a tag file
+    };
+    rel == crate::ledger::LEDGER_FILE
+        || rel == crate::lockfile::LOCK_FILE
+        || rel.starts_with("records/")
+        || rel.starts_with("results/audits/")
+        || rel.ends_with(".yaml")
+        || rel.ends_with(".yml")
+        || rel.ends_with(".tex")
+        || rel.ends_with(".tex.json")
+}
+
+impl tar_read::Sink for Collector {
+    fn entry(&mut self, e: &Entry) -> Result<(), Reject> {
+        let top = e.path.split('/').next().unwrap_or("");
+        self.top_seen.get_or_insert_with(|| top.to_owned());
+        if e.kind == Kind::Dir {
+            return Ok(());
+        }
+        let rel = e
+            .path
+            .split_once('/')
+            .map(|(_, r)| r.to_owned())
+            .unwrap_or_default();
+        let limit = if is_control(&rel) {
+            HOLD_CONTROL
+        } else {
+            HOLD_SMALL
+        };
+        let hold = e.size <= limit && self.held + e.size <= HOLD_TOTAL;
+        if hold {
+            self.held += e.size;
+        }
+        self.current = Some(Current {
+            path: rel,
+            sha256: Sha256::new(),
+            sha512: Sha512::new(),
+            size: 0,
+            bytes: hold.then(|| Vec::with_capacity(e.size as usize)),
+        });
+        Ok(())
+    }
+
+    fn data(&mut self, chunk: &[u8]) {
+        if let Some(c) = &mut self.current {
+            super::pack::update_both(&mut c.sha256, &mut c.sha512, chunk);
+            c.size += chunk.len() as u64;
+            if let Some(b) = &mut c.bytes {
+                b.extend_from_slice(chunk);
+            }
+        }
+    }
+
+    fn end(&mut self) -> Result<(), Reject> {
+        if let Some(c) = self.current.take() {
+            self.archived.files.insert(
+                c.path,
+                ArchivedFile {
+                    sums: Sums {
+                        sha256: crate::hashing::hex(&c.sha256.finalize()),
+                        sha512: crate::hashing::hex(&c.sha512.finalize()),
+                        size: c.size,
+                    },
+                    bytes: c.bytes.map(Arc::new),
+                },
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Stage 1: reads the archive into memory (hashes and held files), or the rejection.
+pub fn read(input: impl Read, limits: &Limits) -> Result<Archived, Finding> {
+    let mut c = Collector {
+        archived: Archived::default(),
+        held: 0,
+        current: None,
+        top_seen: None,
+    };
+    let summary = tar_read::read(input, limits, &mut c)?;
+    c.archived.top = summary.top;
+    c.archived.gzip = summary.gzip;
+    Ok(c.archived)
+}
+
+/// Verifies the archive read from `input`.
+pub fn verify(input: impl Read, opts: &Options) -> Report {
+    let mut report = Report::default();
+    let archived = match read(input, &opts.limits) {
+        Ok(a) => a,
+        Err(f) => {
+            report.findings.push(f);
+            return report;
+        }
+    };
+    report.top = archived.top.clone();
+    report.gzip = archived.gzip;
+    report.files = archived.files.len();
+    report.bytes = archived.files.values().map(|f| f.sums.size).sum();
+    report.findings.extend(bag_checks(&archived));
+    semantics(&archived, opts, &mut report);
+    report.checked_semantics = true;
+    report.ok = report.findings.is_empty();
+    report
+}
+
+/// Stage 2: BagIt completeness and validity.
+pub fn bag_checks(a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let text = |name: &str, out: &mut Vec<Finding>| -> Option<String> {
+        match a.files.get(name) {
+            None => {
+                out.push(finding(
+                    "missing-file",
+                    name,
+                    "a required tag file is missing",
+                ));
+                None
+            }
+            Some(f) => match f.bytes.as_deref().map(|b| std::str::from_utf8(b)) {
+                Some(Ok(t)) => Some(t.to_owned()),
+                Some(Err(_)) => {
+                    out.push(finding("bad-tag-file", name, "not UTF-8 text"));
+                    None
+                }
+                None => {
+                    out.push(finding("not-held", name, "too large to hold in memory"));
+                    None
+                }
+            },
+        }
+    };
+    if let Some(t) = text(bagit::BAGIT, &mut out)
+        && t != bagit::BAGIT_TXT
+    {
+        out.push(finding(
+            "bad-bagit",
+            bagit::BAGIT,
+            "is not exactly `BagIt-Version: 1.0` and `Tag-File-Character-Encoding: UTF-8`",
+        ));
+    }
+    if a.files.contains_key(bagit::FETCH) {
+        out.push(finding(
+            "fetch-file",
+            bagit::FETCH,
+            "a bag with `fetch.txt` is not complete: every file must be in the archive",
+        ));
+    }
+    let payload: BTreeSet<&str> = a
+        .files
+        .keys()
+        .filter(|p| p.starts_with("data/"))
+        .map(String::as_str)
+        .collect();
+    // Payload manifests: the two dossier writes are required; any other must be valid too.
+    let mut manifests: Vec<(String, usize, bool)> = Vec::new();
+    for name in a.files.keys().filter(|p| !p.contains('/')) {
+        if let Some(alg) = name
+            .strip_prefix("manifest-")
+            .and_then(|r| r.strip_suffix(".txt"))
+        {
+            manifests.push((name.clone(), hex_len(alg), false));
+        } else if let Some(alg) = name
+            .strip_prefix("tagmanifest-")
+            .and_then(|r| r.strip_suffix(".txt"))
+        {
+            manifests.push((name.clone(), hex_len(alg), true));
+        }
+    }
+    for required in [
+        bagit::MANIFEST_SHA256,
+        bagit::MANIFEST_SHA512,
+        bagit::TAGMANIFEST_SHA256,
+    ] {
+        if !a.files.contains_key(required) {
+            out.push(finding(
+                "missing-file",
+                required,
+                "a required manifest is missing",
+            ));
+        }
+    }
+    let mut tag_listed: BTreeSet<String> = BTreeSet::new();
+    for (name, len, tag) in &manifests {
+        let Some(t) = text(name, &mut out) else {
+            continue;
+        };
+        if *len == 0 {
+            out.push(finding(
+                "bad-manifest",
+                name,
+                "an algorithm dossier does not check (only sha256 and sha512)",
+            ));
+            continue;
+        }
+        let entries = match bagit::parse_manifest(&t, *len) {
+            Ok(m) => m,
+            Err(errors) => {
+                for e in errors {
+                    out.push(finding(
+                        "bad-manifest",
+                        &format!("{name}:{}", e.line),
+                        e.message,
+                    ));
+                }
+                continue;
+            }
+        };
+        let sha512 = name.contains("sha512");
+        for (path, want) in &entries {
+            let in_payload = path.starts_with("data/");
+            if *tag == in_payload || !path.split('/').all(|c| !c.is_empty() && c != "..") {
+                out.push(finding(
+                    "bad-manifest",
+                    name,
+                    format!("lists `{path}`, which does not belong in it"),
+                ));
+                continue;
+            }
+            let Some(f) = a.files.get(path) else {
+                out.push(finding(
+                    "missing-file",
+                    path,
+                    format!("listed in `{name}` but not in the archive"),
+                ));
+                continue;
+            };
+            let got = if sha512 {
+                &f.sums.sha512
+            } else {
+                &f.sums.sha256
+            };
+            if got != want {
+                let code = if *tag {
+                    "tag-hash-mismatch"
+                } else {
+                    "hash-mismatch"
+                };
+                out.push(finding(
+                    code,
+                    path,
+                    format!("its checksum is not the one `{name}` lists"),
+                ));
+            }
+            if *tag {
+                tag_listed.insert(path.clone());
+            }
+        }
+        if !tag {
+            for p in &payload {
+                if !entries.contains_key(*p) {
+                    out.push(finding(
+                        "unlisted-file",
+                        p,
+                        format!("a payload file `{name}` does not list"),
+                    ));
+                }
+            }
+        }
+    }
+    // Tag files besides the manifests must be listed in a tag manifest.
+    for name in a.files.keys().filter(|p| !p.starts_with("data/")) {
+        let is_manifest =
+            manifests.iter().any(|(m, _, tag)| m == name && *tag) || name.starts_with("manifest-");
+        if !is_manifest && !tag_listed.contains(name) {
+            out.push(finding(
+                "unlisted-file",
+                name,
+                "a tag file no tag manifest lists",
+            ));
+        }
+    }
+    if let Some(t) = text(bagit::BAG_INFO, &mut out) {
+        match bagit::parse_bag_info(&t) {
+            Ok(fields) => {
+                let oxum = fields
+                    .iter()
+                    .find(|(k, _)| k.eq_ignore_ascii_case("Payload-Oxum"))
+                    .map(|(_, v)| v.clone());
+                let octets: u64 = payload.iter().map(|p| a.files[*p].sums.size).sum();
+                let want = bagit::payload_oxum(octets, payload.len() as u64);
+                match oxum {
+                    Some(v) if v == want => {}
+                    Some(v) => out.push(finding(
+                        "payload-oxum",
+                        bagit::BAG_INFO,
+                        format!("Payload-Oxum is `{v}` but the payload is `{want}`"),
+                    )),
+                    None => out.push(finding("payload-oxum", bagit::BAG_INFO, "no Payload-Oxum")),
+                }
+            }
+            Err(errors) => {
+                for e in errors {
+                    out.push(finding(
+                        "bad-bag-info",
+                        &format!("{}:{}", bagit::BAG_INFO, e.line),
+                        e.message,
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn hex_len(alg: &str) -> usize {
+    match alg {
+        "sha256" => 64,
+        "sha512" => 128,
+        _ => 0,
+    }
+}
+
+/// Lock outputs against the files: every output present with the recorded sha256 and size.
+/// `sums`: project-relative path → sums.
+pub(crate) fn lock_mismatches(lock: &Lock, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for (stage, entry) in &lock.stages {
+        for (name, o) in &entry.outs {
+            let path = crate::validator::normalize(&o.path);
+            let subject = format!("data/{path}");
+            let got = if o.dir {
+                dir_digest(sums, &path)
+            } else {
+                sums.get(&path).map(|s| (s.sha256.clone(), s.size))
+            };
+            let Some((sha, size)) = got else {
+                out.push(finding(
+                    "missing-artifact",
+                    &subject,
+                    format!("output `{name}` of `{stage}` is recorded in the lock but `{path}` is not archived"),
+                ));
+                continue;
+            };
+            let differs = o.sha256.as_deref().is_some_and(|want| want != sha) || o.size != size;
+            if differs {
+                out.push(finding(
+                    "lock-mismatch",
+                    &subject,
+                    format!(
+                        "`{path}` is not the output `{name}` of `{stage}` that the lock records"
+                    ),
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// sha256 of a directory's `[path, sha256]` listing, and its size, from the files under it.
+fn dir_digest(sums: &BTreeMap<String, Sums>, dir: &str) -> Option<(String, u64)> {
+    let prefix = format!("{dir}/");
+    let pairs: Vec<(String, String)> = sums
+        .range(prefix.clone()..)
+        .take_while(|(p, _)| p.starts_with(&prefix))
+        .map(|(p, s)| (p[prefix.len()..].to_owned(), s.sha256.clone()))
+        .collect();
+    if pairs.is_empty() {
+        return None;
+    }
+    let size = sums
+        .range(prefix.clone()..)
+        .take_while(|(p, _)| p.starts_with(&prefix))
+        .map(|(_, s)| s.size)
+        .sum();
+    let listing = crate::hashing::listing(&pairs);
+    Some((crate::hashing::hex(&Sha256::digest(&listing)), size))
+}
+
+/// Every frozen document's digest against the files.
+pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for e in &ledger.entries {
+        if !matches!(
+            e.kind,
+            LedgerKind::Freeze | LedgerKind::Amend | LedgerKind::Invalidate
+        ) {
+            continue;
+        }
+        for (path, sha) in e.files() {
+            let subject = format!("data/{path}");
+            match sums.get(&crate::validator::normalize(&path)) {
+                None => out.push(finding(
+                    "frozen-missing",
+                    &subject,
+                    format!(
+                        "frozen by `{}` (ledger entry {}) but not archived",
+                        e.id, e.seq
+                    ),
+                )),
+                Some(s) if s.sha256 != sha => out.push(finding(
+                    "frozen-edited",
+                    &subject,
+                    format!(
+                        "`{path}` differs from what `{}` froze (ledger entry {}, sha256 {sha})",
+                        e.id, e.seq
+                    ),
+                )),
+                Some(_) => {}
+            }
+        }
+    }
+    out
+}
+
+/// Recorded external artifacts against the files.
+pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let mut latest: BTreeMap<&str, &crate::ledger::Entry> = BTreeMap::new();
+    for e in ledger
+        .entries
+        .iter()
+        .filter(|e| e.kind == LedgerKind::Record)
+    {
+        latest.insert(&e.id, e);
+    }
+    for (id, e) in latest {
+        let Some(path) = e.body.get("path").and_then(|p| p.as_str()) else {
+            continue;
+        };
+        let path = crate::validator::normalize(path);
+        let subject = format!("data/{path}");
+        let got = sums
+            .get(&path)
+            .map(|s| s.sha256.clone())
+            .or_else(|| dir_digest(sums, &path).map(|(s, _)| s));
+        match got {
+            None => out.push(finding(
+                "missing-artifact",
+                &subject,
+                format!("artifact `{id}` is recorded in the ledger (entry {}) but not archived", e.seq),
+            )),
+            Some(sha) if sha != e.digest => out.push(finding(
+                "artifact-mismatch",
+                &subject,
+                format!("`{path}` is not the content artifact `{id}` was recorded with (ledger entry {})", e.seq),
+            )),
+            Some(_) => {}
+        }
+    }
+    out
+}
+
+/// The archived project's files, for the loader and validator to read from memory.
+fn memory_files(a: &Archived) -> crate::loader::Files {
+    let map: BTreeMap<String, Option<Arc<Vec<u8>>>> = a
+        .files
+        .iter()
+        .filter_map(|(p, f)| {
+            p.strip_prefix("data/")
+                .map(|r| (r.to_owned(), f.bytes.clone()))
+        })
+        .collect();
+    crate::loader::Files::Memory(Arc::new(map))
+}
+
+/// Loads and validates the archived project from memory.
+pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
+    let root = Path::new(&a.top).join("data");
+    let loaded = crate::loader::load_memory(&root, memory_files(a));
+    let mut diags = loaded.diagnostics;
+    let campaign = match &loaded.project {
+        Some(p) if diags.is_empty() => {
+            let (c, more) = crate::validator::validate(p, &loaded.sources);
+            diags.extend(more);
+            c
+        }
+        _ => None,
+    };
+    match campaign {
+        Some(c) if diags.is_empty() => Ok(c),
+        _ => Err(diags
+            .iter()
+            .map(|d| {
+                let text = d.render(&loaded.sources);
+                let subject = text
+                    .lines()
+                    .find_map(|l| l.trim_start().strip_prefix("--> "))
+                    .map(|s| format!("data/{s}"))
+                    .unwrap_or_else(|| format!("data/{}", crate::loader::ROOT_FILE));
+                finding("invalid-project", &subject, text.trim_end())
+            })
+            .collect()),
+    }
+}
+
+/// Stage 3 (and 4): the semantic checks.
+fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
+    let sums = a.payload_sums();
+    let mut out = Vec::new();
+    let ledger = match a.text(crate::ledger::LEDGER_FILE) {
+        Ok(Some(t)) => Ledger::parse(&t),
+        Ok(None) => {
+            report.warnings.push(format!(
+                "the archive has no `{}`: nothing was frozen, recorded or sealed",
+                crate::ledger::LEDGER_FILE
+            ));
+            Ledger::default()
+        }
+        Err(f) => {
+            out.push(f);
+            Ledger::default()
+        }
+    };
+    let ledger_subject = format!("data/{}", crate::ledger::LEDGER_FILE);
+    if let Err(e) = ledger.verify() {
+        out.push(finding("ledger-chain", &ledger_subject, e.to_string()));
+    }
+    let head = ledger.head();
+    if let Some(want) = &opts.expect_head
+        && !want.eq_ignore_ascii_case(&head)
+    {
+        out.push(finding(
+            "head-mismatch",
+            &ledger_subject,
+            format!("the ledger head is {head}, not the expected {want}"),
+        ));
+    }
+    report.ledger_head = Some(head);
+    out.extend(frozen_mismatches(&ledger, &sums));
+    out.extend(artifact_mismatches(&ledger, &sums));
+    match a.text(crate::lockfile::LOCK_FILE) {
+        Ok(Some(t)) => match serde_json::from_str::<Lock>(&t) {
+            Ok(lock) => out.extend(lock_mismatches(&lock, &sums)),
+            Err(e) => out.push(finding(
+                "bad-lock",
+                &format!("data/{}", crate::lockfile::LOCK_FILE),
+                format!("not a lock file: {e}"),
+            )),
+        },
+        Ok(None) => {}
+        Err(f) => out.push(f),
+    }
+    let campaign = match campaign(a) {
+        Ok(c) => Some(c),
+        Err(f) => {
+            out.extend(f);
+            None
+        }
+    };
+    if let Some(c) = &campaign {
+        out.extend(decision_checks(c, &ledger, a));
+        out.extend(rule_checks(c, &ledger, a));
+        out.extend(table_checks(c, a));
+        if opts.recompute {
+            out.extend(recompute(c, a));
+        }
+    } else if opts.recompute {
+        out.push(finding(
+            "recompute-unavailable",
+            &format!("data/{}", crate::loader::ROOT_FILE),
+            "the archived project does not validate, so nothing can be recomputed",
+        ));
+    }
+    // Placeholders in any archived table, whether or not the project validates.
+    for (path, f) in &a.files {
+        if path.starts_with("data/")
+            && path.ends_with(".tex")
+            && let Some(b) = &f.bytes
+        {
+            let n = String::from_utf8_lossy(b).matches(PLACEHOLDER).count();
+            if n > 0 {
+                out.push(finding(
+                    "placeholder",
+                    path,
+                    format!("{n} placeholder{} where a value is missing", plural(n)),
+                ));
+            }
+        }
+    }
+    match a.text(checklist::CHECKLIST) {
+        Ok(Some(t)) => match checklist::parse(&t) {
+            Ok(list) => {
+                let present = present(a, &ledger, campaign.as_ref());
+                let verdicts = checklist::evaluate(&list, &present);
+                for v in &verdicts {
+                    if !v.missing.is_empty() {
+                        out.push(finding(
+                            "checklist-unsatisfied",
+                            &format!("data/{}#{}", checklist::CHECKLIST, v.id),
+                            format!(
+                                "item `{}` is not satisfied: nothing archived for {}",
+                                v.id,
+                                v.missing
+                                    .iter()
+                                    .map(|m| format!("`{m}`"))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        ));
+                    }
+                }
+                report.checklist = Some(
+                    verdicts
+                        .into_iter()
+                        .map(|v| ItemReport {
+                            satisfied: v.missing.is_empty(),
+                            id: v.id,
+                            text: v.text,
+                            missing: v.missing,
+                        })
+                        .collect(),
+                );
+            }
+            Err(e) => out.push(finding(
+                "bad-checklist",
+                &format!("data/{}", checklist::CHECKLIST),
+                e,
+            )),
+        },
+        Ok(None) => report.warnings.push(format!(
+            "the archive has no `{}`: it declares no reproducibility statement to check",
+            checklist::CHECKLIST
+        )),
+        Err(f) => out.push(f),
+    }
+    report.findings.extend(out);
+}
+
+fn plural(n: usize) -> &'static str {
+    if n == 1 { "" } else { "s" }
+}
+
+/// R2 over the archive (frozen declarations unchanged), R6's static half, and sealed files.
+fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let d = &c.decisions;
+    for (what, section) in [
+        ("preregistration", &d.preregs),
+        ("amendment", &d.amendments),
+        ("invalidation", &d.invalidations),
+    ] {
+        for (id, decision) in section {
+            if let Some(e) = ledger.frozen(id)
+                && e.body.get("declaration") != Some(&decision.declaration)
+            {
+                out.push(finding(
+                    "frozen-edited",
+                    &format!("{what} `{id}`"),
+                    format!(
+                        "the archived declaration of {what} `{id}` differs from what ledger entry {} froze (R2)",
+                        e.seq
+                    ),
+                ));
+            }
+        }
+    }
+    for diag in crate::rules::check_blind(c) {
+        out.push(finding("rule-R6", "blind run", diag.message));
+    }
+    for (id, s) in &d.seals {
+        if ledger.find(LedgerKind::Unseal, id).is_some() {
+            continue;
+        }
+        if let Some(path) = s.files.first() {
+            let path = crate::validator::normalize(path);
+            let prefix = format!("data/{path}/");
+            let leaked =
+                a.payload(&path).is_some() || a.files.keys().any(|p| p.starts_with(&prefix));
+            if leaked {
+                out.push(finding(
+                    "sealed-file",
+                    &format!("data/{path}"),
+                    format!("still sealed by `{id}` but archived"),
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Rules R1, R3, R5, R6 and R7 over the archived ledger and records.
+fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
+    let records = |stage: &str| -> Vec<crate::record::Line> {
+        let rel = crate::record::path(Path::new(""), stage)
+            .to_string_lossy()
+            .replace('\\', "/");
+        match a.text(&rel) {
+            Ok(Some(t)) => crate::record::parse(&t),
+            _ => Vec::new(),
+        }
+    };
+    crate::rules::audit_records(c, ledger, &records)
+        .into_iter()
+        // The chain is judged once, above.
+        .filter(|f| f.rule != "ledger")
+        .map(|f| finding(&format!("rule-{}", f.rule), &f.subject, f.message))
+        .collect()
+}
+
+/// Every table's sidecar resolves to an archived audit result (with the hash it names).
+///
+/// The sidecar format belongs to the renderer; this reads it leniently: every JSON object in
+/// it with a string `audit` field is a reference, and a sibling `result_sha256` (or
+/// `result_hash`) must be the sha256 of the archived result file.
+fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for s in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
+        let (Some(tex), Some(sidecar)) = (s.outs.get("tex"), s.outs.get("sidecar")) else {
+            continue;
+        };
+        if a.payload(tex).is_none() {
+            continue;
+        }
+        let text = match a.text(sidecar) {
+            Ok(Some(t)) => t,
+            Ok(None) => {
+                out.push(finding(
+                    "missing-sidecar",
+                    &format!("data/{sidecar}"),
+                    format!("table `{}` is archived without its sidecar", s.id),
+                ));
+                continue;
+            }
+            Err(f) => {
+                out.push(f);
+                continue;
+            }
+        };
+        let json: serde_json::Value = match serde_json::from_str(&text) {
+            Ok(v) => v,
+            Err(e) => {
+                out.push(finding(
+                    "bad-sidecar",
+                    &format!("data/{sidecar}"),
+                    format!("not JSON: {e}"),
+                ));
+                continue;
+            }
+        };
+        let mut refs = Vec::new();
+        audit_refs(&json, &mut refs);
+        let mut seen = BTreeSet::new();
+        for (audit, hash) in refs {
+            if !seen.insert((audit.clone(), hash.clone())) {
+                continue;
+            }
+            let result = crate::campaign::audit_result_path(&audit);
+            match a.payload(&result) {
+                None => out.push(finding(
+                    "unresolved-sidecar",
+                    &format!("data/{sidecar}"),
+                    format!(
+                        "a cell comes from audit `{audit}`, whose result `{result}` is not archived"
+                    ),
+                )),
+                Some(f) => {
+                    if let Some(h) = hash
+                        && !h.eq_ignore_ascii_case(&f.sums.sha256)
+                    {
+                        out.push(finding(
+                            "sidecar-mismatch",
+                            &format!("data/{result}"),
+                            format!(
+                                "the result of audit `{audit}` is not the one table `{}` was rendered from (its sidecar names sha256 {h})",
+                                s.id
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn audit_refs(v: &serde_json::Value, out: &mut Vec<(String, Option<String>)>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            if let Some(serde_json::Value::String(audit)) = m.get("audit") {
+                let hash = ["result_sha256", "result_hash"]
+                    .iter()
+                    .find_map(|k| m.get(*k).and_then(|h| h.as_str()))
+                    .map(str::to_owned);
+                out.push((audit.clone(), hash));
+            }
+            for x in m.values() {
+                audit_refs(x, out);
+            }
+        }
+        serde_json::Value::Array(xs) => {
+            for x in xs {
+                audit_refs(x, out);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// What the archive holds, for the checklist.
+fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Present {
+    let files: Vec<String> = a
+        .files
+        .keys()
+        .filter_map(|p| p.strip_prefix("data/").map(str::to_owned))
+        .collect();
+    let count = |k: LedgerKind| ledger.entries.iter().filter(|e| e.kind == k).count();
+    let records = files
+        .iter()
+        .filter(|f| f.starts_with("records/") && f.ends_with(".jsonl"))
+        .count();
+    let audits = files
+        .iter()
+        .filter(|f| f.starts_with("results/audits/") && f.ends_with(".json"))
+        .count();
+    let (splits, tables) = match c {
+        Some(c) => (
+            c.splits.len(),
+            c.stages
+                .iter()
+                .filter(|s| s.kind == StageKind::Table)
+                .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
+                .count(),
+        ),
+        None => (
+            files
+                .iter()
+                .filter(|f| f.starts_with(".dossier/splits/"))
+                .count(),
+            files.iter().filter(|f| f.ends_with(".tex")).count(),
+        ),
+    };
+    let kinds = [
+        ("splits", splits),
+        ("preregistrations", count(LedgerKind::Freeze)),
+        ("amendments", count(LedgerKind::Amend)),
+        ("invalidated-runs", count(LedgerKind::Invalidate)),
+        ("seals", count(LedgerKind::Seal)),
+        ("records", records),
+        ("tables", tables),
+        ("audits", audits),
+    ]
+    .into_iter()
+    .collect();
+    checklist::Present { files, kinds }
+}
+
+/// Stage 4, `--recompute`: what can be recomputed from the archived campaign and files.
+///
+/// Recomputing every audit and re-rendering every table needs the auditor and the renderer,
+/// which this build does not have yet. What this does now: every generated split list must be
+/// exactly the split recomputed from the archived manifests and sources (`split-mismatch`);
+/// and if the campaign has any audit or table, one `recompute-unavailable` finding says that
+/// they were not recomputed, so `--recompute` never passes without having checked them.
+pub fn recompute(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for (name, split) in &campaign.splits {
+        let path = crate::template::split_path(name);
+        match a.payload(&path) {
+            None => out.push(finding(
+                "missing-file",
+                &format!("data/{path}"),
+                format!("the list of split `{name}` is not archived"),
+            )),
+            Some(f) => {
+                let want = split.listing();
+                let want_sha = crate::hashing::hex(&Sha256::digest(want.as_bytes()));
+                if f.sums.sha256 != want_sha {
+                    out.push(finding(
+                        "split-mismatch",
+                        &format!("data/{path}"),
+                        format!("the archived list of split `{name}` is not the split recomputed from the archived manifests"),
+                    ));
+                }
+            }
+        }
+    }
+    let pending = campaign
+        .stages
+        .iter()
+        .filter(|s| matches!(s.kind, StageKind::Audit | StageKind::Table))
+        .count();
+    if pending > 0 {
+        out.push(finding(
+            "recompute-unavailable",
+            &format!("data/{}", crate::loader::ROOT_FILE),
+            format!(
+                "{pending} audit and table stage{} not recomputed: this build of dossier has no auditor or renderer",
+                plural(pending)
+            ),
+        ));
+    }
+    out
+}
