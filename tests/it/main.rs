@@ -3,6 +3,7 @@
 
 mod harness;
 
+mod archive;
 mod cli;
 mod fresh;
 mod fuzz_loader;

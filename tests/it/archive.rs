@@ -1,0 +1,870 @@
+//! The release archive (SPEC §8): `dossier pack` is deterministic and writes a bag the Library
+//! of Congress `bagit` tool accepts; `dossier verify` passes it, names each tampering with its
+//! own code and file, and rejects adversarial tars built here header by header — never writing
+//! anything, never panicking.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use sha2::{Digest, Sha256, Sha512};
+
+use crate::harness::{Output, Project};
+
+const MANIFEST: &str = r#"splits:
+  all: {range: [0, 10]}
+preregistrations:
+  plan:
+    title: The plan
+    text: prereg/plan.md
+runs:
+  train:
+    matrix: {seed: [1, 2]}
+    cmd: sh scripts/train.sh {{ seed }} {{ split("all") }} > {{ outs.o }}
+    deps: [scripts/train.sh]
+    outs: {o: "out/train{{ seed }}.txt"}
+    status: confirmatory
+    prereg: plan
+audits:
+  summary:
+    kind: summary
+    values: out("train@seed=1", "o")
+tables:
+  main:
+    template: templates/t.tex.j2
+    out: tables/main.tex
+    context: {audit: summary}
+"#;
+
+const CHECKLIST: &str = r#"items:
+  - id: prereg
+    text: The preregistration text is released.
+    require: [preregistrations, "prereg/*.md"]
+  - id: tables
+    text: The tables come from audit results.
+    require: [tables, audits, "tables/*.tex.json"]
+  - id: records
+    text: Every execution is recorded, with the splits.
+    require: [records, splits, ".dossier/splits/*.txt"]
+"#;
+
+const RESULT: &str = "{\"mean\": 1.5}\n";
+
+fn sha256_hex(b: &[u8]) -> String {
+    hex(&Sha256::digest(b))
+}
+
+fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+/// Runs the binary with `SOURCE_DATE_EPOCH` set, in `cwd`.
+fn dossier(cwd: &Path, epoch: &str, args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_dossier"))
+        .current_dir(cwd)
+        .args(args)
+        .env("NO_COLOR", "1")
+        .env("SOURCE_DATE_EPOCH", epoch)
+        .env_remove("CI_NEVER_SET")
+        .output()
+        .expect("run dossier");
+    Output {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+fn ok(p: &Project, args: &[&str]) -> Output {
+    let out = dossier(p.path(), "1700000000", args);
+    assert_eq!(
+        out.code,
+        0,
+        "`dossier {}`\nstdout:\n{}\nstderr:\n{}",
+        args.join(" "),
+        out.stdout,
+        out.stderr
+    );
+    out
+}
+
+/// A campaign that ran: a frozen preregistration, two executed runs, an audit result, a table
+/// with its sidecar (written by hand: this build has no auditor or renderer), a checklist.
+fn campaign() -> Project {
+    let sidecar = format!(
+        "{{\"cells\": [{{\"row\": 0, \"col\": 0, \"audit\": \"summary\", \"field\": \"mean\", \"result_sha256\": \"{}\", \"status\": \"confirmatory\"}}]}}\n",
+        sha256_hex(RESULT.as_bytes())
+    );
+    let p = Project::with_manifest(MANIFEST)
+        .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+        .file("scripts/train.sh", "echo \"seed $1\"\n")
+        .file("templates/t.tex.j2", "{{ context.audit }}\n")
+        .file("results/audits/summary.json", RESULT)
+        .file("tables/main.tex", "mean & 1.50 \\\\\n")
+        .file("tables/main.tex.json", &sidecar)
+        .file("archive/checklist.yaml", CHECKLIST)
+        .file("notes/unrelated.txt", "not released\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["run"]);
+    p
+}
+
+/// Packs `p` (to `out` relative to the project, default name when `None`); returns the
+/// archive's bytes and the identity printed.
+fn pack(p: &Project, epoch: &str, out: Option<&str>) -> (Vec<u8>, String, PathBuf) {
+    let mut args = vec!["pack"];
+    if let Some(o) = out {
+        args.extend(["--out", o]);
+    }
+    let o = dossier(p.path(), epoch, &args);
+    assert_eq!(o.code, 0, "pack failed:\n{}", o.stderr);
+    let path = p.join(out.unwrap_or("t-1.tar"));
+    let bytes = std::fs::read(&path).expect("archive written");
+    (bytes, o.stdout.trim().to_owned(), path)
+}
+
+/// `dossier verify ARCHIVE --json ARGS` in an empty directory, which must stay empty.
+fn verify(archive: &[u8], args: &[&str]) -> (Output, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let cwd = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.tar");
+    std::fs::write(&path, archive).unwrap();
+    let mut all = vec!["verify", path.to_str().unwrap(), "--json"];
+    all.extend_from_slice(args);
+    let out = dossier(cwd.path(), "0", &all);
+    assert!(
+        out.code == 0 || out.code == 1,
+        "exit {} (a panic?)\n{}",
+        out.code,
+        out.stderr
+    );
+    let names = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect::<Vec<_>>()
+    };
+    assert!(names(cwd.path()).is_empty(), "verify wrote into its cwd");
+    assert_eq!(
+        names(dir.path()).len(),
+        1,
+        "verify wrote beside the archive"
+    );
+    let json: serde_json::Value = serde_json::from_str(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}\n{}", out.stdout, out.stderr));
+    (out, json)
+}
+
+/// `(code, subject)` of every finding.
+fn findings(json: &serde_json::Value) -> Vec<(String, String)> {
+    json["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            (
+                f["code"].as_str().unwrap().to_owned(),
+                f["subject"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect()
+}
+
+fn has(json: &serde_json::Value, code: &str, subject: &str) -> bool {
+    findings(json)
+        .iter()
+        .any(|(c, s)| c == code && s == subject)
+}
+
+/// The files of a tar: `(path, bytes, mode)`, directories left out.
+fn files_of(tar_bytes: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
+    let mut a = tar::Archive::new(tar_bytes);
+    let mut out = Vec::new();
+    for e in a.entries().unwrap() {
+        let mut e = e.unwrap();
+        if e.header().entry_type().is_dir() {
+            continue;
+        }
+        let path = e.path().unwrap().to_string_lossy().into_owned();
+        let mode = e.header().mode().unwrap();
+        let mut b = Vec::new();
+        e.read_to_end(&mut b).unwrap();
+        out.push((path, b, mode));
+    }
+    out
+}
+
+/// Writes files into a tar with plain ustar headers (no directories).
+fn tar_of(files: &[(String, Vec<u8>, u32)]) -> Vec<u8> {
+    let mut b = tar::Builder::new(Vec::new());
+    for (path, bytes, mode) in files {
+        let mut h = tar::Header::new_ustar();
+        h.set_size(bytes.len() as u64);
+        h.set_mode(*mode);
+        h.set_entry_type(tar::EntryType::Regular);
+        b.append_data(&mut h, path, bytes.as_slice()).unwrap();
+    }
+    b.into_inner().unwrap()
+}
+
+/// What a forger does after editing payload: recompute both manifests, the Payload-Oxum and
+/// the tag manifest, so that only dossier's semantic checks can tell.
+fn rebag(files: &mut Vec<(String, Vec<u8>, u32)>) {
+    let top = files[0].0.split('/').next().unwrap().to_owned();
+    let data = format!("{top}/data/");
+    let mut payload: Vec<(String, Vec<u8>)> = files
+        .iter()
+        .filter(|f| f.0.starts_with(&data))
+        .map(|f| (f.0[top.len() + 1..].to_owned(), f.1.clone()))
+        .collect();
+    payload.sort();
+    let m256: String = payload
+        .iter()
+        .map(|(p, b)| format!("{}  {p}\n", sha256_hex(b)))
+        .collect();
+    let m512: String = payload
+        .iter()
+        .map(|(p, b)| format!("{}  {p}\n", hex(&Sha512::digest(b))))
+        .collect();
+    let octets: usize = payload.iter().map(|(_, b)| b.len()).sum();
+    let set = |files: &mut Vec<(String, Vec<u8>, u32)>, name: &str, bytes: Vec<u8>| {
+        let path = format!("{top}/{name}");
+        files.retain(|f| f.0 != path);
+        files.push((path, bytes, 0o644));
+    };
+    let info_path = format!("{top}/bag-info.txt");
+    let info = files.iter().find(|f| f.0 == info_path).unwrap().1.clone();
+    let info: String = String::from_utf8(info)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            if l.starts_with("Payload-Oxum:") {
+                format!("Payload-Oxum: {octets}.{}\n", payload.len())
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    set(files, "bag-info.txt", info.into_bytes());
+    set(files, "manifest-sha256.txt", m256.into_bytes());
+    set(files, "manifest-sha512.txt", m512.into_bytes());
+    let tag = |name: &str, files: &Vec<(String, Vec<u8>, u32)>| {
+        let path = format!("{top}/{name}");
+        let b = &files.iter().find(|f| f.0 == path).unwrap().1;
+        format!("{}  {name}\n", sha256_hex(b))
+    };
+    let tm: String = [
+        "bag-info.txt",
+        "bagit.txt",
+        "manifest-sha256.txt",
+        "manifest-sha512.txt",
+    ]
+    .iter()
+    .map(|n| tag(n, files))
+    .collect();
+    set(files, "tagmanifest-sha256.txt", tm.into_bytes());
+    files.sort();
+}
+
+fn edit(files: &mut [(String, Vec<u8>, u32)], suffix: &str, f: impl FnOnce(&mut Vec<u8>)) {
+    let e = files
+        .iter_mut()
+        .find(|e| e.0.ends_with(suffix))
+        .unwrap_or_else(|| panic!("no `{suffix}` in the archive"));
+    f(&mut e.1);
+}
+
+#[test]
+fn a_packed_campaign_verifies_with_its_checklist_and_published_head() {
+    let p = campaign();
+    let head = ok(&p, &["ledger", "head"]).stdout.trim().to_owned();
+    let (bytes, identity, path) = pack(&p, "1700000000", None);
+    // The identity is the sha256 of the tar, and is written beside it.
+    assert_eq!(identity, sha256_hex(&bytes));
+    assert_eq!(
+        std::fs::read_to_string(path.with_file_name("t-1.sha256")).unwrap(),
+        format!("{identity}  t-1.tar\n")
+    );
+    let names: Vec<String> = files_of(&bytes).into_iter().map(|f| f.0).collect();
+    for want in [
+        "t-1/bagit.txt",
+        "t-1/data/dossier.yaml",
+        "t-1/data/manifests/main.yaml",
+        "t-1/data/dossier.ledger",
+        "t-1/data/dossier.lock",
+        "t-1/data/records/train@seed=1.jsonl",
+        "t-1/data/out/train2.txt",
+        "t-1/data/prereg/plan.md",
+        "t-1/data/scripts/train.sh",
+        "t-1/data/templates/t.tex.j2",
+        "t-1/data/results/audits/summary.json",
+        "t-1/data/tables/main.tex",
+        "t-1/data/tables/main.tex.json",
+        "t-1/data/.dossier/splits/all.txt",
+        "t-1/data/archive/checklist.yaml",
+    ] {
+        assert!(names.contains(&want.to_owned()), "{want} not in {names:?}");
+    }
+    assert!(!names.iter().any(|n| n.contains("unrelated")), "{names:?}");
+    let mut sorted = names.clone();
+    sorted.sort();
+    assert_eq!(names, sorted, "entries in byte order");
+
+    let (out, json) = verify(&bytes, &["--expect-head", &head]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert_eq!(json["ok"], true);
+    assert_eq!(json["ledger_head"], head.as_str());
+    assert!(
+        out.stderr
+            .contains("  ok    prereg: The preregistration text is released.\n"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr.ends_with("verified: no finding\n"),
+        "{}",
+        out.stderr
+    );
+    let items: Vec<&str> = json["checklist"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(items, ["prereg", "tables", "records"]);
+
+    // Another published head: a wholly regenerated ledger would not pass.
+    let (out, json) = verify(&bytes, &["--expect-head", &"ab".repeat(32)]);
+    assert_eq!(out.code, 1);
+    assert!(has(&json, "head-mismatch", "data/dossier.ledger"), "{json}");
+
+    // A gzipped archive holds the same tar.
+    let (gz, gz_identity, _) = pack(&p, "1700000000", Some("t-1.tar.gz"));
+    assert_eq!(&gz[..2], [0x1f, 0x8b]);
+    assert_eq!(gz_identity, identity);
+    let mut tar = Vec::new();
+    flate2::read::GzDecoder::new(gz.as_slice())
+        .read_to_end(&mut tar)
+        .unwrap();
+    assert_eq!(tar, bytes);
+    let (out, json) = verify(&gz, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert_eq!(json["gzip"], true);
+}
+
+#[test]
+fn packing_twice_gives_the_same_bytes_and_another_epoch_only_other_times() {
+    let p = campaign();
+    let (a, _, _) = pack(&p, "1700000000", None);
+    let (b, _, _) = pack(&p, "1700000000", None);
+    assert!(a == b, "same state, same epoch: byte-identical archives");
+    let (gz1, _, _) = pack(&p, "1700000000", Some("x.tgz"));
+    let (gz2, _, _) = pack(&p, "1700000000", Some("x.tgz"));
+    assert!(gz1 == gz2, "gzip is deterministic too");
+    let (c, _, _) = pack(&p, "1800000000", None);
+    assert!(a != c, "another SOURCE_DATE_EPOCH changes the bytes");
+    let manifests = |bytes: &[u8]| -> Vec<(String, Vec<u8>)> {
+        files_of(bytes)
+            .into_iter()
+            .filter(|f| {
+                f.0.ends_with("/manifest-sha256.txt") || f.0.ends_with("/manifest-sha512.txt")
+            })
+            .map(|f| (f.0, f.1))
+            .collect()
+    };
+    assert_eq!(manifests(&a).len(), 2);
+    assert_eq!(manifests(&a), manifests(&c), "the same payload");
+    // Every header carries the epoch, uid/gid 0, no names, and 0644/0755.
+    let mut arch = tar::Archive::new(a.as_slice());
+    for e in arch.entries().unwrap() {
+        let e = e.unwrap();
+        let h = e.header();
+        assert_eq!(h.mtime().unwrap(), 1_700_000_000);
+        assert_eq!((h.uid().unwrap(), h.gid().unwrap()), (0, 0));
+        assert_eq!(h.username_bytes(), Some(&b""[..]));
+        assert!(
+            matches!(h.mode().unwrap(), 0o644 | 0o755),
+            "{:o}",
+            h.mode().unwrap()
+        );
+        assert!(h.as_ustar().is_some(), "ustar headers, no PAX");
+    }
+}
+
+#[test]
+fn the_extracted_bag_validates_with_the_library_of_congress_bagit_tool() {
+    let have = Command::new("python3")
+        .args(["-c", "import bagit"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install the bagit Python package (`pip install bagit`)"
+        );
+        eprintln!("skipped: the Python `bagit` package is missing (`pip install bagit`)");
+        return;
+    }
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let dir = tempfile::tempdir().unwrap();
+    tar::Archive::new(bytes.as_slice())
+        .unpack(dir.path())
+        .unwrap();
+    let out = Command::new("python3")
+        .args(["-m", "bagit", "--validate"])
+        .arg(dir.path().join("t-1"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("is valid"), "{stderr}");
+    // And the tool notices a flipped byte, as dossier does.
+    let f = dir.path().join("t-1/data/out/train1.txt");
+    let mut b = std::fs::read(&f).unwrap();
+    b[0] ^= 1;
+    std::fs::write(&f, b).unwrap();
+    let out = Command::new("python3")
+        .args(["-m", "bagit", "--validate"])
+        .arg(dir.path().join("t-1"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}
+
+#[test]
+fn tampering_is_named_with_its_own_code_and_file() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let files = files_of(&bytes);
+    let check = |files: &[(String, Vec<u8>, u32)], code: &str, subject: &str| {
+        let (out, json) = verify(&tar_of(files), &[]);
+        assert_eq!(out.code, 1, "{}", out.stderr);
+        assert!(
+            has(&json, code, subject),
+            "want {code} {subject}: {:?}",
+            findings(&json)
+        );
+        assert!(
+            out.stderr.contains(&format!("error[{code}] `{subject}`")),
+            "{}",
+            out.stderr
+        );
+    };
+    // Rewritten without any change, the archive still verifies: what follows is the edit.
+    let (out, _) = verify(&tar_of(&files), &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+
+    let mut f = files.clone();
+    edit(&mut f, "data/out/train1.txt", |b| b[0] ^= 1);
+    check(&f, "hash-mismatch", "data/out/train1.txt");
+
+    let mut f = files.clone();
+    f.push(("t-1/data/extra.txt".to_owned(), b"x\n".to_vec(), 0o644));
+    check(&f, "unlisted-file", "data/extra.txt");
+
+    let mut f = files.clone();
+    f.retain(|e| !e.0.ends_with("data/scripts/train.sh"));
+    check(&f, "missing-file", "data/scripts/train.sh");
+
+    let mut f = files.clone();
+    edit(&mut f, "/manifest-sha256.txt", |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        let line = text
+            .lines()
+            .find(|l| l.ends_with("data/dossier.yaml"))
+            .unwrap();
+        let edited = format!("{}{}", "0".repeat(64), &line[64..]);
+        *b = text.replace(line, &edited).into_bytes();
+    });
+    check(&f, "tag-hash-mismatch", "manifest-sha256.txt");
+    check(&f, "hash-mismatch", "data/dossier.yaml");
+
+    // A forger who also re-bags: the semantic checks still tell.
+    let mut f = files.clone();
+    edit(&mut f, "data/dossier.ledger", |b| {
+        *b = String::from_utf8(b.clone())
+            .unwrap()
+            .replace("The plan", "The plot")
+            .into_bytes();
+    });
+    rebag(&mut f);
+    check(&f, "ledger-chain", "data/dossier.ledger");
+
+    let mut f = files.clone();
+    edit(&mut f, "data/prereg/plan.md", |b| {
+        b.extend_from_slice(b"And a third.\n")
+    });
+    rebag(&mut f);
+    check(&f, "frozen-edited", "data/prereg/plan.md");
+
+    let mut f = files.clone();
+    edit(&mut f, "data/results/audits/summary.json", |b| {
+        *b = b"{\"mean\": 9.5}\n".to_vec();
+    });
+    rebag(&mut f);
+    check(&f, "sidecar-mismatch", "data/results/audits/summary.json");
+
+    let mut f = files.clone();
+    edit(&mut f, "data/out/train2.txt", |b| b.push(b'!'));
+    rebag(&mut f);
+    check(&f, "lock-mismatch", "data/out/train2.txt");
+
+    // A run record deleted (and the bag redone): the confirmatory runs' plan is short.
+    let mut f = files.clone();
+    edit(&mut f, "data/tables/main.tex", |b| {
+        b.extend_from_slice(b"\\textcolor{red}{\\textbf{??}}\n")
+    });
+    rebag(&mut f);
+    check(&f, "placeholder", "data/tables/main.tex");
+}
+
+#[test]
+fn a_table_with_a_placeholder_is_not_packed_unless_allowed() {
+    let p = campaign().file(
+        "tables/main.tex",
+        "mean & \\textcolor{red}{\\textbf{??}} \\\\\n",
+    );
+    let out = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("error: table `main` (`tables/main.tex`) has 1 placeholder where a value is missing; run its audits, or pass `--allow-placeholders`"),
+        "{}",
+        out.stderr
+    );
+    assert!(!p.join("t-1.tar").exists());
+    let (bytes, _, _) = {
+        let o = dossier(p.path(), "1700000000", &["pack", "--allow-placeholders"]);
+        assert_eq!(o.code, 0, "{}", o.stderr);
+        (std::fs::read(p.join("t-1.tar")).unwrap(), (), ())
+    };
+    let (_, json) = verify(&bytes, &[]);
+    assert!(has(&json, "placeholder", "data/tables/main.tex"), "{json}");
+}
+
+#[test]
+fn names_bagit_cannot_carry_or_that_collide_are_refused_at_pack_time() {
+    let manifest = format!("{MANIFEST}release:\n  include: [\"extra/**\"]\n");
+    let p = Project::with_manifest(&manifest)
+        .file("prereg/plan.md", "# The plan\n")
+        .file("scripts/train.sh", "echo\n")
+        .file("templates/t.tex.j2", "x\n")
+        .file("extra/100%.txt", "a\n")
+        .file("extra/Read.me", "b\n")
+        .file("extra/read.ME", "c\n")
+        .file("extra/caf\u{e9}.txt", "d\n")
+        .file("extra/cafe\u{301}.txt", "e\n");
+    let out = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    for want in [
+        "error: cannot pack `extra/100%.txt`: its name contains `%`",
+        "error: cannot pack both `extra/Read.me` and `extra/read.ME`: their names collide under Unicode normalization or case folding",
+        "under Unicode normalization or case folding",
+    ] {
+        assert!(out.stderr.contains(want), "{want}\n{}", out.stderr);
+    }
+    assert!(out.stderr.contains("caf"), "{}", out.stderr);
+    assert!(!p.join("t-1.tar").exists());
+}
+
+#[test]
+fn without_a_checklist_it_packs_and_verifies_with_a_warning_and_unmet_items_are_findings() {
+    let p = campaign();
+    std::fs::remove_file(p.join("archive/checklist.yaml")).unwrap();
+    let o = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("warning: no `archive/checklist.yaml`"),
+        "{}",
+        o.stderr
+    );
+    let bytes = std::fs::read(p.join("t-1.tar")).unwrap();
+    let (out, json) = verify(&bytes, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(json["checklist"].is_null());
+    assert!(
+        out.stderr
+            .contains("warning: the archive has no `archive/checklist.yaml`")
+    );
+
+    let p = p.file(
+        "archive/checklist.yaml",
+        "items:\n  - id: seals\n    text: The key is sealed.\n    require: [seals, \"keys/*.json\"]\n",
+    );
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, json) = verify(&bytes, &[]);
+    assert_eq!(out.code, 1);
+    assert!(
+        has(
+            &json,
+            "checklist-unsatisfied",
+            "data/archive/checklist.yaml#seals"
+        ),
+        "{json}"
+    );
+    assert!(
+        out.stderr
+            .contains("  FAIL  seals: The key is sealed. (missing: seals, keys/*.json)"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn recompute_checks_the_split_lists_and_says_what_it_could_not_recompute() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, json) = verify(&bytes, &["--recompute"]);
+    assert_eq!(
+        out.code, 1,
+        "audits and tables are not recomputed yet: never a pass"
+    );
+    assert_eq!(
+        findings(&json),
+        vec![(
+            "recompute-unavailable".to_owned(),
+            "data/dossier.yaml".to_owned()
+        )]
+    );
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/.dossier/splits/all.txt", |b| {
+        b.extend_from_slice(b"10\n")
+    });
+    rebag(&mut f);
+    let (_, json) = verify(&tar_of(&f), &["--recompute"]);
+    assert!(
+        has(&json, "split-mismatch", "data/.dossier/splits/all.txt"),
+        "{json}"
+    );
+}
+
+#[test]
+fn caps_are_configurable() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (_, json) = verify(&bytes, &["--max-entry", "10"]);
+    assert_eq!(findings(&json)[0].0, "size-cap");
+    let (_, json) = verify(&bytes, &["--max-entries", "3"]);
+    assert_eq!(findings(&json)[0].0, "too-many-entries");
+    let (_, json) = verify(&bytes, &["--max-total", "100"]);
+    assert_eq!(findings(&json)[0].0, "size-cap");
+}
+
+// ---- Adversarial archives, header by header ----
+
+fn checksum(h: &mut [u8; 512]) {
+    h[148..156].fill(b' ');
+    let sum: u32 = h.iter().map(|&b| b as u32).sum();
+    h[148..156].copy_from_slice(format!("{sum:06o}\0 ").as_bytes());
+}
+
+fn header(name: &str, typeflag: u8, size: u64) -> [u8; 512] {
+    let mut h = [0u8; 512];
+    h[..name.len()].copy_from_slice(name.as_bytes());
+    h[100..108].copy_from_slice(b"0000644\0");
+    h[108..116].copy_from_slice(b"0000000\0");
+    h[116..124].copy_from_slice(b"0000000\0");
+    h[124..136].copy_from_slice(format!("{size:011o}\0").as_bytes());
+    h[136..148].copy_from_slice(b"00000000000\0");
+    h[156] = typeflag;
+    h[257..263].copy_from_slice(b"ustar\0");
+    h[263..265].copy_from_slice(b"00");
+    checksum(&mut h);
+    h
+}
+
+fn entry(name: &str, typeflag: u8, data: &[u8]) -> Vec<u8> {
+    let mut v = header(name, typeflag, data.len() as u64).to_vec();
+    v.extend_from_slice(data);
+    v.resize(v.len().div_ceil(512) * 512, 0);
+    v
+}
+
+fn pax(typeflag: u8, records: &[(&str, &str)]) -> Vec<u8> {
+    let mut body = String::new();
+    for (k, v) in records {
+        let rest = k.len() + v.len() + 3; // ' ', '=', '\n'
+        let mut len = rest + 1;
+        while len.to_string().len() + rest != len {
+            len = len.to_string().len() + rest;
+        }
+        body.push_str(&format!("{len} {k}={v}\n"));
+    }
+    entry("PaxHeader", typeflag, body.as_bytes())
+}
+
+fn end() -> Vec<u8> {
+    vec![0; 1024]
+}
+
+fn cat(parts: &[Vec<u8>]) -> Vec<u8> {
+    parts.concat()
+}
+
+fn gzip(data: &[u8]) -> Vec<u8> {
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    e.write_all(data).unwrap();
+    e.finish().unwrap()
+}
+
+fn rejected(archive: Vec<u8>, code: &str) {
+    let (out, json) = verify(&archive, &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    let got = findings(&json);
+    assert_eq!(got.len(), 1, "the first rejection ends the read: {got:?}");
+    assert_eq!(got[0].0, code, "{got:?}\n{}", out.stderr);
+    assert_eq!(json["checked_semantics"], false);
+    assert!(
+        out.stderr
+            .contains("the archive was rejected while reading it"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn adversarial_archives_are_rejected_without_writing_or_panicking() {
+    let ok_file = entry("top/data/a.txt", b'0', b"a\n");
+    // The baseline parses: its findings are about the bag, not the tar.
+    let (_, json) = verify(&cat(&[ok_file.clone(), end()]), &[]);
+    assert_eq!(json["checked_semantics"], true, "{json}");
+
+    rejected(cat(&[entry("top/../x", b'0', b"x"), end()]), "unsafe-path");
+    rejected(cat(&[entry("/top/x", b'0', b"x"), end()]), "unsafe-path");
+    rejected(cat(&[entry("top/./x", b'0', b"x"), end()]), "unsafe-path");
+    rejected(
+        cat(&[entry("top/l", b'2', b""), end()]),
+        "unsupported-entry",
+    );
+    rejected(
+        cat(&[entry("top/h", b'1', b""), end()]),
+        "unsupported-entry",
+    );
+    rejected(
+        cat(&[entry("top/c", b'3', b""), end()]),
+        "unsupported-entry",
+    );
+    rejected(
+        cat(&[entry("top/b", b'4', b""), end()]),
+        "unsupported-entry",
+    );
+    rejected(
+        cat(&[entry("top/f", b'6', b""), end()]),
+        "unsupported-entry",
+    );
+    rejected(
+        cat(&[ok_file.clone(), ok_file.clone(), end()]),
+        "duplicate-path",
+    );
+    rejected(
+        cat(&[
+            entry("top/caf\u{e9}", b'0', b"1"),
+            entry("top/cafe\u{301}", b'0', b"2"),
+            end(),
+        ]),
+        "duplicate-path",
+    );
+    rejected(cat(&[entry("top/s", b'S', b""), end()]), "sparse-entry");
+    rejected(
+        cat(&[
+            pax(b'x', &[("GNU.sparse.map", "0,1")]),
+            entry("top/s", b'0', b"x"),
+            end(),
+        ]),
+        "sparse-entry",
+    );
+    rejected(
+        cat(&[pax(b'g', &[("comment", "x")]), ok_file.clone(), end()]),
+        "pax-global",
+    );
+    let long = format!("top/{}/file.txt", "d".repeat(150));
+    rejected(
+        cat(&[
+            pax(b'x', &[("path", &long)]),
+            entry("top/other.txt", b'0', b"x"),
+            end(),
+        ]),
+        "path-mismatch",
+    );
+    // A truncation of the long path is how a long name is meant to look: accepted.
+    let (_, json) = verify(
+        &cat(&[
+            pax(b'x', &[("path", &long)]),
+            entry(&long[..100], b'0', b"x"),
+            end(),
+        ]),
+        &[],
+    );
+    assert_eq!(json["checked_semantics"], true, "{json}");
+    rejected(
+        cat(&[
+            pax(b'x', &[("size", "5")]),
+            entry("top/a.txt", b'0', b"abc"),
+            end(),
+        ]),
+        "size-mismatch",
+    );
+    let mut bad = ok_file.clone();
+    bad[0] = b'T';
+    rejected(cat(&[bad, end()]), "bad-checksum");
+    let mut truncated = header("top/a.txt", b'0', 1000).to_vec();
+    truncated.extend_from_slice(&[b'x'; 512]);
+    rejected(truncated, "truncated");
+    rejected(ok_file.clone(), "no-end-marker");
+    rejected(cat(&[ok_file.clone(), vec![0; 512]]), "no-end-marker");
+    rejected(
+        cat(&[ok_file.clone(), end(), entry("top/b.txt", b'0', b"b")]),
+        "trailing-data",
+    );
+    // Zero padding after the marker (as GNU tar writes to fill a record) is fine.
+    let (_, json) = verify(&cat(&[ok_file.clone(), end(), vec![0; 8192]]), &[]);
+    assert_eq!(json["checked_semantics"], true, "{json}");
+    let good = cat(&[ok_file.clone(), end()]);
+    rejected(cat(&[gzip(&good), gzip(b"more")]), "second-gzip-member");
+    rejected(
+        cat(&[ok_file.clone(), entry("other/b.txt", b'0', b"b"), end()]),
+        "top-level",
+    );
+    rejected(cat(&[entry("a.txt", b'0', b"b"), end()]), "top-level");
+    // 24 MiB of zeros gzip to a few kilobytes: past the default ratio cap.
+    let size = 24u64 << 20;
+    let mut bomb = header("top/data/zeros", b'0', size).to_vec();
+    bomb.resize(512 + size as usize, 0);
+    bomb.extend(end());
+    rejected(gzip(&bomb), "compression-ratio");
+    let mut cut = gzip(&good);
+    cut.truncate(cut.len() - 12);
+    let (out, json) = verify(&cut, &[]);
+    assert_eq!(out.code, 1);
+    assert!(
+        ["truncated", "bad-gzip"].contains(&findings(&json)[0].0.as_str()),
+        "{json}"
+    );
+}
+
+/// Random damage to a real archive: whatever the bytes, verify answers 0 or 1 and writes
+/// nothing (the cargo-fuzz target `verify` does this coverage-guided).
+#[test]
+fn random_damage_never_panics() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    for _ in 0..12 {
+        let mut b = bytes.clone();
+        for _ in 0..(next() % 8 + 1) {
+            let i = (next() % b.len() as u64) as usize;
+            b[i] = next() as u8;
+        }
+        if next() % 3 == 0 {
+            b.truncate((next() % b.len() as u64) as usize);
+        }
+        let (out, _) = verify(&b, &[]);
+        assert!(out.code == 0 || out.code == 1);
+    }
+}
