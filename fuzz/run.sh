@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Seeds the corpus and runs the `loader` fuzz target for N seconds (default 30).
-# Exits non-zero if the fuzzer finds a crash (panic), a hang or an out-of-memory input;
-# the offending input is left in fuzz/artifacts/loader/.
+# Seeds the corpus and runs the fuzz targets `loader` and `verify` for N seconds in all
+# (default 30; each target gets half). Exits non-zero if the fuzzer finds a crash (panic), a
+# hang or an out-of-memory input; the offending input is left in fuzz/artifacts/TARGET/.
 #
 # Usage: bash fuzz/run.sh [SECONDS]
 #
@@ -25,13 +25,23 @@ cd "$repo"
 
 bash fuzz/seed-corpus.sh
 
-# -timeout: any single input taking over 10 s counts as a hang (manifests parse in microseconds).
-if cargo fuzz run --fuzz-dir fuzz --sanitizer none loader fuzz/corpus/loader -- \
-    -max_total_time="$seconds" -timeout=10; then
-    echo "fuzz/run.sh: no crash in ${seconds}s"
-else
-    status=$?
-    echo "fuzz/run.sh: the fuzzer failed (exit $status); crashing inputs:" >&2
-    ls -l fuzz/artifacts/loader/ >&2 || true
-    exit "$status"
-fi
+each=$(( seconds / 2 ))
+[ "$each" -ge 1 ] || each=1
+
+# Both targets are built first, so the time budget is spent fuzzing, not compiling.
+cargo fuzz build --fuzz-dir fuzz --sanitizer none loader
+cargo fuzz build --fuzz-dir fuzz --sanitizer none verify
+
+# -timeout: any single input taking over 10 s counts as a hang (manifests parse in
+# microseconds; archives are capped at a few MiB inside the `verify` target).
+for target in loader verify; do
+    if cargo fuzz run --fuzz-dir fuzz --sanitizer none "$target" "fuzz/corpus/$target" -- \
+        -max_total_time="$each" -timeout=10; then
+        echo "fuzz/run.sh: $target: no crash in ${each}s"
+    else
+        status=$?
+        echo "fuzz/run.sh: $target: the fuzzer failed (exit $status); crashing inputs:" >&2
+        ls -l "fuzz/artifacts/$target/" >&2 || true
+        exit "$status"
+    fi
+done
