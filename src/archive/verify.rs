@@ -210,7 +210,8 @@ impl tar_read::Sink for Collector {
             sha256: Sha256::new(),
             sha512: Sha512::new(),
             size: 0,
-            bytes: hold.then(|| Vec::with_capacity(e.size as usize)),
+            // Grown as bytes arrive: a header may lie about a size the data never reaches.
+            bytes: hold.then(|| Vec::with_capacity(e.size.min(1 << 20) as usize)),
         });
         Ok(())
     }
