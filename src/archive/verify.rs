@@ -866,8 +866,8 @@ fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
 /// Every table's sidecar resolves to an archived audit result (with the hash it names).
 ///
 /// The sidecar format belongs to the renderer; this reads it leniently: every JSON object in
-/// it with a string `audit` field is a reference, and a sibling `result_sha256` (or
-/// `result_hash`) must be the sha256 of the archived result file.
+/// it with a string `audit` field is a reference, and a sibling `hash` (the renderer's sidecar
+/// version 1; also `result_sha256`) must be the sha256 of the archived result file.
 fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
     let mut out = Vec::new();
     for s in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
@@ -943,7 +943,7 @@ fn audit_refs(v: &serde_json::Value, out: &mut Vec<(String, Option<String>)>) {
     match v {
         serde_json::Value::Object(m) => {
             if let Some(serde_json::Value::String(audit)) = m.get("audit") {
-                let hash = ["result_sha256", "result_hash"]
+                let hash = ["hash", "result_sha256"]
                     .iter()
                     .find_map(|k| m.get(*k).and_then(|h| h.as_str()))
                     .map(str::to_owned);

@@ -92,7 +92,7 @@ fn ok(p: &Project, args: &[&str]) -> Output {
 /// with its sidecar (written by hand: this build has no auditor or renderer), a checklist.
 fn campaign() -> Project {
     let sidecar = format!(
-        "{{\"cells\": [{{\"row\": 0, \"col\": 0, \"audit\": \"summary\", \"field\": \"mean\", \"result_sha256\": \"{}\", \"status\": \"confirmatory\"}}]}}\n",
+        "{{\"version\": 1, \"placeholders\": 0, \"cells\": [{{\"index\": 0, \"row\": 0, \"column\": 1, \"audit\": \"summary\", \"fields\": [\"mean\"], \"hash\": \"{}\", \"status\": \"confirmatory\"}}]}}\n",
         sha256_hex(RESULT.as_bytes())
     );
     let p = Project::with_manifest(MANIFEST)
@@ -510,7 +510,7 @@ fn tampering_is_named_with_its_own_code_and_file() {
     rebag(&mut f);
     check(&f, "lock-mismatch", "data/out/train2.txt");
 
-    // A run record deleted (and the bag redone): the confirmatory runs' plan is short.
+    // A placeholder slipped into a table after packing (and the bag redone).
     let mut f = files.clone();
     edit(&mut f, "data/tables/main.tex", |b| {
         b.extend_from_slice(b"\\textcolor{red}{\\textbf{??}}\n")
