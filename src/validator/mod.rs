@@ -157,9 +157,10 @@ impl<'a> Validator<'a> {
             }
         }
         let root = self.project.root.clone();
+        let files = self.project.files.clone();
         let consulted = std::cell::RefCell::new(BTreeMap::new());
         let read = |p: &str| -> Result<String, String> {
-            let result = std::fs::read_to_string(root.join(p));
+            let result = files.read_to_string(&root, p);
             let state = match &result {
                 Ok(t) => FileState::Content(blake3::hash(t.as_bytes()).to_hex().to_string()),
                 Err(_) => FileState::Missing,
@@ -398,7 +399,7 @@ impl<'a> Validator<'a> {
         if !self.check_path(path, file, loc, what) {
             return;
         }
-        let present = self.project.root.join(path).is_file();
+        let present = self.project.files.is_file(&self.project.root, path);
         let state = if present {
             FileState::Present
         } else {

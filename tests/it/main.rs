@@ -3,6 +3,7 @@
 
 mod harness;
 
+mod archive;
 mod audits;
 mod cli;
 mod fresh;
