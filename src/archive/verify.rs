@@ -4,7 +4,8 @@
 //! once, rejecting anything unsafe, while every file is hashed (sha256 and sha512 on two
 //! threads) and only small or control files (the ledger, lock, records, manifests, checklist,
 //! tables, sidecars, audit results) are held in memory: nothing is extracted, nothing is
-//! written. (2) BagIt completeness and validity. (3) Semantics: the ledger chain and
+//! written (with `--recompute`, every payload file is held, and written only into a private
+//! temporary directory for the auditor). (2) BagIt completeness and validity. (3) Semantics: the ledger chain and
 //! `--expect-head`, frozen documents, the archived project re-validated from memory, rules
 //! R1–R7 over the archived records, the lock against the archived artifacts, recorded
 //! artifacts, sealed files, placeholders, sidecars, and the checklist item by item. (4) With
@@ -156,6 +157,8 @@ pub struct Report {
 /// Collects the stream: hashes every file, holds what is needed.
 struct Collector {
     archived: Archived,
+    /// `--recompute`: hold every payload file (within the size caps), the auditor reads them.
+    hold_all: bool,
     held: u64,
     current: Option<Current>,
     top_seen: Option<String>,
@@ -196,12 +199,12 @@ impl tar_read::Sink for Collector {
             .split_once('/')
             .map(|(_, r)| r.to_owned())
             .unwrap_or_default();
-        let limit = if is_control(&rel) {
+        let limit = if is_control(&rel) || self.hold_all {
             HOLD_CONTROL
         } else {
             HOLD_SMALL
         };
-        let hold = e.size <= limit && self.held + e.size <= HOLD_TOTAL;
+        let hold = self.hold_all || (e.size <= limit && self.held + e.size <= HOLD_TOTAL);
         if hold {
             self.held += e.size;
         }
@@ -245,9 +248,10 @@ impl tar_read::Sink for Collector {
 }
 
 /// Stage 1: reads the archive into memory (hashes and held files), or the rejection.
-pub fn read(input: impl Read, limits: &Limits) -> Result<Archived, Finding> {
+pub fn read(input: impl Read, limits: &Limits, hold_all: bool) -> Result<Archived, Finding> {
     let mut c = Collector {
         archived: Archived::default(),
+        hold_all,
         held: 0,
         current: None,
         top_seen: None,
@@ -261,7 +265,7 @@ pub fn read(input: impl Read, limits: &Limits) -> Result<Archived, Finding> {
 /// Verifies the archive read from `input`.
 pub fn verify(input: impl Read, opts: &Options) -> Report {
     let mut report = Report::default();
-    let archived = match read(input, &opts.limits) {
+    let archived = match read(input, &opts.limits, opts.recompute) {
         Ok(a) => a,
         Err(f) => {
             report.findings.push(f);
@@ -718,7 +722,7 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
         out.extend(rule_checks(c, &ledger, a));
         out.extend(table_checks(c, a));
         if opts.recompute {
-            out.extend(recompute(c, a));
+            out.extend(recompute(c, a, &ledger));
         }
     } else if opts.recompute {
         out.push(finding(
@@ -1012,12 +1016,14 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
 
 /// Stage 4, `--recompute`: what can be recomputed from the archived campaign and files.
 ///
-/// Recomputing every audit and re-rendering every table needs the auditor and the renderer,
-/// which this build does not have yet. What this does now: every generated split list must be
-/// exactly the split recomputed from the archived manifests and sources (`split-mismatch`);
-/// and if the campaign has any audit or table, one `recompute-unavailable` finding says that
-/// they were not recomputed, so `--recompute` never passes without having checked them.
-pub fn recompute(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
+/// Stage 4, `--recompute`: every generated split list must be the split recomputed from the
+/// archived manifests and sources (`split-mismatch`); every audit is recomputed from the
+/// archived artifacts and must equal its archived result field for field (numbers within
+/// 1e-12 relative: another platform's libm may differ in the last bit; `recompute-mismatch`);
+/// every table is re-rendered from the recomputed results and must equal the archived `.tex`
+/// and sidecar byte for byte (`table-mismatch`). The payload (held in memory by the pass) is
+/// written into a private temporary directory for the auditor, deleted afterwards.
+pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> {
     let mut out = Vec::new();
     for (name, split) in &campaign.splits {
         let path = crate::template::split_path(name);
@@ -1040,20 +1046,190 @@ pub fn recompute(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
             }
         }
     }
-    let pending = campaign
+    if !campaign
         .stages
         .iter()
-        .filter(|s| matches!(s.kind, StageKind::Audit | StageKind::Table))
-        .count();
-    if pending > 0 {
-        out.push(finding(
-            "recompute-unavailable",
-            &format!("data/{}", crate::loader::ROOT_FILE),
-            format!(
-                "{pending} audit and table stage{} not recomputed: this build of dossier has no auditor or renderer",
-                plural(pending)
-            ),
-        ));
+        .any(|s| matches!(s.kind, StageKind::Audit | StageKind::Table))
+    {
+        return out;
+    }
+    let dir = match tempfile::Builder::new()
+        .prefix("dossier-recompute")
+        .tempdir()
+    {
+        Ok(d) => d,
+        Err(e) => {
+            out.push(finding(
+                "recompute-unavailable",
+                "",
+                format!("cannot create a private temporary directory: {e}"),
+            ));
+            return out;
+        }
+    };
+    let root = dir.path();
+    for (rel, f) in a
+        .files
+        .iter()
+        .filter_map(|(p, f)| p.strip_prefix("data/").map(|r| (r, f)))
+    {
+        let Some(bytes) = &f.bytes else {
+            out.push(finding(
+                "recompute-unavailable",
+                &format!("data/{rel}"),
+                "too large to hold in memory, so nothing that reads it was recomputed",
+            ));
+            return out;
+        };
+        let path = root.join(rel);
+        let written = path
+            .parent()
+            .map_or(Ok(()), std::fs::create_dir_all)
+            .and_then(|()| std::fs::write(&path, bytes.as_slice()));
+        if let Err(e) = written {
+            out.push(finding(
+                "recompute-unavailable",
+                &format!("data/{rel}"),
+                format!("cannot write it into the private temporary directory: {e}"),
+            ));
+            return out;
+        }
+    }
+    let markers = archived_markers(a);
+    let statuses = crate::rules::effective(campaign, ledger);
+    for &i in &campaign.order {
+        let stage = &campaign.stages[i];
+        match stage.kind {
+            StageKind::Run => {}
+            StageKind::Audit => {
+                let job = crate::auditor::Job::new(campaign, stage, statuses.stages[i]);
+                let subject = format!("data/{}", job.result);
+                let archived: Option<serde_json::Value> = a
+                    .payload(&job.result)
+                    .and_then(|f| f.bytes.as_ref())
+                    .and_then(|b| serde_json::from_slice(b).ok());
+                // The recomputed result replaces the archived one for what reads it next.
+                match job.compute(root) {
+                    Err(why) => out.push(finding(
+                        "recompute-failed",
+                        &subject,
+                        format!("audit `{}` could not be recomputed: {why}", stage.id),
+                    )),
+                    Ok(value) => {
+                        match &archived {
+                            None => out.push(finding(
+                                "missing-file",
+                                &subject,
+                                format!("the result of audit `{}` is not archived", stage.id),
+                            )),
+                            Some(old) => {
+                                if let Some(at) = first_difference(old, &value, "") {
+                                    out.push(finding(
+                                        "recompute-mismatch",
+                                        &subject,
+                                        format!(
+                                            "audit `{}` recomputed from the archived artifacts differs at `{at}`",
+                                            stage.id
+                                        ),
+                                    ));
+                                }
+                            }
+                        }
+                        let mut text = serde_json::to_string_pretty(&value).unwrap_or_default();
+                        text.push('\n');
+                        let _ = std::fs::write(root.join(&job.result), text);
+                    }
+                }
+            }
+            StageKind::Table => {
+                let job = crate::tabler::Job::new(
+                    root, campaign, stage, &statuses, ledger, &markers, false,
+                );
+                let (tex, sidecar) = (job.tex.clone(), job.sidecar.clone());
+                if let Err(why) = job.run(root) {
+                    out.push(finding(
+                        "recompute-failed",
+                        &format!("data/{tex}"),
+                        format!("table `{}` could not be re-rendered: {why}", stage.id),
+                    ));
+                    continue;
+                }
+                for rel in [tex, sidecar] {
+                    let now = std::fs::read(root.join(&rel)).unwrap_or_default();
+                    let same = a
+                        .payload(&rel)
+                        .and_then(|f| f.bytes.as_ref())
+                        .is_some_and(|b| b.as_slice() == now.as_slice());
+                    if !same {
+                        out.push(finding(
+                            "table-mismatch",
+                            &format!("data/{rel}"),
+                            format!(
+                                "table `{}` re-rendered from recomputed results differs from the archived file",
+                                stage.id
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
     }
     out
+}
+
+/// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
+fn archived_markers(a: &Archived) -> BTreeMap<crate::manifest::Status, String> {
+    let root = Path::new(&a.top).join("data");
+    let loaded = crate::loader::load_memory(&root, memory_files(a));
+    loaded
+        .project
+        .map(|p| p.config.markers.clone())
+        .unwrap_or_default()
+}
+
+/// The first path at which two results differ (numbers within 1e-12 relative), if any.
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value as V;
+    let here = || {
+        if at.is_empty() {
+            "(the result)".to_owned()
+        } else {
+            at.to_owned()
+        }
+    };
+    match (a, b) {
+        (V::Number(x), V::Number(y)) => {
+            let (x, y) = (x.as_f64()?, y.as_f64()?);
+            let scale = x.abs().max(y.abs()).max(f64::MIN_POSITIVE);
+            ((x - y).abs() / scale > 1e-12).then(here)
+        }
+        (V::Object(x), V::Object(y)) => {
+            for k in x.keys().chain(y.keys()) {
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => {
+                        if let Some(d) = first_difference(p, q, &path) {
+                            return Some(d);
+                        }
+                    }
+                    _ => return Some(path),
+                }
+            }
+            None
+        }
+        (V::Array(x), V::Array(y)) => {
+            if x.len() != y.len() {
+                return Some(here());
+            }
+            x.iter()
+                .zip(y)
+                .enumerate()
+                .find_map(|(i, (p, q))| first_difference(p, q, &format!("{}[{i}]", here())))
+        }
+        _ => (a != b).then(here),
+    }
 }

@@ -608,21 +608,13 @@ fn without_a_checklist_it_packs_and_verifies_with_a_warning_and_unmet_items_are_
 }
 
 #[test]
-fn recompute_checks_the_split_lists_and_says_what_it_could_not_recompute() {
+fn recompute_reproduces_every_audit_and_table_and_names_what_differs() {
     let p = campaign();
     let (bytes, _, _) = pack(&p, "1700000000", None);
     let (out, json) = verify(&bytes, &["--recompute"]);
-    assert_eq!(
-        out.code, 1,
-        "audits and tables are not recomputed yet: never a pass"
-    );
-    assert_eq!(
-        findings(&json),
-        vec![(
-            "recompute-unavailable".to_owned(),
-            "data/dossier.yaml".to_owned()
-        )]
-    );
+    assert_eq!(out.code, 0, "{json}");
+    assert_eq!(findings(&json), Vec::<(String, String)>::new());
+
     let mut f = files_of(&bytes);
     edit(&mut f, "data/.dossier/splits/all.txt", |b| {
         b.extend_from_slice(b"10\n")
@@ -631,6 +623,38 @@ fn recompute_checks_the_split_lists_and_says_what_it_could_not_recompute() {
     let (_, json) = verify(&tar_of(&f), &["--recompute"]);
     assert!(
         has(&json, "split-mismatch", "data/.dossier/splits/all.txt"),
+        "{json}"
+    );
+
+    // A table edited by hand (and the bag redone): it is not what its audits render.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/tables/main.tex", |b| {
+        *b = String::from_utf8_lossy(b)
+            .replace("1.00", "1.01")
+            .into_bytes()
+    });
+    rebag(&mut f);
+    let (_, json) = verify(&tar_of(&f), &["--recompute"]);
+    assert!(
+        has(&json, "table-mismatch", "data/tables/main.tex"),
+        "{json}"
+    );
+
+    // An audit result edited: not what the archived artifacts give.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/results/audits/summary.json", |b| {
+        *b = String::from_utf8_lossy(b)
+            .replace("\"mean\": 1.0", "\"mean\": 1.5")
+            .into_bytes()
+    });
+    rebag(&mut f);
+    let (_, json) = verify(&tar_of(&f), &["--recompute"]);
+    assert!(
+        has(
+            &json,
+            "recompute-mismatch",
+            "data/results/audits/summary.json"
+        ),
         "{json}"
     );
 }
