@@ -178,6 +178,11 @@ fn under(path: &str, dir: &str) -> bool {
 }
 
 /// Collects the payload of the project (SPEC §8's list); returns it with the problems.
+/// Where the payload keeps a built-in template the tables used.
+pub fn builtin_template_path(name: &str) -> String {
+    format!(".dossier/templates/{name}.tex.j2")
+}
+
 fn collect(
     root: &Path,
     project: &Project,
@@ -311,6 +316,18 @@ fn collect(
             crate::template::split_path(name),
             Source::Generated(split.listing().into_bytes()),
         );
+    }
+    // The built-in templates the tables used, as this build of dossier has them.
+    for s in &c.stages {
+        if s.kind == crate::campaign::StageKind::Table
+            && let Some(name) = s.detail.as_deref()
+            && let Some(source) = crate::latex::builtin(name)
+        {
+            p.files.insert(
+                builtin_template_path(name),
+                Source::Generated(source.as_bytes().to_vec()),
+            );
+        }
     }
     let sealed = still_sealed(c, ledger);
     p.files.retain(|path, _| {

@@ -1142,9 +1142,18 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
                 }
             }
             StageKind::Table => {
-                let job = crate::tabler::Job::new(
+                let mut job = crate::tabler::Job::new(
                     root, campaign, stage, &statuses, ledger, &markers, false,
                 );
+                // A built-in template is re-rendered as archived, whatever this build has.
+                let archived_builtin = stage
+                    .detail
+                    .as_deref()
+                    .map(super::pack::builtin_template_path)
+                    .and_then(|p| std::fs::read_to_string(root.join(p)).ok());
+                if let Some(text) = archived_builtin {
+                    job.source = Ok(text);
+                }
                 let (tex, sidecar) = (job.tex.clone(), job.sidecar.clone());
                 if let Err(why) = job.run(root) {
                     out.push(finding(

@@ -34,6 +34,9 @@ tables:
     template: templates/t.tex.j2
     out: tables/main.tex
     context: {audit: summary}
+  preds:
+    template: predictions
+    out: tables/preds.tex
 "#;
 
 const CHECKLIST: &str = r#"items:
@@ -614,6 +617,15 @@ fn recompute_reproduces_every_audit_and_table_and_names_what_differs() {
     let (out, json) = verify(&bytes, &["--recompute"]);
     assert_eq!(out.code, 0, "{json}");
     assert_eq!(findings(&json), Vec::<(String, String)>::new());
+    // The built-in template a table used is archived, and re-rendered as archived.
+    let archived = files_of(&bytes)
+        .into_iter()
+        .find(|(p, _, _)| p.ends_with("/data/.dossier/templates/predictions.tex.j2"))
+        .map(|(_, b, _)| b);
+    assert_eq!(
+        archived.as_deref(),
+        Some(dossier::latex::builtin("predictions").unwrap().as_bytes())
+    );
 
     let mut f = files_of(&bytes);
     edit(&mut f, "data/.dossier/splits/all.txt", |b| {
