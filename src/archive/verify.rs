@@ -695,6 +695,28 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
             format!("the ledger head is {head}, not the expected {want}"),
         ));
     }
+    // The head bag-info states is the ledger's (a bag re-made around another ledger is not).
+    let stated = a
+        .files
+        .get(bagit::BAG_INFO)
+        .and_then(|f| f.bytes.as_deref())
+        .and_then(|b| std::str::from_utf8(b).ok())
+        .and_then(|t| bagit::parse_bag_info(t).ok())
+        .and_then(|fields| {
+            fields
+                .into_iter()
+                .find(|(k, _)| k == "Dossier-Ledger-Head")
+                .map(|(_, v)| v)
+        });
+    if let Some(stated) = stated
+        && stated.trim() != head
+    {
+        out.push(finding(
+            "bag-info-mismatch",
+            bagit::BAG_INFO,
+            format!("states ledger head {stated}, but the archived ledger's head is {head}"),
+        ));
+    }
     report.ledger_head = Some(head);
     out.extend(frozen_mismatches(&ledger, &sums));
     out.extend(artifact_mismatches(&ledger, &sums));

@@ -487,6 +487,8 @@ fn tampering_is_named_with_its_own_code_and_file() {
     });
     rebag(&mut f);
     check(&f, "ledger-chain", "data/dossier.ledger");
+    // ... and the head bag-info states is no longer the ledger's.
+    check(&f, "bag-info-mismatch", "bag-info.txt");
 
     let mut f = files.clone();
     edit(&mut f, "data/prereg/plan.md", |b| {
