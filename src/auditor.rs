@@ -515,10 +515,14 @@ impl Job {
             "tally" => {
                 let src = str_field(f, "source")?;
                 let by = str_field(f, "by")?;
-                let labels = self.labels(inp, src, by)?;
+                let rows = self.labels(inp, src, by)?;
+                // An empty cell (or a JSON null) is a row without a label, such as a trial
+                // that succeeded in a file of failure modes: it is not counted as a label.
+                let labels: Vec<&String> = rows.iter().flatten().collect();
+                let unlabelled = rows.len() - labels.len();
                 let mut counts: BTreeMap<String, u64> = BTreeMap::new();
                 for l in &labels {
-                    *counts.entry(l.clone()).or_default() += 1;
+                    *counts.entry((*l).clone()).or_default() += 1;
                 }
                 // The most frequent label; ties go to the first in sorted order.
                 let dominant = counts
@@ -528,7 +532,12 @@ impl Job {
                         _ => Some((k, n)),
                     })
                     .map(|(k, _)| k.clone());
-                json!({ "counts": counts, "dominant": dominant, "n": labels.len() })
+                json!({
+                    "counts": counts,
+                    "dominant": dominant,
+                    "n": labels.len(),
+                    "unlabelled": unlabelled,
+                })
             }
             other => {
                 return Err(format!(
@@ -539,7 +548,13 @@ impl Job {
         Ok((v, None))
     }
 
-    fn labels(&self, inp: &mut Inputs<'_>, src: &str, by: &str) -> Result<Vec<String>, String> {
+    /// The `by` label of every row, `None` for a row whose label is empty (or null).
+    fn labels(
+        &self,
+        inp: &mut Inputs<'_>,
+        src: &str,
+        by: &str,
+    ) -> Result<Vec<Option<String>>, String> {
         let text = inp.text(src)?;
         if src.ends_with(".json") {
             let rows: Vec<serde_json::Map<String, Value>> =
@@ -554,9 +569,10 @@ impl Job {
                 .iter()
                 .enumerate()
                 .map(|(i, r)| match r.get(by) {
-                    Some(Value::String(s)) => Ok(s.clone()),
-                    Some(v) if !v.is_null() => Ok(v.to_string()),
-                    _ => Err(format!("`{src}`: row {} has no `{by}`", i + 1)),
+                    Some(Value::String(s)) => Ok((!s.trim().is_empty()).then(|| s.clone())),
+                    Some(Value::Null) => Ok(None),
+                    Some(v) => Ok(Some(v.to_string())),
+                    None => Err(format!("`{src}`: row {} has no `{by}`", i + 1)),
                 })
                 .collect();
         }
@@ -575,8 +591,11 @@ impl Job {
             .records()
             .enumerate()
             .map(|(i, r)| {
-                r.map(|r| r.get(col).unwrap_or("").to_owned())
-                    .map_err(|e| format!("`{src}`: row {}: {e}", i + 1))
+                r.map(|r| {
+                    let cell = r.get(col).unwrap_or("");
+                    (!cell.trim().is_empty()).then(|| cell.to_owned())
+                })
+                .map_err(|e| format!("`{src}`: row {}: {e}", i + 1))
             })
             .collect()
     }

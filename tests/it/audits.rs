@@ -278,6 +278,54 @@ fn an_episode_missing_from_the_scores_is_an_error() {
     assert!(!p.join("results/audits/auc.json").exists());
 }
 
+/// Regression: a trials file whose successes have an empty failure mode made the empty string
+/// the dominant "mode" (18 successes outvoted 2 failures), and a table showed a blank cell.
+#[test]
+fn a_tally_does_not_count_empty_labels() {
+    let p = Project::with_manifest(
+        r#"audits:
+  csv:
+    kind: tally
+    source: trials.csv
+    by: mode
+  json:
+    kind: tally
+    source: trials.json
+    by: mode
+  none:
+    kind: tally
+    source: none.csv
+    by: mode
+"#,
+    )
+    .file(
+        "trials.csv",
+        "trial,success,mode\n0,1,\n1,0,slip\n2,1,\n3,1, \n4,0,grasp\n5,0,grasp\n",
+    )
+    .file(
+        "trials.json",
+        r#"[{"mode": null}, {"mode": "slip"}, {"mode": ""}, {"mode": "grasp"}, {"mode": "grasp"}]"#,
+    )
+    .file("none.csv", "trial,success,mode\n0,1,\n1,1,\n");
+    ok(&p, &["run"]);
+    for (id, unlabelled) in [("csv", 3), ("json", 2)] {
+        let t = result(&p, id);
+        assert_eq!(
+            t["counts"],
+            serde_json::json!({"grasp": 2, "slip": 1}),
+            "{id}"
+        );
+        assert_eq!(t["dominant"], "grasp", "{id}");
+        assert_eq!(t["n"], 3, "{id}");
+        assert_eq!(t["unlabelled"], unlabelled, "{id}");
+    }
+    // No labelled row at all: no dominant label (a table shows ---).
+    let t = result(&p, "none");
+    assert_eq!(t["counts"], serde_json::json!({}));
+    assert_eq!(t["dominant"], serde_json::Value::Null);
+    assert_eq!(t["n"], 0);
+}
+
 const TABLE: &str = r#"tables:
   main:
     template: templates/main.tex.j2

@@ -8,6 +8,7 @@ mod cli;
 mod fresh;
 mod fuzz_loader;
 mod ledger;
+mod paper_tables;
 mod plan_cache;
 mod run;
 mod schema;

@@ -364,6 +364,24 @@ fn tables_builtin_snapshots() {
     }
 }
 
+/// `behavior_only` renders the matrix's closure column alone: no evidence cell is looked up,
+/// so the π0.5 block, whose membership audit has not run, shows no placeholder.
+#[test]
+fn tables_two_axis_behavior_only_snapshot() {
+    let mut f = two_axis();
+    f.context["behavior_only"] = json!(true);
+    let r = f.render("two-axis");
+    assert_eq!(r.placeholders, 0, "{}", r.tex);
+    assert!(!r.tex.contains("rank AUC"), "{}", r.tex);
+    insta::assert_snapshot!(r.tex);
+    if pdflatex().is_some() {
+        let dir = tempfile::tempdir().unwrap();
+        if let Err(log) = compile(dir.path(), "behavior", &r.tex) {
+            panic!("does not compile:\n{}\n--- log ---\n{log}", r.tex);
+        }
+    }
+}
+
 #[test]
 fn tables_trials_sidecar_snapshot() {
     let r = trials().render("trials");
@@ -440,7 +458,7 @@ fn tables_exploratory_cells_are_marked() {
 }
 
 /// pdflatex, when installed; in CI its absence fails the test.
-fn pdflatex() -> Option<&'static str> {
+pub(crate) fn pdflatex() -> Option<&'static str> {
     let found = Command::new("pdflatex")
         .arg("--version")
         .output()
@@ -457,7 +475,7 @@ fn pdflatex() -> Option<&'static str> {
     None
 }
 
-fn compile(dir: &Path, name: &str, tex: &str) -> Result<(), String> {
+pub(crate) fn compile(dir: &Path, name: &str, tex: &str) -> Result<(), String> {
     let doc = format!(
         "\\documentclass{{article}}\n\\usepackage{{booktabs,xcolor,amsmath}}\n\\begin{{document}}\n{tex}\\end{{document}}\n"
     );
