@@ -87,18 +87,19 @@ audits:
       - audits["floor-full"].regions.BRANCH.mean
 
   # --- The two-axis matrix's closure column (Table tab:matrix) ---------------------------
-  # ACT: executed-slice BRANCH closure against the 3-retrain floor.
+  # ACT: executed-slice BRANCH closure against the 3-retrain floor. (`{{model}}` without
+  # spaces: the JSON Schema's audit-id pattern allows no whitespace, templates or not.)
   closure-act:
     matrix: {model: [theta0, r200, r400, b200, b400, ft200]}
     kind: closure
-    model: "div-exec@model={{ model }}"
+    model: "div-exec@model={{model}}"
     base: div-exec@model=theta0
     floor: floor-exec
   # The text's full-plan reading of R200 (Sec. sec:offline: "75.1% full-plan").
   closure-act-full:
     matrix: {model: [r200]}
     kind: closure
-    model: "div-full@model={{ model }}"
+    model: "div-full@model={{model}}"
     base: div-full@model=theta0
     floor: floor-full
   # PushT (s1000): success-gap closure against the 5-retrain fleet's mean, in points.
