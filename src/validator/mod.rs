@@ -291,7 +291,12 @@ impl<'a> Validator<'a> {
                         let d =
                             Diagnostic::at(format!("duplicate id `{}`", id.value), file, id.loc)
                                 .with_note(format!(
-                                    "first declared as a {} at {first}",
+                                    "first declared as {} {} at {first}",
+                                    if SECTIONS[s0].1.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                                        "an"
+                                    } else {
+                                        "a"
+                                    },
                                     SECTIONS[s0].1
                                 ))
                                 .with_hint(
@@ -936,15 +941,25 @@ fn internal_stages(stages: &mut [Stage]) {
             StageKind::Table => {
                 let template = s.detail.clone().unwrap_or_default();
                 s.cmd = Some(format!("dossier {version} table {template}"));
-                if crate::latex::builtin(&template).is_none() {
-                    s.deps.push(template.clone());
-                }
                 s.params = Some(serde_json::Value::Object(
                     s.fields
                         .iter()
                         .map(|(k, v)| (k.clone(), v.clone()))
                         .collect(),
                 ));
+                match crate::latex::builtin(&template) {
+                    // A built-in template's text is part of the key (it can change with a
+                    // rebuild of dossier that keeps its version).
+                    Some(source) => {
+                        if let Some(serde_json::Value::Object(params)) = &mut s.params {
+                            params.insert(
+                                "template_sha256".to_owned(),
+                                serde_json::json!(crate::canonical::sha256_hex(source.as_bytes())),
+                            );
+                        }
+                    }
+                    None => s.deps.push(template.clone()),
+                }
                 if let Some(tex) = s.outs.get("tex").cloned() {
                     s.outs.insert("sidecar".to_owned(), format!("{tex}.json"));
                     if let Some(loc) = s.out_locs.get("tex").copied() {
