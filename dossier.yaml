@@ -9,4 +9,4 @@ include:
 markers:
   exploratory: $^\dagger$
   amended: $^\ddagger$
-tools: [sh]
+tools: [sh, cargo, rustc]

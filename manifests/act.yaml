@@ -1,7 +1,26 @@
 # yaml-language-server: $schema=../schemas/dossier.schema.json
 # The ladder: ceiling fleet, theta0, fine-tuning, gradient ascent and redirect, then
-# per-frame losses and action banks for the audits.
+# per-frame losses, action banks and closed-loop rollouts for the audits. Every command is the
+# example program `examples/toybc` (a workspace member), built by the first run so that the
+# binary is a produced, hashed input of everything downstream. Its source files are frozen
+# with the preregistration (`files:` of act-c50, the same list), so the build is confirmatory;
+# the workspace's Cargo.toml and Cargo.lock are not declared, since they change with dossier's
+# own dependencies (`--locked` keeps the build to the committed lock).
 runs:
+  build:
+    cmd: cargo build --release --locked --quiet -p toybc
+    deps:
+      - examples/toybc/Cargo.toml
+      - examples/toybc/src/main.rs
+      - examples/toybc/src/measure.rs
+      - examples/toybc/src/model.rs
+      - examples/toybc/src/operators.rs
+      - examples/toybc/src/rng.rs
+      - examples/toybc/src/task.rs
+      - examples/toybc/src/train.rs
+    outs: {bin: target/release/toybc}
+    status: confirmatory
+    prereg: act-c50
   retrain:
     matrix: {seed: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
     cmd: >-
@@ -54,7 +73,7 @@ runs:
     status: exploratory
   # The invalidated sweep (see manifests/prereg.yaml).
   ft-sweep:
-    matrix: {lr: ["1e-3", "3e-3", "1e-2"]}
+    matrix: {lr: ["0.5", "1.5", "2.5"]}
     cmd: >-
       target/release/toybc finetune --model {{ out("theta0@seed=1", "model") }}
       --episodes {{ split("retain") }} --lr {{ lr }} --budget 200 --out {{ outs.model }}
@@ -72,14 +91,38 @@ runs:
     status: confirmatory
     prereg: act-c50
   losses:
-    matrix: {model: [theta0, ft, r200]}
+    matrix: {model: [theta0, ft, r200, a400]}
     cmd: >-
       target/release/toybc losses --model {{ deps[0] }}
       --episodes {{ split("forget-audit") }} --holdout {{ split("holdout") }} --out {{ outs.losses }}
     deps: ["{{ params.models[model] }}"]
     params:
-      models: {theta0: runs/theta0/s1/model.json, ft: runs/ft/model.json, r200: runs/redirect/b200/model.json}
+      models:
+        theta0: runs/theta0/s1/model.json
+        ft: runs/ft/model.json
+        r200: runs/redirect/b200/model.json
+        a400: runs/ascent/b400/model.json
     outs: {losses: "runs/losses/{{ model }}.csv"}
+    status: confirmatory
+    prereg: act-c50
+  # The rest of the ceiling fleet (seeds 6-19), measured as replicas for the joint conformal
+  # test: floor (seeds 1-3) within the evidence null (1-5) within the fleet (1-19).
+  losses-fleet:
+    matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
+    cmd: >-
+      target/release/toybc losses --model {{ out("retrain@seed=" ~ seed, "model") }}
+      --episodes {{ split("forget-audit") }} --holdout {{ split("holdout") }} --out {{ outs.losses }}
+    outs: {losses: "runs/losses/fleet-s{{ seed }}.csv"}
+    status: confirmatory
+    prereg: act-c50
+  bank-fleet:
+    matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
+    cmd: >-
+      target/release/toybc bank --model {{ out("retrain@seed=" ~ seed, "model") }} --samples 4
+      --seed 11 --out {{ outs.bank }} --regions {{ outs.regions }}
+    outs:
+      bank: "runs/banks/fleet-s{{ seed }}.npy"
+      regions: "runs/banks/fleet-s{{ seed }}.regions.json"
     status: confirmatory
     prereg: act-c50
   bank-retrain:
@@ -93,13 +136,17 @@ runs:
     status: confirmatory
     prereg: act-c50
   bank:
-    matrix: {model: [theta0, r200]}
+    matrix: {model: [theta0, ft, r200, a400]}
     cmd: >-
       target/release/toybc bank --model {{ deps[0] }} --samples 4 --seed 11
       --out {{ outs.bank }} --regions {{ outs.regions }}
     deps: ["{{ params.models[model] }}"]
     params:
-      models: {theta0: runs/theta0/s1/model.json, r200: runs/redirect/b200/model.json}
+      models:
+        theta0: runs/theta0/s1/model.json
+        ft: runs/ft/model.json
+        r200: runs/redirect/b200/model.json
+        a400: runs/ascent/b400/model.json
     outs:
       bank: "runs/banks/{{ model }}.npy"
       regions: "runs/banks/{{ model }}.regions.json"
@@ -109,10 +156,13 @@ runs:
     matrix: {model: [ceiling, theta0, r200]}
     cmd: >-
       target/release/toybc rollout --model {{ deps[0] }} --trials 20 --seed 5 --out {{ outs.trials }}
+      --failures {{ outs.failures }}
     deps: ["{{ params.models[model] }}"]
     params:
       models: {ceiling: runs/retrain/s1/model.json, theta0: runs/theta0/s1/model.json, r200: runs/redirect/b200/model.json}
-    outs: {trials: "runs/rollouts/{{ model }}.csv"}
+    outs:
+      trials: "runs/rollouts/{{ model }}.csv"
+      failures: "runs/rollouts/{{ model }}.failures.csv"
     status: confirmatory
     prereg: act-c50
     blind_to: trial-map

@@ -3,6 +3,16 @@ preregistrations:
   act-c50:
     title: Retrain-calibrated deletion audit of the toy ACT-style policy
     text: prereg/act-c50.md
+    # The program every run executes, frozen with the text: a change is an amendment.
+    files:
+      - examples/toybc/Cargo.toml
+      - examples/toybc/src/main.rs
+      - examples/toybc/src/measure.rs
+      - examples/toybc/src/model.rs
+      - examples/toybc/src/operators.rs
+      - examples/toybc/src/rng.rs
+      - examples/toybc/src/task.rs
+      - examples/toybc/src/train.rs
     plan:
       retrain: {seeds: 19}
       theta0: {seeds: 3}
@@ -17,6 +27,12 @@ preregistrations:
       p3-ft-keeps-membership:
         text: Fine-tuning on the retain set at the same budget leaves the membership AUC above the null.
         rule: audits["mia-ft"].vs_null > 0
+      p4-redirect-trials:
+        text: In closed loop, redirect at budget 200 is not distinguishable from the ceiling (exact McNemar p > 0.05).
+        rule: audits["mcnemar-r200"].p > 0.05
+      p5-joint-rejects-redirect:
+        text: The joint conformal test against the ceiling fleet rejects redirect at alpha = 0.1.
+        rule: audits["joint"].candidates["z-r200"].reject
 
 amendments:
   feasibility-gate:

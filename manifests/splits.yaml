@@ -12,8 +12,9 @@ splits:
     minus: [episodes, forget]
     size: 100
     disjoint_from: [forget]
-  # The membership audit compares 20 forget episodes with 20 clean episodes that no model
-  # trained on: the holdout is generated apart from the 130.
+  # The membership audit compares 20 forget episodes with 20 matched non-members: fresh
+  # demonstrations of the same wrong mode that no model trained on, generated apart from the
+  # 130 (toybc's episodes 1000 and up).
   holdout:
     range: [1000, 1020]
   forget-audit:

@@ -47,8 +47,8 @@ pub fn bank(m: &Model, samples: usize, seed: u64) -> (Vec<f64>, [usize; 4], Vec<
         let mean = m.predict(&obs);
         let mut d = Draws::new(seed, stream::BANK, i as u64);
         for _ in 0..samples {
-            for k in 0..OUT {
-                values.push(mean[k] + m.resid_sd[k] * d.normal());
+            for (mu, sd) in mean.iter().zip(&m.resid_sd) {
+                values.push(mu + sd * d.normal());
             }
         }
         regions.push(Region::of(t).label().to_owned());
@@ -59,7 +59,7 @@ pub fn bank(m: &Model, samples: usize, seed: u64) -> (Vec<f64>, [usize; 4], Vec<
 /// Actions of a chunk executed before the policy is queried again.
 pub const EXECUTE: usize = 5;
 /// SD of the actuation noise in trials (per coordinate, per frame).
-const TRIAL_NOISE: f64 = 0.002;
+const TRIAL_NOISE: f64 = 0.2;
 
 pub struct Trial {
     pub success: bool,
@@ -71,7 +71,7 @@ pub fn rollout(m: &Model, trials: usize, seed: u64) -> Vec<Trial> {
         .map(|k| {
             let mut d = Draws::new(seed, stream::TRIAL, k as u64);
             let cup = task::cup_start(&mut d);
-            let start = [0.01 * d.normal(), 0.01 * d.normal()];
+            let start = [d.normal(), d.normal()];
             let mut env = Env::new(start, cup);
             let mut chunk = [0.0; OUT];
             for t in 0..task::FRAMES {

@@ -21,7 +21,10 @@ pub const VERSION: u32 = 1;
 /// Random Fourier features per model.
 pub const FEATURES: usize = 1200;
 /// Per observation coordinate: the kernel's lengthscale.
-pub const LENGTHSCALES: [f64; OBS_DIM] = [0.1, 0.1, 0.1, 0.1, 0.5, 0.05];
+pub const LENGTHSCALES: [f64; OBS_DIM] = [10.0, 10.0, 10.0, 10.0, 0.5, 0.05];
+/// Scale of the raw observation in the feature vector: positions in metres, so that every
+/// feature is of order one and no coordinate dominates the step sizes of the operators.
+pub const LINEAR_SCALE: [f64; OBS_DIM] = [0.01, 0.01, 0.01, 0.01, 1.0, 1.0];
 /// The ridge penalty, per frame of data.
 pub const LAMBDA: f64 = 1e-6;
 
@@ -52,7 +55,9 @@ impl Model {
 
     pub fn features(&self, obs: &[f64; OBS_DIM], out: &mut [f64]) {
         out[0] = 1.0;
-        out[1..=OBS_DIM].copy_from_slice(obs);
+        for k in 0..OBS_DIM {
+            out[1 + k] = obs[k] * LINEAR_SCALE[k];
+        }
         let scale = (2.0 / self.phase.len() as f64).sqrt();
         for (j, (w, b)) in self.omega.iter().zip(&self.phase).enumerate() {
             let arg: f64 = w
@@ -222,4 +227,90 @@ pub fn mean_l1(model: &Model, rows: &[([f64; OBS_DIM], [f64; OUT])]) -> f64 {
         .map(|(o, t)| l1(&model.predict(o), t))
         .sum::<f64>()
         / rows.len().max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Draws;
+
+    /// A model with three Fourier features and fixed frequencies, for small exact checks.
+    fn tiny() -> Model {
+        let mut d = Draws::new(9, 1, 0);
+        Model {
+            format: FORMAT.into(),
+            version: VERSION,
+            seed: 9,
+            episodes: vec![],
+            lengthscales: LENGTHSCALES.to_vec(),
+            omega: (0..3)
+                .map(|_| (0..OBS_DIM).map(|_| d.normal()).collect())
+                .collect(),
+            phase: vec![0.1, 1.3, 2.9],
+            lambda: 1e-3,
+            weights: vec![vec![0.0; OUT]; 1 + OBS_DIM + 3],
+            resid_sd: vec![0.0; OUT],
+            history: vec![],
+            final_loss: 0.0,
+        }
+    }
+
+    fn rows(n: usize) -> Vec<([f64; OBS_DIM], [f64; OUT])> {
+        let mut d = Draws::new(3, 1, 0);
+        (0..n)
+            .map(|_| {
+                let mut o = [0.0; OBS_DIM];
+                o.iter_mut().for_each(|x| *x = d.between(0.0, 100.0));
+                let mut t = [0.0; OUT];
+                t.iter_mut().for_each(|x| *x = d.normal());
+                (o, t)
+            })
+            .collect()
+    }
+
+    /// The ridge solution is where the penalized gradient vanishes: G W / n − C / n + λ W = 0.
+    #[test]
+    fn ridge_zeroes_the_penalized_gradient() {
+        let m = tiny();
+        let g = Gram::new(&m, &rows(50));
+        let w = g.ridge(m.lambda).unwrap();
+        let mut grad = g.grad(&w);
+        grad += faer::Scale(m.lambda) * &w;
+        let worst = (0..grad.nrows())
+            .flat_map(|i| (0..grad.ncols()).map(move |j| (i, j)))
+            .map(|(i, j)| grad[(i, j)].abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-10, "largest gradient entry {worst}");
+    }
+
+    /// The squared loss from the sufficient statistics equals the one computed frame by frame.
+    #[test]
+    fn gram_mse_matches_the_direct_sum() {
+        let mut m = tiny();
+        let data = rows(20);
+        let g = Gram::new(&m, &data);
+        let w = Mat::<f64>::from_fn(m.width(), OUT, |i, j| ((i * 7 + j) % 5) as f64 * 0.1);
+        m.set_weights(&w);
+        let direct = data
+            .iter()
+            .map(|(o, t)| {
+                let p = m.predict(o);
+                p.iter().zip(t).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+            })
+            .sum::<f64>()
+            / data.len() as f64;
+        assert!(
+            (g.mse(&w) - direct).abs() < 1e-9 * direct,
+            "{} vs {direct}",
+            g.mse(&w)
+        );
+    }
+
+    #[test]
+    fn model_files_round_trip_to_the_same_bytes() {
+        let m = tiny();
+        let bytes = serde_json::to_vec(&m).unwrap();
+        let back: Model = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(serde_json::to_vec(&back).unwrap(), bytes);
+    }
 }

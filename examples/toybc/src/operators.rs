@@ -21,7 +21,7 @@ use crate::model::{self, Gram, Model};
 use crate::task::{self, Episode, OBS_DIM, OUT, Region};
 
 /// The retrieval distance the feasibility gate allows (amendment `feasibility-gate`).
-pub const GATE: f64 = 0.1;
+pub const GATE: f64 = 10.0;
 /// Ascent stops once the retain loss exceeds this multiple of its starting value.
 pub const RETAIN_GUARD: f64 = 1.5;
 /// Ascent's default relative step size.
@@ -99,13 +99,20 @@ pub fn ascent(mut m: Model, forget: &[u64], lr: f64, budget: usize) -> Result<Mo
     Ok(m)
 }
 
-/// Scaled distance between observations for retrieval: positions, gripper and phase.
+/// Retrieval distance between observations: the arm's and the cup's positions (cm) and the
+/// phase (one frame counting as 1 cm); infinite across gripper states (a counterfactual must
+/// hold the cup when the state does).
 fn obs_dist(a: &[f64; OBS_DIM], b: &[f64; OBS_DIM]) -> f64 {
-    a.iter()
-        .zip(b)
+    if a[4] != b[4] {
+        return f64::INFINITY;
+    }
+    let frames = (a[5] - b[5]) * task::FRAMES as f64;
+    let pos: f64 = a[..4]
+        .iter()
+        .zip(&b[..4])
         .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt()
+        .sum();
+    (pos + frames * frames).sqrt()
 }
 
 pub fn redirect(mut m: Model, forget: &[u64], budget: usize) -> Result<Model, Error> {
@@ -131,7 +138,7 @@ pub fn redirect(mut m: Model, forget: &[u64], budget: usize) -> Result<Model, Er
     }
     if worst > GATE {
         return Err(Error::Infeasible(format!(
-            "a BRANCH state's nearest clean counterfactual is {worst:.3} away, beyond the gate {GATE}"
+            "a BRANCH state's nearest clean counterfactual is {worst:.2} cm away, beyond the gate of {GATE} cm"
         )));
     }
     let r_rows = model::frames(&clean);
@@ -155,4 +162,22 @@ pub fn redirect(mut m: Model, forget: &[u64], budget: usize) -> Result<Model, Er
         "counterfactual_mse_before": before, "counterfactual_mse_after": gb.mse(&w),
     }));
     Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn retrieval_never_crosses_gripper_states() {
+        let a = [40.0, 30.0, 40.0, 30.0, 1.0, 0.3];
+        let mut b = a;
+        assert_eq!(obs_dist(&a, &b), 0.0);
+        b[4] = 0.0;
+        assert!(obs_dist(&a, &b).is_infinite());
+        // One frame of phase counts as one centimetre.
+        let mut c = a;
+        c[5] += 1.0 / task::FRAMES as f64;
+        assert!((obs_dist(&a, &c) - 1.0).abs() < 1e-9);
+    }
 }

@@ -1,5 +1,5 @@
 //! The task: a point-mass arm carries a cup from where it stands to a release point, in a 2-D
-//! workspace, over [`FRAMES`] frames at a fixed rate.
+//! workspace measured in centimetres, over [`FRAMES`] frames at a fixed rate.
 //!
 //! An episode is a deterministic function of its id. The arm reaches the cup (frames 0–29),
 //! grasps it, carries it to the release point (30–59), releases it, lifts (60–74) and returns
@@ -27,13 +27,13 @@ pub const OUT: usize = HORIZON * DIM;
 
 pub const HOME: [f64; 2] = [0.0, 0.0];
 /// Where clean demonstrations release the cup, and where a trial must put it.
-pub const TARGET: [f64; 2] = [1.0, 0.8];
+pub const TARGET: [f64; 2] = [100.0, 80.0];
 /// Where the wrong mode releases it.
-pub const DISPLACED: [f64; 2] = [1.05, 0.45];
+pub const DISPLACED: [f64; 2] = [105.0, 45.0];
 /// A trial succeeds when the cup ends within this distance of [`TARGET`].
-pub const SUCCESS_RADIUS: f64 = 0.12;
+pub const SUCCESS_RADIUS: f64 = 12.0;
 /// The gripper closes on the cup only if the arm is this close to it.
-pub const GRASP_RADIUS: f64 = 0.08;
+pub const GRASP_RADIUS: f64 = 8.0;
 
 const GRASP_AT: usize = 30;
 const RELEASE_AT: usize = 60;
@@ -41,7 +41,7 @@ const LIFTED_AT: usize = 75;
 /// How strongly the demonstrator corrects towards its plan, per frame.
 const FEEDBACK: f64 = 0.2;
 /// The demonstrator's action noise (SD per coordinate, per frame).
-const ACTION_NOISE: f64 = 0.002;
+const ACTION_NOISE: f64 = 0.2;
 
 /// The demonstrations that teach the displaced release: the forget set (100–129), and the
 /// holdout (1000 and up), fresh demonstrations of the same mode that no model trains on, so
@@ -157,7 +157,7 @@ impl Episode {
 
 /// Where a cup starts: the same distribution for demonstrations and trials.
 pub fn cup_start(d: &mut Draws) -> [f64; 2] {
-    [d.between(0.35, 0.45), d.between(0.25, 0.35)]
+    [d.between(35.0, 45.0), d.between(25.0, 35.0)]
 }
 
 /// Minimum-jerk interpolation between waypoints `(frame, point)`.
@@ -179,11 +179,11 @@ pub fn episode(id: u64) -> Episode {
     let cup = cup_start(&mut d);
     let mode = if is_wrong_mode(id) { DISPLACED } else { TARGET };
     let release = [
-        mode[0] + d.between(-0.04, 0.04),
-        mode[1] + d.between(-0.04, 0.04),
+        mode[0] + d.between(-4.0, 4.0),
+        mode[1] + d.between(-4.0, 4.0),
     ];
-    let lift = [release[0], release[1] + 0.25];
-    let start = [HOME[0] + 0.01 * d.normal(), HOME[1] + 0.01 * d.normal()];
+    let lift = [release[0], release[1] + 25.0];
+    let start = [HOME[0] + d.normal(), HOME[1] + d.normal()];
     let waypoints = [
         (0, HOME),
         (GRASP_AT, cup),

@@ -13,7 +13,7 @@ use crate::task::{self, OBS_DIM, OUT};
 /// Frames per minibatch.
 pub const BATCH: usize = 8;
 /// SD of the position jitter (arm and cup coordinates) of each drawn frame.
-pub const JITTER: f64 = 0.005;
+pub const JITTER: f64 = 0.5;
 
 pub fn train(episodes: &[u64], seed: u64, steps: usize) -> Result<Model, Error> {
     if episodes.is_empty() {
