@@ -4,6 +4,7 @@
 mod harness;
 
 mod audits;
+mod campaign;
 mod cli;
 mod fresh;
 mod fuzz_loader;

@@ -1,0 +1,284 @@
+//! The example campaign, reduced: the repository's own manifests with smaller matrices (8
+//! retrains instead of 19, shorter training), run end to end in a temporary project with the
+//! real `toybc` binary — freeze, amendment, run, blind sheet sealed and recorded, invalidation,
+//! run again — checking that every audit has a result, every table renders without a
+//! placeholder, the predictions are evaluated and the ledger rules find nothing but the
+//! reduced sample.
+//!
+//! The manifests are transformed by exact text replacements that must each apply, so a change
+//! to the shipped campaign that this reduction no longer fits fails here instead of silently
+//! testing something else.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::harness::{Output, Project};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Builds `toybc` (release, the workspace's target directory) and returns its path.
+fn toybc() -> PathBuf {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+    let status = Command::new(cargo)
+        .args(["build", "--release", "--locked", "--quiet", "-p", "toybc"])
+        .current_dir(repo())
+        .status()
+        .expect("run cargo");
+    assert!(status.success(), "cargo build -p toybc failed");
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target"));
+    let bin = target.join("release/toybc");
+    assert!(bin.is_file(), "`{}` was not built", bin.display());
+    bin
+}
+
+/// `text` with `from` replaced by `to`, which must occur exactly `times` times.
+fn replace(text: &str, from: &str, to: &str, times: usize) -> String {
+    assert_eq!(
+        text.matches(from).count(),
+        times,
+        "the reduction expects `{from}` {times} time(s) in the shipped manifests"
+    );
+    text.replace(from, to)
+}
+
+fn read(rel: &str) -> String {
+    std::fs::read_to_string(repo().join(rel)).unwrap_or_else(|e| panic!("read `{rel}`: {e}"))
+}
+
+/// The fleet of the reduced campaign: retrains 1-8; floor 1-2, null 1-3, replicas 6-8.
+fn reduced_act(bin: &Path) -> String {
+    let s = read("manifests/act.yaml");
+    let build = format!(
+        "cmd: 'mkdir -p target/release && cp \"{}\" target/release/toybc'",
+        bin.display()
+    );
+    let s = replace(
+        &s,
+        "cmd: cargo build --release --locked --quiet -p toybc",
+        &build,
+        1,
+    );
+    let s = replace(
+        &s,
+        "matrix: {seed: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
+        "matrix: {seed: [1, 2, 3, 4, 5, 6, 7, 8]}",
+        1,
+    );
+    let s = replace(
+        &s,
+        "  theta0:\n    matrix: {seed: [1, 2, 3]}",
+        "  theta0:\n    matrix: {seed: [1, 2]}",
+        1,
+    );
+    let s = replace(&s, "params: {steps: 2000}", "params: {steps: 300}", 2);
+    let s = replace(
+        &s,
+        "  losses-retrain:\n    matrix: {seed: [1, 2, 3, 4, 5]}",
+        "  losses-retrain:\n    matrix: {seed: [1, 2, 3]}",
+        1,
+    );
+    let s = replace(
+        &s,
+        "  bank-retrain:\n    matrix: {seed: [1, 2, 3]}",
+        "  bank-retrain:\n    matrix: {seed: [1, 2]}",
+        1,
+    );
+    replace(
+        &s,
+        "matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
+        "matrix: {seed: [6, 7, 8]}",
+        2,
+    )
+}
+
+/// The conformal audits with replicas 6-8 only.
+fn reduced_conformal() -> String {
+    let s = read("manifests/conformal.yaml");
+    let s = replace(
+        &s,
+        "matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
+        "matrix: {seed: [6, 7, 8]}",
+        2,
+    );
+    // Drop the declarations of replicas 9-19 (each a block under `  z-fleet-sN:`).
+    let mut out = String::new();
+    let mut keep = true;
+    for line in s.lines() {
+        if line.starts_with("  ") && !line.starts_with("   ") {
+            keep = !line
+                .strip_prefix("  z-fleet-s")
+                .and_then(|rest| rest.trim_end_matches(':').parse::<u32>().ok())
+                .is_some_and(|seed| seed > 8);
+        }
+        if keep {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    let replicas: Vec<String> = (6..=19).map(|s| format!("z-fleet-s{s}")).collect();
+    replace(
+        &out,
+        &format!("replicas: [{}]", replicas.join(", ")),
+        "replicas: [z-fleet-s6, z-fleet-s7, z-fleet-s8]",
+        1,
+    )
+}
+
+fn reduced_project(bin: &Path) -> Project {
+    let mut p = Project::empty()
+        .file("dossier.yaml", &read("dossier.yaml"))
+        .file("manifests/act.yaml", &reduced_act(bin))
+        .file("manifests/conformal.yaml", &reduced_conformal());
+    for rel in [
+        "manifests/splits.yaml",
+        "manifests/prereg.yaml",
+        "manifests/audits.yaml",
+        "manifests/tables.yaml",
+        "prereg/act-c50.md",
+        "prereg/amendment-feasibility-gate.md",
+        "templates/evidence-ladder.tex.j2",
+        "paper/templates/exhibit.tex.j2",
+        // The program's source: frozen with the preregistration, declared by the build.
+        "examples/toybc/Cargo.toml",
+    ] {
+        p = p.file(rel, &read(rel));
+    }
+    for entry in std::fs::read_dir(repo().join("examples/toybc/src")).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        let rel = format!("examples/toybc/src/{name}");
+        p = p.file(&rel, &read(&rel));
+    }
+    p
+}
+
+fn ok(p: &Project, args: &[&str]) -> Output {
+    let out = p.run(args);
+    assert_eq!(
+        out.code, 0,
+        "dossier {args:?} failed\nstdout:\n{}\nstderr:\n{}",
+        out.stdout, out.stderr
+    );
+    out
+}
+
+#[test]
+fn the_reduced_example_campaign_runs_end_to_end() {
+    let bin = toybc();
+    let p = reduced_project(&bin);
+    let validated = ok(&p, &["validate"]).stdout;
+    // "ok: N stages (R runs, A audits, T tables), ..."
+    let count = |word: &str| -> usize {
+        let before = validated.split(&format!(" {word}")).next().unwrap();
+        before
+            .rsplit(|c: char| !c.is_ascii_digit())
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap_or_else(|_| panic!("no `{word}` count in {validated}"))
+    };
+    let (audits, tables) = (count("audits"), count("tables"));
+
+    ok(&p, &["freeze", "act-c50", "--yes"]);
+    ok(&p, &["freeze", "feasibility-gate", "--yes"]);
+    ok(&p, &["run", "rollouts", "-j", "2", "-q"]);
+    // The blind scoring sheet and its sealed map, as the shipped campaign made them.
+    let path = |rel: &str| p.join(rel).display().to_string();
+    let blind = Command::new(&bin)
+        .args(["blind", "--trials"])
+        .args(["ceiling", "theta0", "r200"].map(|c| path(&format!("runs/rollouts/{c}.csv"))))
+        .args(["--conditions", "ceiling", "theta0", "r200", "--seed", "1"])
+        .args(["--out", &path("data/trials.csv")])
+        .args(["--map", &path("secret/trial-map.json")])
+        .status()
+        .unwrap();
+    assert!(blind.success());
+    ok(&p, &["seal", "trial-map"]);
+    ok(&p, &["record", "trials"]);
+    ok(&p, &["run", "-j", "2", "-q", "--strict"]);
+    ok(&p, &["freeze", "lr-sweep", "--yes"]);
+    let rerun = ok(&p, &["run", "-j", "2", "--strict"]);
+    assert!(
+        rerun.stderr.contains("lr-cliff-table"),
+        "the invalidation re-renders the exhibit: {}",
+        rerun.stderr
+    );
+
+    // Every audit has a result; the joint test saw its three replicas.
+    let results = std::fs::read_dir(p.join("results/audits"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "json")
+        })
+        .count();
+    assert_eq!(results, audits, "one result per audit");
+    let joint: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(p.join("results/audits/joint.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(joint["K"], 3, "{joint}");
+
+    // Every table rendered, with no placeholder, and the statuses marked as the ledger says.
+    let rendered: Vec<PathBuf> = std::fs::read_dir(p.join("paper/tables"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|f| f.extension().is_some_and(|x| x == "tex"))
+        .collect();
+    assert_eq!(rendered.len(), tables, "{rendered:?}");
+    for f in &rendered {
+        let tex = std::fs::read_to_string(f).unwrap();
+        assert!(
+            !tex.contains("??"),
+            "placeholder in `{}`:\n{tex}",
+            f.display()
+        );
+        assert!(
+            !tex.contains("refused"),
+            "refusal in `{}`:\n{tex}",
+            f.display()
+        );
+    }
+    let cliff = std::fs::read_to_string(p.join("paper/tables/lr-cliff.tex")).unwrap();
+    assert!(
+        cliff.contains("$^{\\S}$"),
+        "invalidated cells marked:\n{cliff}"
+    );
+    let two_axis = std::fs::read_to_string(p.join("paper/tables/two-axis.tex")).unwrap();
+    let row = |label: &str| {
+        two_axis
+            .lines()
+            .find(|l| l.contains(label))
+            .unwrap_or_else(|| panic!("no `{label}` row:\n{two_axis}"))
+    };
+    assert!(
+        row("redirect (R200)").contains("$^\\ddagger$"),
+        "amended:\n{two_axis}"
+    );
+    assert!(
+        !row("FT (B200)").contains("dagger"),
+        "confirmatory:\n{two_axis}"
+    );
+
+    // The predictions were evaluated (whatever the reduced campaign measured).
+    let predictions = std::fs::read_to_string(p.join("paper/tables/predictions.tex")).unwrap();
+    assert!(!predictions.contains("Not evaluated"), "{predictions}");
+
+    // The rules find nothing but the smaller sample than the preregistration planned (R7
+    // findings alone exit 0).
+    let rules = ok(&p, &["ledger", "rules", "--json"]);
+    let findings: Vec<serde_json::Value> = serde_json::from_str(&rules.stdout).unwrap();
+    assert!(findings.iter().all(|f| f["rule"] == "R7"), "{findings:#?}");
+    assert!(
+        findings
+            .iter()
+            .any(|f| f["message"].as_str().is_some_and(|m| m.contains("retrain"))),
+        "the reduced fleet is reported against the plan: {findings:#?}"
+    );
+}
