@@ -109,10 +109,10 @@ fn reduced_conformal() -> String {
     let mut keep = true;
     for line in s.lines() {
         if line.starts_with("  ") && !line.starts_with("   ") {
-            keep = !line
+            keep = line
                 .strip_prefix("  z-fleet-s")
                 .and_then(|rest| rest.trim_end_matches(':').parse::<u32>().ok())
-                .is_some_and(|seed| seed > 8);
+                .is_none_or(|seed| seed <= 8);
         }
         if keep {
             out.push_str(line);

@@ -99,12 +99,24 @@ fn mutated_projects_never_panic_in_validation() {
         )
         .unwrap();
     }
-    std::fs::create_dir_all(dir.path().join("templates")).unwrap();
-    std::fs::copy(
-        repo.join("templates/evidence-ladder.tex.j2"),
-        dir.path().join("templates/evidence-ladder.tex.j2"),
-    )
-    .unwrap();
+    // The other files the example campaign names: table templates, and the program's source
+    // (frozen with the preregistration, declared by the build stage).
+    let mut named = vec![
+        "templates/evidence-ladder.tex.j2".to_owned(),
+        "paper/templates/exhibit.tex.j2".to_owned(),
+        "examples/toybc/Cargo.toml".to_owned(),
+    ];
+    for e in std::fs::read_dir(repo.join("examples/toybc/src")).unwrap() {
+        named.push(format!(
+            "examples/toybc/src/{}",
+            e.unwrap().file_name().to_string_lossy()
+        ));
+    }
+    for rel in &named {
+        let to = dir.path().join(rel);
+        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+        std::fs::copy(repo.join(rel), to).unwrap();
+    }
     std::fs::copy(repo.join("dossier.yaml"), dir.path().join("dossier.yaml")).unwrap();
     let originals: Vec<(String, String)> = std::fs::read_dir(repo.join("manifests"))
         .unwrap()
