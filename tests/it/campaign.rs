@@ -2,8 +2,8 @@
 //! retrains instead of 19, shorter training), run end to end in a temporary project with the
 //! real `toybc` binary — freeze, amendment, run, blind sheet sealed and recorded, invalidation,
 //! run again — checking that every audit has a result, every table renders without a
-//! placeholder, the predictions are evaluated and the ledger rules find nothing but the
-//! reduced sample.
+//! placeholder and compiles with pdflatex, the predictions are evaluated and the ledger rules
+//! find nothing but the reduced sample.
 //!
 //! The manifests are transformed by exact text replacements that must each apply, so a change
 //! to the shipped campaign that this reduction no longer fits fails here instead of silently
@@ -232,6 +232,8 @@ fn the_reduced_example_campaign_runs_end_to_end() {
         .filter(|f| f.extension().is_some_and(|x| x == "tex"))
         .collect();
     assert_eq!(rendered.len(), tables, "{rendered:?}");
+    let latex = crate::tables::pdflatex();
+    let build = tempfile::tempdir().unwrap();
     for f in &rendered {
         let tex = std::fs::read_to_string(f).unwrap();
         assert!(
@@ -244,6 +246,12 @@ fn the_reduced_example_campaign_runs_end_to_end() {
             "refusal in `{}`:\n{tex}",
             f.display()
         );
+        if latex.is_some() {
+            let name = f.file_stem().unwrap().to_str().unwrap();
+            if let Err(log) = crate::tables::compile(build.path(), name, &tex) {
+                panic!("`{name}` does not compile:\n{tex}\n--- log ---\n{log}");
+            }
+        }
     }
     let cliff = std::fs::read_to_string(p.join("paper/tables/lr-cliff.tex")).unwrap();
     assert!(

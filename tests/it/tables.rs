@@ -440,7 +440,7 @@ fn tables_exploratory_cells_are_marked() {
 }
 
 /// pdflatex, when installed; in CI its absence fails the test.
-fn pdflatex() -> Option<&'static str> {
+pub fn pdflatex() -> Option<&'static str> {
     let found = Command::new("pdflatex")
         .arg("--version")
         .output()
@@ -457,7 +457,7 @@ fn pdflatex() -> Option<&'static str> {
     None
 }
 
-fn compile(dir: &Path, name: &str, tex: &str) -> Result<(), String> {
+pub fn compile(dir: &Path, name: &str, tex: &str) -> Result<(), String> {
     let doc = format!(
         "\\documentclass{{article}}\n\\usepackage{{booktabs,xcolor,amsmath}}\n\\begin{{document}}\n{tex}\\end{{document}}\n"
     );
