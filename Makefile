@@ -1,5 +1,5 @@
 # Convenience targets; CI runs .ci/run.
-.PHONY: build validate test check schema bench fuzz
+.PHONY: build validate test check campaign schema bench fuzz
 
 build:
 	cargo build --release
@@ -13,7 +13,12 @@ test:
 check:
 	cargo fmt --all -- --check
 	cargo clippy --all-targets -- -D warnings
+	cargo clippy -p toybc --all-targets -- -D warnings
 	cargo test
+
+# The example campaign (README, "The example campaign").
+campaign:
+	cargo run --release -- run --strict
 
 # Regenerate the checked-in JSON Schema after changing src/manifest.rs or src/audit_kind.rs.
 schema: build

@@ -10,6 +10,7 @@ mod fresh;
 mod fuzz_loader;
 mod ledger;
 mod plan_cache;
+mod readme;
 mod run;
 mod schema;
 mod splits;
