@@ -5,12 +5,14 @@ mod harness;
 
 mod archive;
 mod audits;
+mod campaign;
 mod cli;
 mod fresh;
 mod fuzz_loader;
 mod ledger;
 mod paper_tables;
 mod plan_cache;
+mod readme;
 mod run;
 mod schema;
 mod splits;
