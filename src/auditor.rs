@@ -26,6 +26,17 @@ use crate::stats;
 use crate::stats::artifact::{self, Losses};
 use crate::stats::rank::Bootstrap;
 
+/// The revision of `kind`'s computation, part of every audit key: bump it whenever what a
+/// kind computes or writes changes, so results computed by the old code are recomputed (the
+/// version string alone does not change between builds).
+pub fn revision(kind: &str) -> u32 {
+    match kind {
+        // 2: `unlabelled` counts empty labels instead of counting them as a label.
+        "tally" => 2,
+        _ => 1,
+    }
+}
+
 /// Whether this build computes audits of `kind`.
 pub fn supports(kind: &str) -> bool {
     KINDS.contains(&kind)

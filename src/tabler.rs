@@ -16,6 +16,10 @@ use crate::campaign::{Campaign, Stage, StageKind};
 use crate::latex::{AuditInput, TableInput};
 use crate::manifest::Status;
 
+/// The revision of the renderer's output (the `.tex` and its sidecar), part of every table key:
+/// bump it whenever the renderer writes something else for the same inputs.
+pub const REVISION: u32 = 1;
+
 /// One table to render.
 pub struct Job {
     pub id: String,

@@ -926,7 +926,8 @@ fn internal_stages(stages: &mut [Stage]) {
             StageKind::Run => continue,
             StageKind::Audit => {
                 let kind = s.detail.clone().unwrap_or_default();
-                s.cmd = Some(format!("dossier {version} audit {kind}"));
+                let revision = crate::auditor::revision(&kind);
+                s.cmd = Some(format!("dossier {version} audit {kind} r{revision}"));
                 s.params = Some(serde_json::Value::Object(
                     s.fields
                         .iter()
@@ -940,7 +941,10 @@ fn internal_stages(stages: &mut [Stage]) {
             }
             StageKind::Table => {
                 let template = s.detail.clone().unwrap_or_default();
-                s.cmd = Some(format!("dossier {version} table {template}"));
+                s.cmd = Some(format!(
+                    "dossier {version} table {template} r{}",
+                    crate::tabler::REVISION
+                ));
                 s.params = Some(serde_json::Value::Object(
                     s.fields
                         .iter()

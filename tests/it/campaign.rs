@@ -289,4 +289,22 @@ fn the_reduced_example_campaign_runs_end_to_end() {
             .any(|f| f["message"].as_str().is_some_and(|m| m.contains("retrain"))),
         "the reduced fleet is reported against the plan: {findings:#?}"
     );
+
+    // The release: packed, then verified with every audit recomputed and every table
+    // re-rendered from the archived artifacts. The only findings are R7's: the reduced
+    // campaign ran fewer retrains and θ0 seeds than the preregistration plans.
+    ok(&p, &["pack", "--out", "release.tar"]);
+    let verified = p.run(&["verify", "release.tar", "--recompute", "--json"]);
+    let report: serde_json::Value = serde_json::from_str(&verified.stdout).unwrap();
+    let codes: Vec<&str> = report["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["code"].as_str().unwrap())
+        .collect();
+    assert!(
+        !codes.is_empty() && codes.iter().all(|c| *c == "rule-R7"),
+        "{report:#}"
+    );
+    assert!(report["checked_semantics"].as_bool().unwrap());
 }
