@@ -297,17 +297,24 @@ fn to_value<T: serde::Serialize>(r: Result<T, stats::StatsError>) -> Result<Valu
     serde_json::to_value(v).map_err(|e| e.to_string())
 }
 
+/// The environment expressions over audit results are evaluated in (`derive`, `conformal`
+/// coordinates, prediction rules): strict undefined, and `abs`, `log`, `sqrt`.
+pub fn expression_env() -> minijinja::Environment<'static> {
+    let mut env = minijinja::Environment::new();
+    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+    env.add_function("abs", |x: f64| x.abs());
+    env.add_function("log", |x: f64| x.ln());
+    env.add_function("sqrt", |x: f64| x.sqrt());
+    env
+}
+
 /// Evaluates a minijinja expression with `audits` (and `this`, `id` when given).
 fn eval(
     expr: &str,
     audits: &BTreeMap<String, Value>,
     this: Option<(&str, &Value)>,
 ) -> Result<Value, String> {
-    let mut env = minijinja::Environment::new();
-    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
-    env.add_function("abs", |x: f64| x.abs());
-    env.add_function("log", |x: f64| x.ln());
-    env.add_function("sqrt", |x: f64| x.sqrt());
+    let env = expression_env();
     let e = env
         .compile_expression(expr)
         .map_err(|e| format!("`{expr}` does not parse: {e}"))?;

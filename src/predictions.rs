@@ -137,8 +137,7 @@ pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Predictio
 /// Evaluates `rule` over `audits`: true confirms, false refutes, a missing input (or a rule
 /// that does not evaluate) leaves it not evaluated.
 fn judge(rule: &str, audits: &BTreeMap<String, serde_json::Value>) -> (Outcome, Option<String>) {
-    let mut env = minijinja::Environment::new();
-    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+    let env = crate::auditor::expression_env();
     let expr = match env.compile_expression(rule) {
         Ok(e) => e,
         Err(e) => {

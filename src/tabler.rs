@@ -52,13 +52,15 @@ pub fn placeholder_note(root: &Path, stage: &Stage) -> Option<String> {
     let sidecar = stage.outs.get("sidecar")?;
     let v: Value = serde_json::from_slice(&std::fs::read(root.join(sidecar)).ok()?).ok()?;
     let n = v.get("placeholders")?.as_u64()?;
-    (n > 0).then(|| {
-        format!(
-            "table `{}` has {n} placeholder{} (`??`: a value that does not exist)",
-            stage.id,
-            if n == 1 { "" } else { "s" }
-        )
-    })
+    (n > 0).then(|| placeholders(&stage.id, n as usize))
+}
+
+/// `table `ID` has N placeholder(s) (…)`: what is reported of a table's placeholders.
+fn placeholders(id: &str, n: usize) -> String {
+    format!(
+        "table `{id}` has {n} placeholder{} (`??`: a value that does not exist)",
+        if n == 1 { "" } else { "s" }
+    )
 }
 
 impl Job {
@@ -172,9 +174,8 @@ impl Job {
         let n = rendered.placeholders;
         if n > 0 && self.strict {
             return Err(format!(
-                "table `{}` has {n} placeholder{} (`??`: a value that does not exist), and `--strict` refuses any",
-                self.id,
-                if n == 1 { "" } else { "s" }
+                "{}, and `--strict` refuses any",
+                placeholders(&self.id, n)
             ));
         }
         crate::atomic::write(&root.join(&self.tex), rendered.tex.as_bytes())
@@ -185,11 +186,7 @@ impl Job {
         crate::atomic::write(&root.join(&self.sidecar), sidecar.as_bytes())
             .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))?;
         Ok(if n > 0 {
-            vec![format!(
-                "table `{}` has {n} placeholder{} (`??`: a value that does not exist)",
-                self.id,
-                if n == 1 { "" } else { "s" }
-            )]
+            vec![placeholders(&self.id, n)]
         } else {
             Vec::new()
         })
