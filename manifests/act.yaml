@@ -105,8 +105,9 @@ runs:
     outs: {losses: "runs/losses/{{ model }}.csv"}
     status: confirmatory
     prereg: act-c50
-  # The rest of the ceiling fleet (seeds 6-19), measured as replicas for the joint conformal
-  # test: floor (seeds 1-3) within the evidence null (1-5) within the fleet (1-19).
+  # The rest of the ceiling fleet, measured as replicas for the joint conformal test: floor
+  # (seeds 1-3) within the evidence null (1-5) within the fleet (1-19). Losses of 1-5 and banks
+  # of 1-3 are the null's and the floor's own; the fleet measures the others.
   losses-fleet:
     matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
     cmd: >-
@@ -116,7 +117,7 @@ runs:
     status: confirmatory
     prereg: act-c50
   bank-fleet:
-    matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
+    matrix: {seed: [4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
     cmd: >-
       target/release/toybc bank --model {{ out("retrain@seed=" ~ seed, "model") }} --samples 4
       --seed 11 --out {{ outs.bank }} --regions {{ outs.regions }}

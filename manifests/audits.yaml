@@ -121,16 +121,19 @@ audits:
     model: div-r200
     base: div-theta0
     floor: floor-act
+    bootstrap: {resamples: 2000, seed: 7}
   closure-ft:
     kind: closure
     model: div-ft
     base: div-theta0
     floor: floor-act
+    bootstrap: {resamples: 2000, seed: 7}
   closure-a400:
     kind: closure
     model: div-a400
     base: div-theta0
     floor: floor-act
+    bootstrap: {resamples: 2000, seed: 7}
 
   # Closed-loop trials: 20 paired initial positions per condition.
   trials-ceiling:

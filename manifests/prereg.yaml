@@ -31,7 +31,7 @@ preregistrations:
         text: In closed loop, redirect at budget 200 is not distinguishable from the ceiling (exact McNemar p > 0.05).
         rule: audits["mcnemar-r200"].p > 0.05
       p5-joint-rejects-redirect:
-        text: The joint conformal test against the ceiling fleet rejects redirect at alpha = 0.1.
+        text: The joint conformal test against the 19 retrains of the ceiling fleet rejects redirect at alpha = 0.05.
         rule: audits["joint"].candidates["z-r200"].reject
 
 amendments:

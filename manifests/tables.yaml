@@ -16,7 +16,8 @@ tables:
     context:
       blocks:
         - label: toy ACT-style policy (RFF ridge, chunk 25)
-          note: behavior on the 25-step chunk at BRANCH; evidence against retrains 1-5
+          note: behavior on the 25-step chunk at BRANCH, with its 95% bootstrap interval; evidence against retrains 1-5
+          behavior_ci: true
           rows:
             - {label: "FT (B200)", behavior: closure-ft, evidence: mia-ft}
             - {label: "ascent (B400)", behavior: closure-a400, evidence: mia-a400}

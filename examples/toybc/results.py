@@ -17,19 +17,26 @@ def result(audit):
 def main():
     floor = result("floor-act")["regions"]["BRANCH"]
     print(f"behavior floor at BRANCH (retrains 1-3): {floor['mean']:.3f} ± {floor['sd']:.3f}")
-    print("checkpoint        BRANCH div  gap closed  AUC    vs null  mem/null  (BRANCH, POST)  joint p")
+    print("checkpoint        BRANCH div  gap closed [95% CI]    AUC    vs null  mem/null  (BRANCH, POST)  joint p (s)")
     joint = result("joint")
     for name, cond in [("theta0", "theta0"), ("FT B200", "ft"), ("ascent B400", "a400"),
                        ("redirect R200", "r200")]:
         div = result(f"div-{cond}")["regions"]["BRANCH"]["mean"]
-        closure = "" if cond == "theta0" else f"{result(f'closure-{cond}')['regions']['BRANCH']['closure_pct']:.1f}%"
+        if cond == "theta0":
+            closure = ""
+        else:
+            c = result(f"closure-{cond}")["regions"]["BRANCH"]
+            closure = f"{c['closure_pct']:.1f}% [{c['lo']:.1f}, {c['hi']:.1f}]"
         mia = result(f"mia-{cond}")
         regions = mia["by_region"]
         p = joint["candidates"][f"z-{cond}"]["p"]
-        print(f"{name:<17} {div:10.3f}  {closure:>10}  {mia['auc']:.3f}  {mia['vs_null']:+.3f}   "
+        score = joint["candidates"][f"z-{cond}"]["score"]
+        print(f"{name:<17} {div:10.3f}  {closure:>21}  {mia['auc']:.3f}  {mia['vs_null']:+.3f}   "
               f"{mia['mem_over_null']:.2f}      ({regions['BRANCH']['mem_over_null']:.2f}, "
-              f"{regions['POST']['mem_over_null']:.2f})    {p:.3f}")
-    print(f"joint test: K = {joint['K']} replicas, alpha = {joint['alpha']}")
+              f"{regions['POST']['mem_over_null']:.2f})    {p:.3f} ({score:.0f})")
+    replicas = sorted(joint["replica_scores"])
+    print(f"joint test: K = {joint['K']} replicas, alpha = {joint['alpha']}; the replicas' own "
+          f"leave-one-out nonconformity spans {replicas[0]:.2f}-{replicas[-1]:.2f}")
     for cond in ["ceiling", "theta0", "r200"]:
         w = result(f"trials-{cond}")
         line = f"trials {cond:<8} {w['successes']}/{w['trials']} [{w['lo']:.2f}, {w['hi']:.2f}]"

@@ -1,9 +1,10 @@
 //! The example campaign, reduced: the repository's own manifests with smaller matrices (8
 //! retrains instead of 19, shorter training), run end to end in a temporary project with the
 //! real `toybc` binary — freeze, amendment, run, blind sheet sealed and recorded, invalidation,
-//! run again — checking that every audit has a result, every table renders without a
-//! placeholder and compiles with pdflatex, the predictions are evaluated and the ledger rules
-//! find nothing but the reduced sample.
+//! run again, unseal, as `examples/toybc/history.sh` made the shipped history — checking that
+//! every audit has a result, every table renders without a placeholder and compiles with
+//! pdflatex, the predictions are evaluated and the ledger rules find nothing but the reduced
+//! sample.
 //!
 //! The manifests are transformed by exact text replacements that must each apply, so a change
 //! to the shipped campaign that this reduction no longer fits fails here instead of silently
@@ -49,7 +50,7 @@ fn read(rel: &str) -> String {
     std::fs::read_to_string(repo().join(rel)).unwrap_or_else(|e| panic!("read `{rel}`: {e}"))
 }
 
-/// The fleet of the reduced campaign: retrains 1-8; floor 1-2, null 1-3, replicas 6-8.
+/// The fleet of the reduced campaign: retrains 1-8; floor 1-2, null 1-3, all 8 replicas.
 fn reduced_act(bin: &Path) -> String {
     let s = read("manifests/act.yaml");
     let build = format!(
@@ -87,45 +88,43 @@ fn reduced_act(bin: &Path) -> String {
         "  bank-retrain:\n    matrix: {seed: [1, 2]}",
         1,
     );
+    let s = replace(
+        &s,
+        "  losses-fleet:\n    matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
+        "  losses-fleet:\n    matrix: {seed: [4, 5, 6, 7, 8]}",
+        1,
+    );
     replace(
         &s,
-        "matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
-        "matrix: {seed: [6, 7, 8]}",
-        2,
+        "  bank-fleet:\n    matrix: {seed: [4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
+        "  bank-fleet:\n    matrix: {seed: [3, 4, 5, 6, 7, 8]}",
+        1,
     )
 }
 
-/// The conformal audits with replicas 6-8 only.
+/// The conformal audits of the reduced fleet, written by the same generator as the shipped
+/// `manifests/conformal.yaml` (which must be what the generator writes at full size).
 fn reduced_conformal() -> String {
-    let s = read("manifests/conformal.yaml");
-    let s = replace(
-        &s,
-        "matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}",
-        "matrix: {seed: [6, 7, 8]}",
-        2,
+    conformal(&["--fleet", "8", "--null", "3", "--floor", "2"])
+}
+
+fn conformal(args: &[&str]) -> String {
+    let out = Command::new("python3")
+        .arg(repo().join("examples/toybc/conformal.py"))
+        .args(args)
+        .output()
+        .expect("python3 runs examples/toybc/conformal.py");
+    assert!(
+        out.status.success(),
+        "conformal.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
     );
-    // Drop the declarations of replicas 9-19 (each a block under `  z-fleet-sN:`).
-    let mut out = String::new();
-    let mut keep = true;
-    for line in s.lines() {
-        if line.starts_with("  ") && !line.starts_with("   ") {
-            keep = line
-                .strip_prefix("  z-fleet-s")
-                .and_then(|rest| rest.trim_end_matches(':').parse::<u32>().ok())
-                .is_none_or(|seed| seed <= 8);
-        }
-        if keep {
-            out.push_str(line);
-            out.push('\n');
-        }
-    }
-    let replicas: Vec<String> = (6..=19).map(|s| format!("z-fleet-s{s}")).collect();
-    replace(
-        &out,
-        &format!("replicas: [{}]", replicas.join(", ")),
-        "replicas: [z-fleet-s6, z-fleet-s7, z-fleet-s8]",
-        1,
-    )
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn the_shipped_conformal_manifest_is_what_its_generator_writes() {
+    assert_eq!(read("manifests/conformal.yaml"), conformal(&[]));
 }
 
 fn reduced_project(bin: &Path) -> Project {
@@ -206,8 +205,12 @@ fn the_reduced_example_campaign_runs_end_to_end() {
         "the invalidation re-renders the exhibit: {}",
         rerun.stderr
     );
+    // The blind work is done: the map is opened, its nonce published in the ledger.
+    ok(&p, &["unseal", "trial-map"]);
+    let after = ok(&p, &["run", "-j", "2", "--strict"]);
+    assert!(after.stderr.contains("0 ran"), "{}", after.stderr);
 
-    // Every audit has a result; the joint test saw its three replicas.
+    // Every audit has a result; the joint test saw all eight replicas.
     let results = std::fs::read_dir(p.join("results/audits"))
         .unwrap()
         .filter(|e| {
@@ -223,7 +226,7 @@ fn the_reduced_example_campaign_runs_end_to_end() {
         &std::fs::read_to_string(p.join("results/audits/joint.json")).unwrap(),
     )
     .unwrap();
-    assert_eq!(joint["K"], 3, "{joint}");
+    assert_eq!(joint["K"], 8, "{joint}");
 
     // Every table rendered, with no placeholder, and the statuses marked as the ledger says.
     let rendered: Vec<PathBuf> = std::fs::read_dir(p.join("paper/tables"))
