@@ -11,8 +11,9 @@ use crate::manifest::MatrixValue;
 /// The id pattern, as a JSON Schema / regex pattern.
 pub const ID_PATTERN: &str = "^[a-z0-9][a-z0-9_.-]*$";
 
-/// An id or an expanded id (`name@k=v,...`), or a template producing one.
-pub const ID_PATTERN_LOOSE: &str = "^[^\\s]+$";
+/// An id or an expanded id (`name@k=v,...`), or a template producing one: no whitespace,
+/// except inside `{{ ... }}`.
+pub const ID_PATTERN_LOOSE: &str = "^(?:[^\\s{]|\\{\\{[^}]*\\}\\}|\\{[^\\s{])+$";
 
 /// Whether `id` is a valid declaration id.
 pub fn is_valid_id(id: &str) -> bool {

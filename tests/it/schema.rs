@@ -106,3 +106,22 @@ fn schema_rejects_what_the_loader_rejects() {
         assert!(!validator.is_valid(&instance), "schema accepted:\n{yaml}");
     }
 }
+
+#[test]
+fn schema_accepts_templated_audit_ids_that_the_validator_accepts() {
+    // An audit field that names an audit may be a template, with spaces inside `{{ }}` only.
+    let validator = jsonschema::validator_for(&schema()).unwrap();
+    let closure = |model: &str| {
+        format!(
+            "audits:\n  c:\n    kind: closure\n    matrix: {{m: [a]}}\n    model: \"{model}\"\n    base: d\n    floor: f\n"
+        )
+    };
+    for good in ["div-{{ m }}", "div-{{m}}", "div@m={{ m }}", "div"] {
+        let instance: serde_json::Value = serde_saphyr::from_str(&closure(good)).unwrap();
+        assert!(validator.is_valid(&instance), "schema refused `{good}`");
+    }
+    for bad in ["div {{ m }}", "div m", ""] {
+        let instance: serde_json::Value = serde_saphyr::from_str(&closure(bad)).unwrap();
+        assert!(!validator.is_valid(&instance), "schema accepted `{bad}`");
+    }
+}
