@@ -17,8 +17,10 @@ items:
     text: The pre-registration and amendment texts are released.
     require: [preregistrations, amendments, "prereg/*.md"]
   - id: blind-scoring
-    text: The sealed trial-to-condition mapping is opened only after scoring.
-    require: [seals]
+    text: >-
+      The sealed trial-to-condition mapping is opened only after scoring, and released once
+      opened.
+    require: [seals, "secret/trial-map.json"]
   - id: trial-logs
     text: Per-trial outcome logs are released.
     require: [records, "data/trials.csv"]
