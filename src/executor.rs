@@ -73,6 +73,8 @@ pub enum Reason {
     OutputMissing { name: String, path: String },
     OutputModified { name: String, path: String },
     UpstreamStale { stage: String },
+    StatusChanged { from: String, to: String },
+    PreregChanged { prereg: String },
     FormatChanged,
 }
 
@@ -95,6 +97,12 @@ impl std::fmt::Display for Reason {
                 write!(f, "output `{name}` (`{path}`) was modified")
             }
             Reason::UpstreamStale { stage } => write!(f, "upstream `{stage}` is stale"),
+            Reason::StatusChanged { from, to } => {
+                write!(f, "effective status changed from {from} to {to}")
+            }
+            Reason::PreregChanged { prereg } => {
+                write!(f, "preregistration `{prereg}` was frozen since")
+            }
             Reason::FormatChanged => write!(f, "recorded by another dossier format"),
         }
     }
@@ -421,7 +429,7 @@ impl<'a> Executor<'a> {
                 reasons.push(Reason::OutputsRedeclared);
             }
             if reasons.is_empty() {
-                reasons.push(Reason::FormatChanged);
+                reasons.push(self.key_reason(stage, &entry.key));
             }
         }
         for (name, out) in &entry.outs {
@@ -439,6 +447,34 @@ impl<'a> Executor<'a> {
             }
         }
         reasons
+    }
+
+    /// Why the key changed when nothing the lock keeps did: what the last successful
+    /// execution with the lock's key recorded (effective status, prereg digest), else the
+    /// format of the key itself.
+    fn key_reason(&self, stage: &Stage, locked_key: &str) -> Reason {
+        let lines = record::read(self.root, &stage.id).unwrap_or_default();
+        let last = lines.into_iter().rev().find_map(|l| match l {
+            Line::Ended(e) if e.key == locked_key && e.outcome == Outcome::Succeeded => Some(e),
+            _ => None,
+        });
+        if let (Some(e), Some(i)) = (last, self.index_of(&stage.id)) {
+            let now = self.statuses.stages[i];
+            if let Some(then) = e.status
+                && then != now
+            {
+                return Reason::StatusChanged {
+                    from: crate::rules::status_str(then).to_owned(),
+                    to: crate::rules::status_str(now).to_owned(),
+                };
+            }
+            if e.prereg_digest != self.prereg_digest(stage)
+                && let Some(p) = &stage.prereg
+            {
+                return Reason::PreregChanged { prereg: p.clone() };
+            }
+        }
+        Reason::FormatChanged
     }
 
     /// Staleness of every target stage this build computes, in order, propagating staleness

@@ -229,6 +229,11 @@ fn an_invalidation_recomputes_the_audit_with_its_new_status() {
     ok(&p, &["freeze", "broken", "--yes"]);
     let st = ok(&p, &["status", "--all"]).stdout;
     assert!(st.contains("stale       invalidated   auc\n"), "{st}");
+    let why = ok(&p, &["status", "--explain", "auc"]).stdout;
+    assert!(
+        why.contains("effective status changed from exploratory to invalidated"),
+        "{why}"
+    );
     ok(&p, &["run"]);
     assert_eq!(result(&p, "auc")["status"], "invalidated");
     assert_eq!(result(&p, "gap")["status"], "invalidated");
