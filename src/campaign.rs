@@ -61,6 +61,27 @@ pub struct Stage {
     /// The seal a run is blind to.
     #[serde(default)]
     pub blind_to: Option<String>,
+    /// A run's `resources:` for `run --executor slurm`, rendered and checked (never part of its
+    /// key: where a command runs does not change what it computes).
+    #[serde(default)]
+    pub resources: Option<Resources>,
+}
+
+/// What a run asks of a Slurm cluster; each maps to an `sbatch` option ([`crate::slurm`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Resources {
+    /// `--cpus-per-task`.
+    pub cpus: Option<u32>,
+    /// `--mem`: a size in megabytes, or with a `K`, `M`, `G` or `T` suffix.
+    pub mem: Option<String>,
+    /// `--time`: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M`, `D-H:M:S`, or `UNLIMITED`.
+    pub time: Option<String>,
+    /// `--gpus`.
+    pub gpus: Option<u32>,
+    /// `--partition` (overrides `run --partition`).
+    pub partition: Option<String>,
+    /// More `sbatch` arguments, passed as they are, after the others.
+    pub sbatch: Vec<String>,
 }
 
 /// A validated campaign.

@@ -75,6 +75,27 @@ pub enum Command {
         /// Fail a table that shows a placeholder (a value that does not exist).
         #[arg(long)]
         strict: bool,
+        /// Where run stages execute: here, or as Slurm batch jobs (audits and tables always
+        /// run here).
+        #[arg(long, value_enum, default_value_t = ExecutorArg::Local)]
+        executor: ExecutorArg,
+        /// With `--executor slurm`: at most N jobs in flight [default: 100].
+        #[arg(long, value_name = "N")]
+        max_jobs: Option<usize>,
+        /// With `--executor slurm`: the partition of stages whose `resources:` name none.
+        #[arg(long, value_name = "P")]
+        partition: Option<String>,
+    },
+    /// Run one stage on a cluster node: what the batch jobs of `run --executor slurm` run.
+    Exec {
+        /// The stage id.
+        stage: String,
+        /// The stage key the controller computed; the node must compute the same.
+        #[arg(long)]
+        key: String,
+        /// The execution id the controller journalled.
+        #[arg(long)]
+        execution: String,
     },
     /// Say which stages are stale.
     Status {
@@ -160,6 +181,14 @@ pub enum Command {
 pub enum SplitsAction {
     /// Print the ids of one split, one per line.
     Show { name: String },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ExecutorArg {
+    /// Threads of this process, `-j` at a time.
+    Local,
+    /// Slurm batch jobs (`sbatch`), `--max-jobs` at a time.
+    Slurm,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -359,7 +388,17 @@ fn run(args: Args) -> i32 {
             no_wait,
             quiet,
             strict,
+            executor,
+            max_jobs,
+            partition,
         } => {
+            let executor = match run_executor(executor, max_jobs, partition) {
+                Ok(e) => e,
+                Err(why) => {
+                    printer.error(&why);
+                    return exit_code::USAGE;
+                }
+            };
             let opts = RunOptions {
                 selectors,
                 jobs: jobs
@@ -369,6 +408,7 @@ fn run(args: Args) -> i32 {
                 no_wait,
                 quiet,
                 strict,
+                executor,
             };
             let report = |summary: &crate::executor::Summary| {
                 let mut parts = vec![format!("{} ran", summary.ran)];
@@ -416,6 +456,13 @@ fn run(args: Args) -> i32 {
                 Ok(report(&summary))
             })
         }
+        Command::Exec {
+            stage,
+            key,
+            execution,
+        } => with_executor(&printer, args.root.as_deref(), None, |ex| {
+            Ok(crate::slurm::node::exec(ex, &stage, &key, &execution))
+        }),
         Command::Status {
             selectors,
             explain,
@@ -532,6 +579,36 @@ fn run(args: Args) -> i32 {
             exit_code::OK
         }),
     }
+}
+
+/// The executor `run` was asked for; `Err` for options that do not fit it.
+fn run_executor(
+    executor: ExecutorArg,
+    max_jobs: Option<usize>,
+    partition: Option<String>,
+) -> Result<crate::executor::ExecutorKind, String> {
+    if executor == ExecutorArg::Local {
+        let given = [
+            ("--max-jobs", max_jobs.is_some()),
+            ("--partition", partition.is_some()),
+        ];
+        if let Some((flag, _)) = given.iter().find(|(_, g)| *g) {
+            return Err(format!("`{flag}` needs `--executor slurm`"));
+        }
+        return Ok(crate::executor::ExecutorKind::Local);
+    }
+    if max_jobs == Some(0) {
+        return Err("`--max-jobs` must be at least 1".to_owned());
+    }
+    if let Some(p) = &partition {
+        crate::slurm::resources::check_partition(p).map_err(|e| format!("`--partition`: {e}"))?;
+    }
+    Ok(crate::executor::ExecutorKind::Slurm(
+        crate::slurm::SlurmOptions {
+            max_jobs: max_jobs.unwrap_or(crate::slurm::DEFAULT_MAX_JOBS),
+            partition,
+        },
+    ))
 }
 
 /// Runs `f` with an executor over the valid campaign of the project. The executor's state

@@ -12,12 +12,12 @@
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt::Write as _;
-use std::io::{BufRead, BufReader, IsTerminal, Write};
+use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
@@ -26,18 +26,18 @@ use crate::campaign::{Campaign, Stage, StageKind};
 use crate::clock::{Clock, rfc3339};
 use crate::exit_code;
 use crate::hashing::{self, HashError};
+use crate::launcher::{Event, Launch, Launcher, Local, Work, log_path};
 use crate::ledger::Ledger;
-use crate::lockfile::{Lock, LockEntry, LockedOut};
+use crate::lockfile::Lock;
 use crate::manifest::RootConfig;
 use crate::manifest::Status;
-use crate::record::{self, Byproducts, Ended, Git, Line, Material, Outcome, Started};
+use crate::record::{self, Git, Line, Outcome, Started};
 use crate::rules::Statuses;
 use crate::selector::{Selector, StageIndex};
 use crate::stat_cache::StatCache;
 use crate::template::split_path;
 
 pub const STAT_CACHE: &str = ".dossier/stat-cache.msgpack";
-pub const LOGS_DIR: &str = ".dossier/logs";
 const RUN_LOCK: &str = ".dossier/run.lock";
 
 /// What goes into a stage key. Serialized as JSON (sorted maps) and hashed with blake3.
@@ -165,6 +165,8 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Fail a table with a placeholder.
     pub strict: bool,
+    /// Where run stages execute.
+    pub executor: ExecutorKind,
 }
 
 /// A problem that stops a command before or outside any stage.
@@ -667,19 +669,9 @@ fn run_facts(root: &Path, config: &RootConfig) -> RunFacts {
     }
 }
 
-/// How one execution ended, sent from its worker thread.
-struct Finished {
-    stage: usize,
-    outcome: Outcome,
-    exit_code: Option<i32>,
-    message: Option<String>,
-    products: BTreeMap<String, LockedOut>,
-    stat: StatCache,
-    elapsed: Duration,
-}
-
 /// Writes progress to stderr: a bar on a terminal, plain lines otherwise.
-struct Progress {
+#[derive(Clone)]
+pub(crate) struct Progress {
     bar: Option<indicatif::ProgressBar>,
     quiet: bool,
 }
@@ -703,7 +695,7 @@ impl Progress {
         Progress { bar, quiet }
     }
 
-    fn line(&self, text: &str) {
+    pub(crate) fn line(&self, text: &str) {
         if self.quiet {
             return;
         }
@@ -714,7 +706,7 @@ impl Progress {
     }
 
     /// A problem: shown even with `--quiet`.
-    fn problem(&self, text: &str) {
+    pub(crate) fn problem(&self, text: &str) {
         match &self.bar {
             Some(b) => b.println(text),
             None => eprintln!("{text}"),
@@ -748,11 +740,15 @@ pub struct Summary {
     pub skipped: usize,
     pub not_built: usize,
     pub problems: usize,
+    /// Ctrl-C or SIGTERM stopped the run (`--executor slurm`).
+    pub interrupted: bool,
 }
 
 impl Summary {
     pub fn exit_code(&self) -> i32 {
-        if self.failed > 0 {
+        if self.interrupted {
+            exit_code::INTERRUPTED
+        } else if self.failed > 0 {
             exit_code::STAGE_FAILED
         } else if self.problems > 0 {
             exit_code::PROBLEMS
@@ -760,6 +756,31 @@ impl Summary {
             exit_code::OK
         }
     }
+}
+
+/// Where run stages execute.
+#[derive(Clone, Debug, Default)]
+pub enum ExecutorKind {
+    /// Threads of this process, `-j` at a time.
+    #[default]
+    Local,
+    /// Batch jobs of a Slurm cluster ([`crate::slurm`]).
+    Slurm(crate::slurm::SlurmOptions),
+}
+
+/// The two pools stages launch in: work on this machine (every stage locally; audits and
+/// tables with `--executor slurm`), and run stages sent to the cluster.
+const HERE: usize = 0;
+const CLUSTER: usize = 1;
+
+/// A job an earlier controller left in flight, adopted by this run.
+struct Adopted {
+    key: String,
+    /// The scheduler reached the stage while the job was in flight (it waits for it).
+    reached: bool,
+    /// ...and found that its inputs changed since the job started: once it ends, the stage
+    /// is judged again.
+    rerun: bool,
 }
 
 impl Executor<'_> {
@@ -809,10 +830,67 @@ impl Executor<'_> {
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
         let mut facts: Option<Arc<RunFacts>> = None;
         let env = self.env_values();
-        let jobs = opts.jobs.max(1);
+        let silent = opts.quiet || progress.bar.is_some();
+        let (tx, rx) = mpsc::channel::<Event>();
+        let interrupted = Arc::new(AtomicBool::new(false));
+
+        // Run stages go to the cluster or stay here; audits and tables always run here.
+        let mut here = Local::new(self.root, Arc::clone(&self.clock), silent);
+        let mut cluster = match &opts.executor {
+            ExecutorKind::Local => {
+                let open = crate::slurm::open_jobs(self.root);
+                if open > 0 {
+                    return Err(Problem(format!(
+                        "{open} Slurm job{} of an earlier `dossier run --executor slurm` {} not recorded yet (`{}`)\n  = hint: run `dossier run --executor slurm` to adopt and record {}",
+                        if open == 1 { "" } else { "s" },
+                        if open == 1 { "is" } else { "are" },
+                        crate::slurm::JOURNAL,
+                        if open == 1 { "it" } else { "them" },
+                    )));
+                }
+                None
+            }
+            ExecutorKind::Slurm(o) => {
+                let slurm = crate::slurm::Slurm::connect(
+                    self.root,
+                    &self.config.project.value,
+                    o,
+                    Arc::clone(&self.clock),
+                    tx.clone(),
+                    progress.clone(),
+                )
+                .map_err(Problem)?;
+                // Ctrl-C and SIGTERM cancel the jobs in flight instead of orphaning them.
+                let (tx, flag) = (tx.clone(), Arc::clone(&interrupted));
+                if let Err(e) = ctrlc::set_handler(move || {
+                    flag.store(true, Ordering::SeqCst);
+                    let _ = tx.send(Event::Interrupted);
+                }) {
+                    progress.problem(&format!(
+                        "warning: cannot catch Ctrl-C ({e}); an interrupt will not cancel the Slurm jobs"
+                    ));
+                }
+                Some(slurm)
+            }
+        };
+        let capacity = [
+            opts.jobs.max(1),
+            match &opts.executor {
+                ExecutorKind::Slurm(o) => o.max_jobs.max(1),
+                ExecutorKind::Local => 0,
+            },
+        ];
+        let to_cluster = cluster.is_some();
+        let pool = |s: usize| {
+            if to_cluster && stages[s].kind == StageKind::Run {
+                CLUSTER
+            } else {
+                HERE
+            }
+        };
 
         // Kahn's algorithm over the targets: a stage is ready when every target it reads from
-        // is done; the ready stage declared first starts first.
+        // is done; the ready stage declared first starts first (in each pool, as it has room).
         let position: HashMap<usize, usize> =
             runs.iter().enumerate().map(|(p, &s)| (s, p)).collect();
         let mut waiting: HashMap<usize, usize> = runs.iter().map(|&s| (s, 0)).collect();
@@ -823,26 +901,51 @@ impl Executor<'_> {
                 dependents.entry(a).or_default().push(b);
             }
         }
-        let mut ready: BTreeSet<(usize, usize)> = runs
-            .iter()
-            .filter(|s| waiting[s] == 0)
-            .map(|&s| (position[&s], s))
-            .collect();
+        let mut ready: [BTreeSet<(usize, usize)>; 2] = Default::default();
+        for &s in runs.iter().filter(|s| waiting[s] == 0) {
+            ready[pool(s)].insert((position[&s], s));
+        }
         let mut settled = 0usize;
         let mut running: BTreeMap<usize, String> = BTreeMap::new();
-        let mut keys: HashMap<usize, Inputs> = HashMap::new();
-        let (tx, rx) = mpsc::channel::<Finished>();
+        let mut in_flight = [0usize; 2];
         let mut stop = false;
+        let mut cancelled = false;
+
+        // Jobs a killed controller left in flight: waited for like the ones this run submits.
+        let mut adopted: HashMap<usize, Adopted> = HashMap::new();
+        if let Some(c) = cluster.as_mut() {
+            let index: HashMap<&str, usize> = stages
+                .iter()
+                .enumerate()
+                .map(|(i, s)| (s.id.as_str(), i))
+                .collect();
+            for (s, launch) in c.adopt(&|id| index.get(id).copied()) {
+                progress.line(&format!(
+                    "adopt {} (its job from an earlier run is still to be recorded)",
+                    stages[s].id
+                ));
+                running.insert(s, stages[s].id.clone());
+                in_flight[CLUSTER] += 1;
+                adopted.insert(
+                    s,
+                    Adopted {
+                        key: launch.key,
+                        reached: false,
+                        rerun: false,
+                    },
+                );
+            }
+        }
 
         // A finished stage releases its dependents; a failed one skips all of them.
         let release = |s: usize,
-                       ready: &mut BTreeSet<(usize, usize)>,
+                       ready: &mut [BTreeSet<(usize, usize)>; 2],
                        waiting: &mut HashMap<usize, usize>| {
             for &d in dependents.get(&s).into_iter().flatten() {
                 let w = waiting.entry(d).or_default();
                 *w -= 1;
                 if *w == 0 {
-                    ready.insert((position[&d], d));
+                    ready[pool(d)].insert((position[&d], d));
                 }
             }
         };
@@ -868,16 +971,33 @@ impl Executor<'_> {
         let mut skipped: BTreeSet<usize> = BTreeSet::new();
 
         loop {
-            while running.len() < jobs && !stop {
-                let Some((_, s)) = ready.pop_first() else {
+            while !stop && !interrupted.load(Ordering::SeqCst) {
+                // The earliest ready stage of a pool that has room.
+                let next = (0..2)
+                    .filter(|&p| in_flight[p] < capacity[p])
+                    .filter_map(|p| ready[p].first().map(|&x| (x, p)))
+                    .min();
+                let Some(((pos, s), p)) = next else {
                     break;
                 };
+                ready[p].remove(&(pos, s));
                 if skipped.contains(&s) {
                     continue;
                 }
-                let silent = opts.quiet || progress.bar.is_some();
-                match self.start(s, &env, &mut facts, &tx, silent, &progress) {
-                    Ok(None) => {
+                if let Some(a) = adopted.get_mut(&s) {
+                    // Its adopted job is still in flight: wait for it, and judge the stage
+                    // again afterwards if what it reads changed since the job started.
+                    a.reached = true;
+                    let current = self.inputs(&stages[s], &env).ok().map(|i| i.key);
+                    a.rerun = current.as_deref() != Some(a.key.as_str());
+                    continue;
+                }
+                let launcher: &mut dyn Launcher = match cluster.as_mut() {
+                    Some(c) if p == CLUSTER => c,
+                    _ => &mut here,
+                };
+                match self.start(s, &env, &mut facts, launcher, &tx, &progress) {
+                    Ok(false) => {
                         summary.up_to_date += 1;
                         if stages[s].kind == StageKind::Table
                             && let Some(note) =
@@ -888,9 +1008,9 @@ impl Executor<'_> {
                         settled += 1;
                         release(s, &mut ready, &mut waiting);
                     }
-                    Ok(Some(inputs)) => {
+                    Ok(true) => {
                         running.insert(s, stages[s].id.clone());
-                        keys.insert(s, inputs);
+                        in_flight[p] += 1;
                     }
                     Err(why) => {
                         // Nothing was executed (no record was written): the stage cannot start.
@@ -903,60 +1023,120 @@ impl Executor<'_> {
                 }
                 progress.running(settled, &running.values().cloned().collect());
             }
+            if interrupted.load(Ordering::SeqCst) && !cancelled {
+                // Stop launching; what is in flight is cancelled and still reported, as killed.
+                cancelled = true;
+                stop = true;
+                summary.interrupted = true;
+                progress.problem(&format!(
+                    "interrupted: cancelling {} stage{} in flight",
+                    running.len(),
+                    if running.len() == 1 { "" } else { "s" }
+                ));
+                if let Some(c) = cluster.as_mut() {
+                    c.cancel();
+                }
+            }
             if running.is_empty() {
                 // Nothing runs and nothing more may start: what is left was never reached.
                 summary.skipped += runs.len() - settled;
                 break;
             }
-            let Ok(f) = rx.recv() else { break };
-            running.remove(&f.stage);
-            settled += 1;
-            self.stat.merge(f.stat);
-            let stage = &stages[f.stage];
+            let f = match rx.recv() {
+                Ok(Event::Finished(f)) => f,
+                Ok(Event::Interrupted) => {
+                    if cancelled && let Some(c) = cluster.as_mut() {
+                        progress
+                            .problem("interrupted again: recording what is in flight as killed");
+                        c.abandon();
+                    }
+                    continue;
+                }
+                Err(_) => break,
+            };
+            let s = f.stage;
+            running.remove(&s);
+            let p = pool(s);
+            in_flight[p] = in_flight[p].saturating_sub(1);
+            let f = *f;
+            let stage = &stages[s];
             let secs = f.elapsed.as_secs_f64();
+            if f.outcome == Outcome::Succeeded {
+                let entry = f.launch.lock_entry(f.products.clone());
+                self.lock
+                    .record(self.root, &stage.id, entry)
+                    .map_err(|e| Problem(format!("cannot write the lock journal: {e}")))?;
+            }
+            if let Some(c) = cluster.as_mut()
+                && p == CLUSTER
+            {
+                c.settled(&f);
+            }
+            self.stat.merge(f.stat);
+            let job = f
+                .slurm
+                .as_ref()
+                .map(|j| format!(" (slurm job {}: {})", j.job_id, j.state))
+                .unwrap_or_default();
+            match adopted.remove(&s) {
+                // Ended before the scheduler reached it: recorded; the stage is judged when
+                // it is reached (up to date, or stale).
+                Some(a) if !a.reached => {
+                    progress.line(&format!("recorded adopted {}{job}", stage.id));
+                    progress.running(settled, &running.values().cloned().collect());
+                    continue;
+                }
+                Some(a) if a.rerun => {
+                    progress.line(&format!(
+                        "recorded adopted {}{job}; what it reads changed since",
+                        stage.id
+                    ));
+                    ready[pool(s)].insert((position[&s], s));
+                    continue;
+                }
+                _ => {}
+            }
+            settled += 1;
             match f.outcome {
                 Outcome::Succeeded => {
-                    let inputs = keys.remove(&f.stage).expect("inputs of a started stage");
-                    let entry = LockEntry {
-                        key: inputs.key,
-                        cmd: stage.cmd.clone().unwrap_or_default(),
-                        params: stage.params.clone().unwrap_or(serde_json::Value::Null),
-                        deps: inputs.deps,
-                        splits: inputs.splits,
-                        env: inputs.env,
-                        outs: f.products,
-                    };
-                    self.lock
-                        .record(self.root, &stage.id, entry)
-                        .map_err(|e| Problem(format!("cannot write the lock journal: {e}")))?;
                     summary.ran += 1;
-                    progress.line(&format!("done {} in {secs:.2}s", stage.id));
+                    progress.line(&format!("done {} in {secs:.2}s{job}", stage.id));
                     if let Some(w) = &f.message {
                         progress.problem(&format!("warning: {w}"));
                         summary.warnings += 1;
                     }
-                    release(f.stage, &mut ready, &mut waiting);
+                    release(s, &mut ready, &mut waiting);
                 }
                 _ => {
                     summary.failed += 1;
                     let log = log_path(&stage.id);
                     let what = match (f.outcome, f.exit_code) {
                         (Outcome::MissingOutput, _) => f.message.clone().unwrap_or_default(),
-                        (_, Some(c)) => format!("exit code {c}"),
+                        (Outcome::Killed, _) => {
+                            f.message.clone().unwrap_or_else(|| "killed".to_owned())
+                        }
+                        (_, Some(c)) if f.slurm.is_none() => format!("exit code {c}"),
+                        (_, Some(c)) => match &f.message {
+                            Some(m) => format!("exit code {c}: {m}"),
+                            None => format!("exit code {c}"),
+                        },
                         _ => f
                             .message
                             .clone()
                             .unwrap_or_else(|| "killed by a signal".to_owned()),
                     };
                     progress.problem(&format!(
-                        "error: `{}` failed: {what} (log: `{log}`)",
+                        "error: `{}` failed: {what}{job} (log: `{log}`)",
                         stage.id
                     ));
-                    skip_downstream(f.stage, &mut summary, &mut settled, &mut skipped);
+                    skip_downstream(s, &mut summary, &mut settled, &mut skipped);
                     stop |= !opts.keep_going;
                 }
             }
             progress.running(settled, &running.values().cloned().collect());
+        }
+        if let Some(c) = cluster.as_mut() {
+            c.close();
         }
         progress.finish();
         self.lock
@@ -973,24 +1153,24 @@ impl Executor<'_> {
         Ok(summary)
     }
 
-    /// Starts stage `s` if it is stale: `Ok(None)` when it is up to date, `Ok(Some(inputs))`
-    /// once its command runs, `Err(why)` when it cannot start (nothing was executed).
+    /// Starts stage `s` through `launcher` if it is stale: `Ok(false)` when it is up to date,
+    /// `Ok(true)` once it is launched, `Err(why)` when it cannot start (nothing was executed).
     fn start(
         &mut self,
         s: usize,
         env: &BTreeMap<String, String>,
         facts: &mut Option<Arc<RunFacts>>,
-        tx: &mpsc::Sender<Finished>,
-        silent: bool,
+        launcher: &mut dyn Launcher,
+        tx: &mpsc::Sender<Event>,
         progress: &Progress,
-    ) -> Result<Option<Inputs>, String> {
+    ) -> Result<bool, String> {
         let stage = &self.campaign.stages[s];
         let inputs = self
             .inputs(stage, env)
             .map_err(|(dep, e)| format!("dependency `{dep}` {e}"))?;
         let reasons = self.reasons(stage, &inputs);
         if reasons.is_empty() {
-            return Ok(None);
+            return Ok(false);
         }
         self.write_split_lists(stage)
             .map_err(|e| format!("cannot write its split lists: {e}"))?;
@@ -1002,9 +1182,10 @@ impl Executor<'_> {
         }
         let facts =
             Arc::clone(facts.get_or_insert_with(|| Arc::new(run_facts(self.root, self.config))));
-        self.spawn(s, &inputs, facts, tx.clone(), silent, env)
-            .map_err(|p| p.0)?;
-        Ok(Some(inputs))
+        let work = self.work(s);
+        let launch = self.prepare(s, inputs, &facts, env).map_err(|p| p.0)?;
+        launcher.launch(s, &self.campaign.stages[s], launch, work, tx);
+        Ok(true)
     }
 
     fn write_split_lists(&self, stage: &Stage) -> std::io::Result<()> {
@@ -1021,23 +1202,13 @@ impl Executor<'_> {
         Ok(())
     }
 
-    /// Starts stage `s` on a worker thread; its [`Finished`] arrives on `tx`.
-    fn spawn(
-        &mut self,
-        s: usize,
-        inputs: &Inputs,
-        facts: Arc<RunFacts>,
-        tx: mpsc::Sender<Finished>,
-        silent: bool,
-        env: &BTreeMap<String, String>,
-    ) -> Result<(), Problem> {
-        let stage = self.campaign.stages[s].clone();
-        let root = self.root.to_path_buf();
-        let cmd = stage.cmd.clone().unwrap_or_default();
-        let work = match stage.kind {
-            StageKind::Run => Work::Shell(cmd.clone()),
+    /// What stage `s` executes.
+    fn work(&self, s: usize) -> Work {
+        let stage = &self.campaign.stages[s];
+        match stage.kind {
+            StageKind::Run => Work::Shell(stage.cmd.clone().unwrap_or_default()),
             StageKind::Audit => {
-                let job = crate::auditor::Job::new(self.campaign, &stage, self.statuses.stages[s]);
+                let job = crate::auditor::Job::new(self.campaign, stage, self.statuses.stages[s]);
                 Work::Internal(Box::new(move |root: &Path| {
                     job.run(root).map(|()| Vec::new())
                 }))
@@ -1046,7 +1217,7 @@ impl Executor<'_> {
                 let job = crate::tabler::Job::new(
                     self.root,
                     self.campaign,
-                    &stage,
+                    stage,
                     &self.statuses,
                     &self.ledger,
                     &self.config.markers,
@@ -1054,7 +1225,21 @@ impl Executor<'_> {
                 );
                 Work::Internal(Box::new(move |root: &Path| job.run(root)))
             }
-        };
+        }
+    }
+
+    /// Begins an execution of stage `s`: stashes its previous outputs in the cache and clears
+    /// them, and writes its `started` record line (on the controller's clock).
+    fn prepare(
+        &mut self,
+        s: usize,
+        inputs: Inputs,
+        facts: &RunFacts,
+        env: &BTreeMap<String, String>,
+    ) -> Result<Launch, Problem> {
+        let stage = &self.campaign.stages[s];
+        let root = self.root;
+        let cmd = stage.cmd.clone().unwrap_or_default();
         let start = self.clock.now();
         let execution = blake3::hash(
             format!(
@@ -1099,7 +1284,7 @@ impl Executor<'_> {
             let is_dir = full.is_dir();
             match hashing::hash_path(&full, false, &mut self.stat) {
                 Ok(d) => {
-                    cache::store(&root, &full, is_dir, &d, &mut self.stat).map_err(|e| {
+                    cache::store(root, &full, is_dir, &d, &mut self.stat).map_err(|e| {
                         Problem(format!(
                             "cannot stash output `{name}` (`{path}`) in the cache: {e}"
                         ))
@@ -1114,103 +1299,41 @@ impl Executor<'_> {
             };
             removed.map_err(|e| Problem(format!("cannot clear output `{path}`: {e}")))?;
         }
-        record::append(&root, &stage.id, &Line::Started(started)).map_err(|e| {
+        record::append(root, &stage.id, &Line::Started(started)).map_err(|e| {
             Problem(format!(
                 "cannot write the execution record of `{}`: {e}",
                 stage.id
             ))
         })?;
-        let materials: BTreeMap<String, Material> = inputs
-            .deps
-            .iter()
-            .map(|(p, h)| (p.clone(), Material { blake3: h.clone() }))
-            .collect();
-        let env = env.clone();
-        let clock_start = Instant::now();
-        let start_text = rfc3339(start);
-        let key = inputs.key.clone();
-        let clock = Arc::clone(&self.clock);
-        let status = self.statuses.stages[s];
-        let prereg_digest = self.prereg_digest(&stage);
-        std::thread::spawn(move || {
-            let log_rel = log_path(&stage.id);
-            let (outcome, exit_code, message, products, stat) =
-                execute(&root, &stage, work, &log_rel, silent);
-            let ended = Ended {
-                version: record::FORMAT_VERSION,
-                execution,
-                stage: stage.id.clone(),
-                key,
-                command: cmd,
-                start: start_text,
-                end: rfc3339(clock.now()),
-                outcome,
-                exit_code,
-                host: facts.host.clone(),
-                dossier_version: env!("CARGO_PKG_VERSION").to_owned(),
-                git: facts.git.clone(),
-                status: Some(status),
-                prereg: stage.prereg.clone(),
-                prereg_digest,
-                materials,
-                products: products.clone(),
-                byproducts: Byproducts {
-                    log: log_rel,
-                    message: message.clone(),
-                },
-                env,
-                tools: facts.tools.clone(),
-            };
-            let (outcome, message) =
-                match record::append(&root, &stage.id, &Line::Ended(Box::new(ended))) {
-                    Ok(()) => (outcome, message),
-                    Err(e) => (
-                        Outcome::Failed,
-                        Some(format!("cannot write its execution record: {e}")),
-                    ),
-                };
-            let _ = tx.send(Finished {
-                stage: s,
-                outcome,
-                exit_code,
-                message,
-                products,
-                stat,
-                elapsed: clock_start.elapsed(),
-            });
-        });
-        Ok(())
+        Ok(Launch {
+            stage: stage.id.clone(),
+            execution,
+            key: inputs.key,
+            command: cmd,
+            start: rfc3339(start),
+            host: facts.host.clone(),
+            git: facts.git.clone(),
+            tools: facts.tools.clone(),
+            status: self.statuses.stages[s],
+            prereg: stage.prereg.clone(),
+            prereg_digest: self.prereg_digest(stage),
+            params: stage.params.clone().unwrap_or(serde_json::Value::Null),
+            deps: inputs.deps,
+            splits: inputs.splits,
+            env: env.clone(),
+            outs: stage.outs.clone(),
+        })
+    }
+
+    /// The key stage `s` has now (what `dossier exec` checks against the key it was sent).
+    pub fn key_of(&mut self, s: usize) -> Result<String, String> {
+        let env = self.env_values();
+        let stage = &self.campaign.stages[s];
+        self.inputs(stage, &env)
+            .map(|i| i.key)
+            .map_err(|(dep, e)| format!("dependency `{dep}` {e}"))
     }
 }
-
-/// `.dossier/logs/<stage>.log`, relative to the root.
-pub fn log_path(stage: &str) -> String {
-    let name = record::path(Path::new(""), stage);
-    let file = name
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    format!("{LOGS_DIR}/{file}.log")
-}
-
-type Execution = (
-    Outcome,
-    Option<i32>,
-    Option<String>,
-    BTreeMap<String, LockedOut>,
-    StatCache,
-);
-
-/// What a stage executes: a shell command (runs), or dossier's own computation (audits,
-/// tables), which writes the stage's outputs itself.
-pub enum Work {
-    Shell(String),
-    Internal(InternalWork),
-}
-
-/// Computes a stage's outputs under the project root; `Ok` carries warnings to report, `Err`
-/// says why it failed.
-pub type InternalWork = Box<dyn FnOnce(&Path) -> Result<Vec<String>, String> + Send>;
 
 /// Whether this build computes `stage` (every run; audits of the kinds the auditor knows).
 pub fn computable(stage: &Stage) -> bool {
@@ -1219,155 +1342,4 @@ pub fn computable(stage: &Stage) -> bool {
         StageKind::Audit => crate::auditor::supports(stage.detail.as_deref().unwrap_or("")),
         StageKind::Table => true,
     }
-}
-
-/// Runs one stage's work to completion, then hashes and caches its outputs.
-fn execute(root: &Path, stage: &Stage, work: Work, log_rel: &str, silent: bool) -> Execution {
-    let stat = StatCache::default();
-    let fail =
-        |msg: String, stat: StatCache| (Outcome::Failed, None, Some(msg), BTreeMap::new(), stat);
-    let log_path = root.join(log_rel);
-    if let Some(dir) = log_path.parent()
-        && let Err(e) = std::fs::create_dir_all(dir)
-    {
-        return fail(format!("cannot create `{}`: {e}", dir.display()), stat);
-    }
-    let log = match std::fs::File::create(&log_path) {
-        Ok(f) => Arc::new(Mutex::new(f)),
-        Err(e) => return fail(format!("cannot create `{log_rel}`: {e}"), stat),
-    };
-    let cmd = match work {
-        Work::Shell(cmd) => cmd,
-        Work::Internal(f) => {
-            let warnings = match f(root) {
-                Ok(w) => w,
-                Err(why) => {
-                    if let Ok(mut log) = log.lock() {
-                        let _ = writeln!(log, "{why}");
-                        let _ = log.sync_all();
-                    }
-                    return fail(why, stat);
-                }
-            };
-            if let Ok(mut log) = log.lock() {
-                for w in &warnings {
-                    let _ = writeln!(log, "warning: {w}");
-                }
-                let _ = log.sync_all();
-            }
-            let (outcome, code, message, products, stat) = hash_products(root, stage, stat);
-            let message = message.or_else(|| (!warnings.is_empty()).then(|| warnings.join("; ")));
-            return (outcome, code, message, products, stat);
-        }
-    };
-    let child = Command::new("sh")
-        .arg("-c")
-        .arg(&cmd)
-        .current_dir(root)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn();
-    let mut child = match child {
-        Ok(c) => c,
-        Err(e) => return fail(format!("cannot start `sh`: {e}"), stat),
-    };
-    let mut readers = Vec::new();
-    for pipe in [
-        child
-            .stdout
-            .take()
-            .map(|p| Box::new(p) as Box<dyn std::io::Read + Send>),
-        child
-            .stderr
-            .take()
-            .map(|p| Box::new(p) as Box<dyn std::io::Read + Send>),
-    ]
-    .into_iter()
-    .flatten()
-    {
-        let log = Arc::clone(&log);
-        let tag = stage.id.clone();
-        readers.push(std::thread::spawn(move || {
-            let mut reader = BufReader::new(pipe);
-            let mut line = Vec::new();
-            while let Ok(n) = reader.read_until(b'\n', &mut line) {
-                if n == 0 {
-                    break;
-                }
-                if let Ok(mut f) = log.lock() {
-                    let _ = f.write_all(&line);
-                }
-                if !silent {
-                    let text = String::from_utf8_lossy(&line);
-                    eprint!("{tag} | {}", text);
-                    if !text.ends_with('\n') {
-                        eprintln!();
-                    }
-                }
-                line.clear();
-            }
-        }));
-    }
-    let status = child.wait();
-    for r in readers {
-        let _ = r.join();
-    }
-    if let Ok(f) = log.lock() {
-        let _ = f.sync_all();
-    }
-    let status = match status {
-        Ok(s) => s,
-        Err(e) => return fail(format!("cannot wait for the command: {e}"), stat),
-    };
-    if !status.success() {
-        let message = if status.code().is_none() {
-            use std::os::unix::process::ExitStatusExt;
-            status.signal().map(|s| format!("killed by signal {s}"))
-        } else {
-            None
-        };
-        return (
-            Outcome::Failed,
-            status.code(),
-            message,
-            BTreeMap::new(),
-            stat,
-        );
-    }
-    let (outcome, _, message, products, stat) = hash_products(root, stage, stat);
-    (outcome, status.code(), message, products, stat)
-}
-
-/// Hashes and caches the declared outputs of a stage whose work succeeded.
-fn hash_products(root: &Path, stage: &Stage, mut stat: StatCache) -> Execution {
-    let mut products = BTreeMap::new();
-    for (name, path) in &stage.outs {
-        let full = root.join(path);
-        let is_dir = full.is_dir();
-        let digest = match hashing::hash_path(&full, true, &mut stat) {
-            Ok(d) => d,
-            Err(e) => {
-                let msg = format!("declared output `{name}` (`{path}`) {e}");
-                return (
-                    Outcome::MissingOutput,
-                    None,
-                    Some(msg),
-                    BTreeMap::new(),
-                    stat,
-                );
-            }
-        };
-        if let Err(e) = cache::store(root, &full, is_dir, &digest, &mut stat) {
-            return (
-                Outcome::Failed,
-                None,
-                Some(format!("cannot cache output `{path}`: {e}")),
-                BTreeMap::new(),
-                stat,
-            );
-        }
-        products.insert(name.clone(), LockedOut::new(path.clone(), is_dir, digest));
-    }
-    (Outcome::Succeeded, Some(0), None, products, stat)
 }

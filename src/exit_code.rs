@@ -8,3 +8,6 @@ pub const PROBLEMS: i32 = 1;
 pub const USAGE: i32 = 2;
 /// A stage's command failed.
 pub const STAGE_FAILED: i32 = 3;
+/// Interrupted (Ctrl-C or SIGTERM) while stages were in flight; what was in flight is recorded
+/// as killed. 128 + SIGINT, as shells report an interrupted command.
+pub const INTERRUPTED: i32 = 130;

@@ -491,13 +491,13 @@ pub struct RunDecl {
 #[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Resources {
-    pub cpus: Option<u32>,
-    pub mem: Option<String>,
-    pub time: Option<String>,
-    pub gpus: Option<u32>,
-    pub partition: Option<String>,
+    pub cpus: Option<Sp<u32>>,
+    pub mem: Option<Sp<String>>,
+    pub time: Option<Sp<String>>,
+    pub gpus: Option<Sp<u32>>,
+    pub partition: Option<Sp<String>>,
     #[serde(default)]
-    pub sbatch: Vec<String>,
+    pub sbatch: Vec<Sp<String>>,
 }
 
 /// An audit: `kind`, an optional `matrix`, and the kind's fields (checked per kind).

@@ -15,6 +15,11 @@
 //!  "materials":{"path":{"blake3":"…"}},"products":{"name":{"path":"…","blake3":"…","sha256":"…","size":1}},
 //!  "byproducts":{"log":".dossier/logs/…","message":null},"env":{},"tools":{}}
 //! ```
+//!
+//! An execution through Slurm (`run --executor slurm`) has the same lines, with times from the
+//! controller's clock, plus `"slurm":{"job_id":"…","state":"COMPLETED","node":"…",
+//! "node_start":"…","node_end":"…"}` on its `ended` line (the node's own times are kept there,
+//! never compared by a rule); a job cancelled or preempted ends `"outcome":"killed"`.
 
 use std::collections::BTreeMap;
 use std::io;
@@ -91,6 +96,25 @@ pub struct Ended {
     pub byproducts: Byproducts,
     pub env: BTreeMap<String, String>,
     pub tools: BTreeMap<String, String>,
+    /// The Slurm job that ran it (`run --executor slurm`); absent for local executions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm: Option<SlurmJob>,
+}
+
+/// The Slurm side of an execution: the job, the state Slurm ended it in, and what the node
+/// said of it (host and times on the node's clock: informative, never judged by a rule).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SlurmJob {
+    pub job_id: String,
+    /// Slurm's job state at the end (`COMPLETED`, `FAILED`, `TIMEOUT`, `OUT_OF_MEMORY`,
+    /// `NODE_FAIL`, `CANCELLED`, `PREEMPTED`, …), or `UNKNOWN` when Slurm no longer knew it.
+    pub state: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node_start: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node_end: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -105,6 +129,9 @@ pub enum Outcome {
     Failed,
     /// The command succeeded but a declared output is missing (or unusable).
     MissingOutput,
+    /// Stopped from outside before it could end: cancelled (an interrupted `dossier run
+    /// --executor slurm`, `scancel`), preempted, or lost with its node.
+    Killed,
 }
 
 /// One line of a records file.

@@ -518,6 +518,7 @@ pub fn audit_records(
                 Some(Outcome::Succeeded) => continue,
                 Some(Outcome::Failed) => "failed",
                 Some(Outcome::MissingOutput) => "left a declared output missing",
+                Some(Outcome::Killed) => "was killed",
                 None => "was killed or never ended",
             };
             find(
@@ -748,6 +749,7 @@ runs:
                 },
                 env: BTreeMap::new(),
                 tools: BTreeMap::new(),
+                slurm: None,
             })),
         )
         .unwrap();

@@ -586,6 +586,7 @@ fn new_stage(
         params: None,
         fields: BTreeMap::new(),
         blind_to: None,
+        resources: None,
     }
 }
 

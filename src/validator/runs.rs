@@ -231,6 +231,113 @@ impl Validator<'_> {
             }
             failures.finish(self);
         }
+        self.render_resources(runs, ranges, templates, stages);
+    }
+
+    /// `resources:` of every run: its strings are templates over the matrix variables and
+    /// `params` (as `outs` are); each rendered value is checked as `sbatch` would read it.
+    fn render_resources(
+        &mut self,
+        runs: &[Entry<'_, RunDecl>],
+        ranges: &[Option<std::ops::Range<usize>>],
+        templates: &Templates,
+        stages: &mut [Stage],
+    ) {
+        use crate::slurm::resources as check;
+        for (k, e) in runs.iter().enumerate() {
+            let (Some(range), Some(res)) = (ranges[k].clone(), e.decl.value.resources.as_ref())
+            else {
+                continue;
+            };
+            let d = &e.decl.value;
+            let what = format!("run `{}`", e.id.value);
+            for (name, n) in [("cpus", &res.cpus), ("gpus", &res.gpus)] {
+                if let Some(n) = n
+                    && let Err(why) = check::check_count(n.value)
+                {
+                    self.push(Diagnostic::at(
+                        format!("`resources.{name}` of {what} {why}"),
+                        e.file,
+                        n.loc,
+                    ));
+                }
+            }
+            // The string fields, each compiled once: (field, template text, check).
+            type Check = fn(&str) -> Result<(), String>;
+            let time: Check = |t| check::check_time(t).map(|_| ());
+            let mut fields: Vec<(String, &Sp<String>, Check)> = Vec::new();
+            if let Some(m) = &res.mem {
+                fields.push(("mem".to_owned(), m, check::check_mem));
+            }
+            if let Some(t) = &res.time {
+                fields.push(("time".to_owned(), t, time));
+            }
+            if let Some(p) = &res.partition {
+                fields.push(("partition".to_owned(), p, check::check_partition));
+            }
+            for (i, a) in res.sbatch.iter().enumerate() {
+                fields.push((format!("sbatch[{i}]"), a, check::check_sbatch_arg));
+            }
+            let vars = matrix_keys(d.matrix.as_ref());
+            let params = d.params.as_ref().map(|p| &p.value);
+            let mut compiled = Vec::new();
+            for (name, text, check) in &fields {
+                let t = self.compile(
+                    templates,
+                    &text.value,
+                    text.loc,
+                    e.file,
+                    &what,
+                    &vars,
+                    params,
+                    &[],
+                    Scope::Outs,
+                );
+                if let Some(t) = t {
+                    compiled.push((name, *text, *check, t, FirstFailure::default()));
+                }
+            }
+            let cpus = res.cpus.as_ref().map(|n| n.value);
+            let gpus = res.gpus.as_ref().map(|n| n.value);
+            let params_value = params.map(|p| Value::from(minijinja::value::Serde(p)));
+            for stage in &mut stages[range] {
+                let ctx = context(&stage.vars, params_value.as_ref(), None, None);
+                let mut r = crate::campaign::Resources {
+                    cpus,
+                    gpus,
+                    ..Default::default()
+                };
+                for (name, text, check, t, failures) in &mut compiled {
+                    templates.take_log();
+                    let value = match t.render(&ctx) {
+                        Ok(v) => v,
+                        Err(err) => {
+                            failures.record(self, templates, &err, text, e.file, &what, &stage.id);
+                            continue;
+                        }
+                    };
+                    if let Err(why) = check(&value) {
+                        let d = Diagnostic::at(
+                            format!("`resources.{name}` of {what}: {why}"),
+                            e.file,
+                            text.loc,
+                        );
+                        failures.first(self, d, &stage.id);
+                        continue;
+                    }
+                    match name.as_str() {
+                        "mem" => r.mem = Some(value),
+                        "time" => r.time = Some(value),
+                        "partition" => r.partition = Some(value),
+                        _ => r.sbatch.push(value),
+                    }
+                }
+                stage.resources = Some(r);
+            }
+            for (.., failures) in compiled {
+                failures.finish(self);
+            }
+        }
     }
 
     /// Compiles one template field and checks the variables it uses.
