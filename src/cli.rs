@@ -416,6 +416,9 @@ fn run(args: Args) -> i32 {
                     parts = vec![format!("{} would run", summary.ran)];
                 }
                 parts.push(format!("{} up to date", summary.up_to_date));
+                if summary.adopted > 0 {
+                    parts.push(format!("{} adopted", summary.adopted));
+                }
                 if summary.failed > 0 {
                     parts.push(format!("{} failed", summary.failed));
                 }

@@ -742,6 +742,8 @@ pub struct Summary {
     pub problems: usize,
     /// Ctrl-C or SIGTERM stopped the run (`--executor slurm`).
     pub interrupted: bool,
+    /// Jobs of an earlier `run --executor slurm` this run waited for and recorded.
+    pub adopted: usize,
 }
 
 impl Summary {
@@ -1078,23 +1080,35 @@ impl Executor<'_> {
                 .as_ref()
                 .map(|j| format!(" (slurm job {}: {})", j.job_id, j.state))
                 .unwrap_or_default();
-            match adopted.remove(&s) {
-                // Ended before the scheduler reached it: recorded; the stage is judged when
-                // it is reached (up to date, or stale).
-                Some(a) if !a.reached => {
+            if let Some(a) = adopted.remove(&s) {
+                // A job of an earlier run: recorded now. A success the scheduler has reached
+                // counts as up to date; anything else is judged as any stage is, when reached
+                // (again): up to date, or stale and run.
+                let ok = f.outcome == Outcome::Succeeded;
+                let what = f
+                    .message
+                    .as_deref()
+                    .map(|m| format!(": {m}"))
+                    .unwrap_or_default();
+                if ok {
+                    summary.adopted += 1;
                     progress.line(&format!("recorded adopted {}{job}", stage.id));
-                    progress.running(settled, &running.values().cloned().collect());
-                    continue;
-                }
-                Some(a) if a.rerun => {
-                    progress.line(&format!(
-                        "recorded adopted {}{job}; what it reads changed since",
-                        stage.id
+                } else {
+                    progress.problem(&format!(
+                        "recorded adopted {} as {}{what}{job}",
+                        stage.id,
+                        crate::slurm::outcome_str(f.outcome)
                     ));
-                    ready[pool(s)].insert((position[&s], s));
-                    continue;
                 }
-                _ => {}
+                if ok && a.reached && !a.rerun {
+                    settled += 1;
+                    summary.up_to_date += 1;
+                    release(s, &mut ready, &mut waiting);
+                } else if a.reached {
+                    ready[pool(s)].insert((position[&s], s));
+                }
+                progress.running(settled, &running.values().cloned().collect());
+                continue;
             }
             settled += 1;
             match f.outcome {

@@ -150,7 +150,9 @@ pub fn find_open(root: &Path, execution: &str) -> Result<Option<Open>, String> {
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("cannot read `{JOURNAL}`: {e}")),
     };
-    Ok(fold(&text, Some(execution))?.into_iter().next())
+    Ok(fold(&text, Some(execution))?
+        .into_iter()
+        .find(|o| o.launch.execution == execution))
 }
 
 /// How many executions are open (0 when the journal cannot be read: nothing to adopt).

@@ -71,6 +71,16 @@ pub fn open_jobs(root: &Path) -> usize {
     journal::open_count(root)
 }
 
+/// How an outcome reads in a message.
+pub fn outcome_str(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Succeeded => "succeeded",
+        Outcome::Failed => "failed",
+        Outcome::MissingOutput => "missing an output",
+        Outcome::Killed => "killed",
+    }
+}
+
 /// The Slurm launcher of one run.
 pub struct Slurm {
     root: PathBuf,

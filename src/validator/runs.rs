@@ -282,6 +282,16 @@ impl Validator<'_> {
             let params = d.params.as_ref().map(|p| &p.value);
             let mut compiled = Vec::new();
             for (name, text, check) in &fields {
+                // A value without template syntax is the same in every expansion: checked once.
+                let plain = !text.value.contains("{{") && !text.value.contains("{%");
+                if plain && let Err(why) = check(&text.value) {
+                    self.push(Diagnostic::at(
+                        format!("`resources.{name}` of {what}: {why}"),
+                        e.file,
+                        text.loc,
+                    ));
+                    continue;
+                }
                 let t = self.compile(
                     templates,
                     &text.value,

@@ -15,6 +15,7 @@ mod plan_cache;
 mod readme;
 mod run;
 mod schema;
+mod slurm;
 mod splits;
 mod stats;
 mod tables;
