@@ -921,7 +921,11 @@ impl Executor<'_> {
                 .enumerate()
                 .map(|(i, s)| (s.id.as_str(), i))
                 .collect();
-            for (s, launch) in c.adopt(&|id| index.get(id).copied()) {
+            let jobs = c.adopt(&|id| index.get(id).copied());
+            if !jobs.is_empty() {
+                crate::fresh::clear(self.root);
+            }
+            for (s, launch) in jobs {
                 progress.line(&format!(
                     "adopt {} (its job from an earlier run is still to be recorded)",
                     stages[s].id
@@ -1156,7 +1160,9 @@ impl Executor<'_> {
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
-        let fresh = summary.up_to_date == runs.len();
+        // A run that recorded adopted jobs changed the lock without judging their outputs
+        // through the stat cache: its verdict is not snapshotted.
+        let fresh = summary.up_to_date == runs.len() && summary.adopted == 0;
         let counts = crate::fresh::UpToDate {
             runs: runs.len(),
             not_built: summary.not_built,
