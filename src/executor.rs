@@ -1,7 +1,10 @@
 //! The executor: decides what is stale, runs it, and records everything (SPEC §5).
 //!
-//! Only this module spawns processes (stage commands through `sh -c`, and `git` and the
-//! declared tools' `--version` once per run for provenance). For each stage in dependency
+//! Only this module and its launchers ([`crate::launcher`], [`crate::slurm`]) spawn processes
+//! (stage commands through `sh -c`, Slurm's commands, and `git` and the declared tools'
+//! `--version` once per run for provenance). Planning, keys, rule checks and recording are one
+//! code path whatever the executor; only launching and waiting differ (`run --executor local`:
+//! threads here; `--executor slurm`: batch jobs for run stages). For each stage in dependency
 //! order it computes the stage key — blake3 over a [`KeyInput`]: the rendered command, params,
 //! the content hash of every dependency, the hashes of the splits it uses, the `env:` values and
 //! the format version — and compares it, and the outputs on disk, with `dossier.lock`. A stale
