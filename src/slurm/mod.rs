@@ -196,7 +196,9 @@ impl Slurm {
 
     /// The `sbatch` arguments of an execution of `def`, script last.
     fn sbatch_args(&self, def: &Stage, launch: &Launch, script: &Path) -> Vec<String> {
-        let root = self.root.display();
+        let root = self.root.display().to_string();
+        // `sbatch` reads `%` in a file name as a pattern (`%j`: the job id); `%%` is `%`.
+        let out_root = root.replace('%', "%%");
         let e = &launch.execution;
         // A job name of word characters only (some sites' tools choke on others), short
         // enough for `squeue`; the comment carries the exact ids.
@@ -227,7 +229,7 @@ impl Slurm {
                 self.project.replace('\n', " ")
             ),
             format!("--chdir={root}"),
-            format!("--output={root}/{}/{e}.out", journal::OUT_DIR),
+            format!("--output={out_root}/{}/{e}.out", journal::OUT_DIR),
         ];
         args.extend(resources::sbatch_args(
             def.resources.as_ref(),

@@ -561,6 +561,46 @@ fn outputs_that_hash_otherwise_than_the_jobs_record_fail_the_stage() {
 }
 
 #[test]
+fn a_node_that_computes_another_key_refuses_to_run_the_command() {
+    let Some(_turn) = slurm() else { return };
+    // An `env:` variable enters the key; a job that does not get the controller's
+    // environment (`--export=NONE`) computes another key on its node.
+    let p = Project::empty()
+        .file(
+            "dossier.yaml",
+            "dossier: 1\nproject: t\nversion: \"1\"\ninclude: [manifests/*.yaml]\nenv: [DOSSIER_TEST_MODE]\n",
+        )
+        .file(
+            "manifests/main.yaml",
+            r#"runs:
+  one:
+    cmd: echo ran > {{ outs.x }}
+    outs: {x: out/x.txt}
+    status: exploratory
+    resources: {sbatch: ["--export=NONE"]}
+"#,
+        );
+    let out = Command::new(env!("CARGO_BIN_EXE_dossier"))
+        .arg("-C")
+        .arg(p.path())
+        .args(["run", "--executor", "slurm"])
+        .env("DOSSIER_TEST_MODE", "controller")
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("run dossier");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("the stage key on this node is") && stderr.contains("FAILED"),
+        "{stderr}"
+    );
+    assert!(!p.join("out/x.txt").exists(), "the command ran");
+    let e = ended(&p, "one");
+    assert_eq!(e["outcome"], "failed", "{e}");
+    assert_eq!(e["slurm"]["state"], "FAILED", "{e}");
+}
+
+#[test]
 fn exec_refuses_an_execution_no_controller_submitted() {
     let p = Project::with_manifest(
         r#"runs:
