@@ -345,14 +345,20 @@ const SLEEPERS: &str = r#"runs:
     status: exploratory
 "#;
 
-/// Starts the sleepers, waits until both commands run, sends `signal` to the controller and
+/// Starts the sleepers, waits until both are submitted and one command runs (the other may
+/// wait for a CPU: the time-limit test may hold one), sends `signal` to the controller and
 /// checks that both jobs were cancelled and recorded as killed.
 fn interrupt_with(signal: &str) {
     let p = Project::with_manifest(SLEEPERS);
     let mut child = spawn(&p, &["run", "--executor", "slurm"]);
-    wait_for(Duration::from_secs(60), "both jobs to start", || {
-        p.join("started-1").exists() && p.join("started-2").exists()
-    });
+    wait_for(
+        Duration::from_secs(60),
+        "both jobs submitted, one running",
+        || {
+            jobs_submitted(&p) == 2
+                && (p.join("started-1").exists() || p.join("started-2").exists())
+        },
+    );
     let pid = child.id().to_string();
     let sent = Command::new("kill")
         .args([signal, &pid])
