@@ -111,3 +111,42 @@ pub fn ok(p: &Project, args: &[&str]) -> Output {
     );
     out
 }
+
+/// The text of `rel` in the project.
+pub fn text(p: &Project, rel: &str) -> String {
+    std::fs::read_to_string(p.join(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"))
+}
+
+/// `dossier.lock`, parsed.
+pub fn lock(p: &Project) -> serde_json::Value {
+    serde_json::from_str(&text(p, "dossier.lock")).expect("dossier.lock is JSON")
+}
+
+/// The lines of `records/ID.jsonl`, parsed (none when the file does not exist).
+pub fn records(p: &Project, id: &str) -> Vec<serde_json::Value> {
+    match std::fs::read_to_string(p.join(&format!("records/{id}.jsonl"))) {
+        Ok(t) => t
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{id}: {e}: {l}")))
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => panic!("records of {id}: {e}"),
+    }
+}
+
+/// The `_type` of every record line of `id`.
+pub fn record_types(p: &Project, id: &str) -> Vec<String> {
+    records(p, id)
+        .iter()
+        .map(|r| r["_type"].as_str().expect("_type").to_owned())
+        .collect()
+}
+
+/// Polls `cond` every 20 ms for at most `limit`.
+pub fn wait_for(limit: std::time::Duration, what: &str, mut cond: impl FnMut() -> bool) {
+    let start = std::time::Instant::now();
+    while !cond() {
+        assert!(start.elapsed() < limit, "timed out waiting for {what}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

@@ -5,9 +5,9 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use crate::harness::{Project, ok};
+use crate::harness::{Project, lock, ok, record_types, records, text, wait_for};
 
 /// The ids of the `run ID (reason)` progress lines, in order.
 fn ran(stderr: &str) -> Vec<String> {
@@ -22,46 +22,8 @@ fn bytes(p: &Project, rel: &str) -> Vec<u8> {
     std::fs::read(p.join(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"))
 }
 
-fn text(p: &Project, rel: &str) -> String {
-    std::fs::read_to_string(p.join(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"))
-}
-
 fn write(p: &Project, rel: &str, contents: &str) {
     std::fs::write(p.join(rel), contents).unwrap_or_else(|e| panic!("write {rel}: {e}"));
-}
-
-/// `dossier.lock`, parsed.
-fn lock(p: &Project) -> serde_json::Value {
-    serde_json::from_slice(&bytes(p, "dossier.lock")).expect("dossier.lock is JSON")
-}
-
-/// The lines of `records/ID.jsonl`, parsed (none when the file does not exist).
-fn records(p: &Project, id: &str) -> Vec<serde_json::Value> {
-    match std::fs::read_to_string(p.join(&format!("records/{id}.jsonl"))) {
-        Ok(t) => t
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{id}: {e}: {l}")))
-            .collect(),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-        Err(e) => panic!("records of {id}: {e}"),
-    }
-}
-
-/// The `_type` of every record line of `id`.
-fn record_types(p: &Project, id: &str) -> Vec<String> {
-    records(p, id)
-        .iter()
-        .map(|r| r["_type"].as_str().expect("_type").to_owned())
-        .collect()
-}
-
-/// Polls `cond` every 20 ms for at most `limit`.
-fn wait_for(limit: Duration, what: &str, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(start.elapsed() < limit, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// `dossier -C ROOT ARGS...` as a child process, stderr piped.

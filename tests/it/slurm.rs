@@ -14,7 +14,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use crate::harness::{Project, ok};
+use crate::harness::{Project, lock, ok, record_types, records, text, wait_for};
 
 /// One Slurm test at a time: on a two-CPU node, jobs of concurrent tests would queue behind
 /// each other and blur what each test waits for. (The time-limit test runs beside them: its
@@ -73,29 +73,6 @@ fn slurm() -> Option<MutexGuard<'static, ()>> {
     slurm_or_skip().then(|| SERIAL.lock().unwrap_or_else(|e| e.into_inner()))
 }
 
-fn text(p: &Project, rel: &str) -> String {
-    std::fs::read_to_string(p.join(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"))
-}
-
-/// The lines of `records/ID.jsonl`, parsed.
-fn records(p: &Project, id: &str) -> Vec<serde_json::Value> {
-    match std::fs::read_to_string(p.join(&format!("records/{id}.jsonl"))) {
-        Ok(t) => t
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{id}: {e}: {l}")))
-            .collect(),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-        Err(e) => panic!("records of {id}: {e}"),
-    }
-}
-
-fn types(p: &Project, id: &str) -> Vec<String> {
-    records(p, id)
-        .iter()
-        .map(|r| r["_type"].as_str().unwrap_or("?").to_owned())
-        .collect()
-}
-
 /// The `ended` line of `id` (its only one).
 fn ended(p: &Project, id: &str) -> serde_json::Value {
     let all: Vec<serde_json::Value> = records(p, id)
@@ -104,19 +81,6 @@ fn ended(p: &Project, id: &str) -> serde_json::Value {
         .collect();
     assert_eq!(all.len(), 1, "one ended line of {id}: {all:?}");
     all.into_iter().next().unwrap_or_default()
-}
-
-fn lock(p: &Project) -> serde_json::Value {
-    serde_json::from_str(&text(p, "dossier.lock")).expect("dossier.lock is JSON")
-}
-
-/// Polls `cond` every 50 ms for at most `limit`.
-fn wait_for(limit: Duration, what: &str, mut cond: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !cond() {
-        assert!(start.elapsed() < limit, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 /// `dossier -C ROOT ARGS...` in the background, its stderr in `.dossier-test-stderr`.
@@ -217,7 +181,7 @@ fn fan_out_fan_in_through_slurm_gives_the_lock_and_outputs_of_the_local_executor
 
     let mut intervals = Vec::new();
     for id in FAN_IDS {
-        assert_eq!(types(&p, id), ["started", "ended"], "{id}");
+        assert_eq!(record_types(&p, id), ["started", "ended"], "{id}");
         let e = ended(&p, id);
         assert_eq!(e["outcome"], "succeeded", "{id}: {e}");
         assert_eq!(e["exit_code"], 0, "{id}");
@@ -423,7 +387,7 @@ fn a_controller_killed_mid_campaign_is_adopted_by_the_next_run() {
         std::fs::read_dir(p.join(".dossier/slurm/done")).is_ok_and(|d| d.count() >= 1)
     });
     for id in ["gen@i=1", "gen@i=2", "gen@i=3"] {
-        assert_eq!(types(&p, id), ["started"], "{id}");
+        assert_eq!(record_types(&p, id), ["started"], "{id}");
     }
     // A local run would clear what the jobs write: it refuses.
     let refused = p.run(&["run"]);
@@ -450,7 +414,12 @@ fn a_controller_killed_mid_campaign_is_adopted_by_the_next_run() {
     }
     // No job ran twice and none is recorded twice; the join ran once, after them.
     for id in ["gen@i=1", "gen@i=2", "gen@i=3", "join"] {
-        assert_eq!(types(&p, id), ["started", "ended"], "{id}: {}", out.stderr);
+        assert_eq!(
+            record_types(&p, id),
+            ["started", "ended"],
+            "{id}: {}",
+            out.stderr
+        );
         let e = ended(&p, id);
         assert_eq!(e["outcome"], "succeeded", "{id}: {e}");
         assert_eq!(e["slurm"]["state"], "COMPLETED", "{id}: {e}");
