@@ -310,6 +310,7 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                     "cmd": s.cmd,
                     "deps": s.deps,
                     "outs": s.outs,
+                    "resources": s.resources,
                     "result": result,
                 });
                 if json {
@@ -332,6 +333,10 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                     }
                     if let Some(cmd) = &s.cmd {
                         text.push_str(&format!("  cmd: {cmd}\n"));
+                    }
+                    if s.resources.is_some() {
+                        let args = crate::slurm::resources::sbatch_args(s.resources.as_ref(), None);
+                        text.push_str(&format!("  resources (sbatch): {}\n", args.join(" ")));
                     }
                     printer.out(&text);
                 }

@@ -651,3 +651,32 @@ fn resources_are_checked_where_they_are_written() {
     assert!(!err.contains("`--qos=short`"), "{err}");
     assert!(err.contains("validation found 4 problems"), "{err}");
 }
+
+#[test]
+fn show_prints_a_runs_resources_as_sbatch_options() {
+    let p = Project::with_manifest(
+        r#"runs:
+  train:
+    matrix: {gb: [4, 64]}
+    cmd: "true"
+    status: exploratory
+    resources:
+      cpus: 2
+      mem: "{{ gb }}G"
+      time: "1:00:00"
+      partition: gpu
+      sbatch: ["--qos=short"]
+"#,
+    );
+    let text = ok(&p, &["show", "train@gb=64"]).stdout;
+    assert!(
+        text.contains(
+            "  resources (sbatch): --partition=gpu --cpus-per-task=2 --mem=64G --time=1:00:00 --qos=short\n"
+        ),
+        "{text}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&p, &["show", "train@gb=4", "--json"]).stdout).unwrap();
+    assert_eq!(json["resources"]["mem"], "4G", "{json}");
+    assert_eq!(json["resources"]["cpus"], 2, "{json}");
+}
