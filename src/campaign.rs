@@ -110,6 +110,12 @@ pub struct Decisions {
     pub invalidations: BTreeMap<String, Decision>,
     pub artifacts: BTreeMap<String, Decision>,
     pub seals: BTreeMap<String, Decision>,
+    /// Every run declaration (by name) as a freeze commits it: positions dropped.
+    #[serde(default)]
+    pub runs: BTreeMap<String, serde_json::Value>,
+    /// Every audit declaration (by name), the same way.
+    #[serde(default)]
+    pub audits: BTreeMap<String, serde_json::Value>,
 }
 
 /// One declaration of the decision sections.
@@ -130,6 +136,10 @@ pub struct Decision {
     pub status: Option<DeclaredStatus>,
     /// An artifact's `blind_to`.
     pub blind_to: Option<String>,
+    /// The audit declarations its prediction rules read (a preregistration's rules; an
+    /// amendment's replacement rules), by declaration name.
+    #[serde(default)]
+    pub rule_audits: BTreeSet<String>,
 }
 
 impl Decisions {

@@ -650,7 +650,7 @@ fn with_executor(
     let plan = digest.clone();
     std::thread::scope(|scope| {
         let state = scope.spawn(|| crate::executor::State::load(&root));
-        with_loaded(printer, &root, loaded, digest, true, |project, c| {
+        with_loaded(printer, &root, loaded, digest, true, None, |project, c| {
             let state = state
                 .join()
                 .unwrap_or_else(|_| crate::executor::State::load(&project.root));
@@ -693,17 +693,31 @@ fn with_project(
     let root = project_root(root);
     let loaded = loader::read(&root);
     let digest = crate::plan_cache::digest(&loaded.sources);
-    with_loaded(printer, &root, loaded, digest, cached, f)
+    with_loaded(printer, &root, loaded, digest, cached, None, f)
+}
+
+/// [`with_project`] for `dossier freeze AMENDMENT`: what the amendment `pending` commits
+/// counts as committed while the campaign is checked (never cached: the freeze may not happen).
+fn with_project_pending(
+    printer: &Printer,
+    root: Option<&Path>,
+    pending: &str,
+    f: impl FnOnce(&crate::loader::Project, &Campaign) -> i32,
+) -> i32 {
+    let root = project_root(root);
+    let loaded = loader::read(&root);
+    let digest = crate::plan_cache::digest(&loaded.sources);
+    with_loaded(printer, &root, loaded, digest, false, Some(pending), f)
 }
 
 /// The rules validation checks against the ledger: R2 (frozen documents unchanged) and R6's
 /// static half (no blind run reads its sealed file).
-fn decision_rules(root: &Path, c: &mut Campaign) -> Vec<Diagnostic> {
+fn decision_rules(root: &Path, c: &mut Campaign, pending: Option<&str>) -> Vec<Diagnostic> {
     let ledger = match crate::ledger::Ledger::load(root) {
         Ok(l) => l,
         Err(e) => return vec![Diagnostic::new(e.to_string())],
     };
-    let mut diags = crate::rules::check_frozen(root, c, &ledger);
+    let mut diags = crate::rules::check_frozen(root, c, &ledger, pending);
     diags.extend(crate::rules::check_blind(c));
     diags
 }
@@ -715,6 +729,7 @@ fn with_loaded(
     loaded: loader::Loaded,
     digest: String,
     cached: bool,
+    pending: Option<&str>,
     f: impl FnOnce(&crate::loader::Project, &Campaign) -> i32,
 ) -> i32 {
     if cached
@@ -738,7 +753,7 @@ fn with_loaded(
             if let Some(c) = campaign.as_mut()
                 && diags.is_empty()
             {
-                diags.extend(decision_rules(root, c));
+                diags.extend(decision_rules(root, c, pending));
             }
             campaign
         }
@@ -753,7 +768,12 @@ fn with_loaded(
         ));
         return exit_code::PROBLEMS;
     }
-    let campaign = campaign.map(|c| crate::plan_cache::store(root, &digest, c));
+    // A campaign checked with an amendment's forms counted as committed is not what later
+    // commands may assume.
+    let campaign = match pending {
+        None => campaign.map(|c| crate::plan_cache::store(root, &digest, c)),
+        Some(_) => campaign,
+    };
     let code = match (&loaded.project, &campaign) {
         (Some(p), Some(c)) => f(p, c),
         _ => exit_code::PROBLEMS,

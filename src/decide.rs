@@ -149,9 +149,14 @@ impl Context<'_> {
             let (sha, _, _) = content(self.root, f)?;
             files.insert(f.clone(), sha);
         }
-        let digest = crate::ledger::decision_digest(kind, id, &d.declaration, &files);
+        let commits = crate::frozen::commits(c, kind, id, d);
+        let digest =
+            crate::ledger::decision_digest(kind, id, &d.declaration, &files, Some(&commits));
         if let Some(e) = self.ledger.frozen(id) {
-            if e.digest == digest {
+            let legacy = e.commits().is_none()
+                && e.digest
+                    == crate::ledger::decision_digest(kind, id, &d.declaration, &files, None);
+            if e.digest == digest || legacy {
                 (self.say)(&format!(
                     "{what} `{id}` is already frozen (ledger entry {}, at {}); nothing to do",
                     e.seq, e.at
@@ -166,24 +171,7 @@ impl Context<'_> {
         if kind == Kind::Amend {
             self.check_amendment(id, d)?;
         }
-        let mut text = format!("freeze {what} `{id}`, committing to:\n");
-        text.push_str(&format!(
-            "  declaration  sha256 {}\n",
-            crate::canonical::digest(&d.declaration)
-        ));
-        for (f, sha) in &files {
-            text.push_str(&format!("  {f}  sha256 {sha}\n"));
-        }
-        if kind != Kind::Freeze {
-            let ids: Vec<&str> = d.selects.iter().map(|&i| c.stages[i].id.as_str()).collect();
-            text.push_str(&format!(
-                "  selects {} run{}: {}\n",
-                ids.len(),
-                if ids.len() == 1 { "" } else { "s" },
-                crate::diagnostic::name_list(ids.iter().copied(), 10)
-            ));
-        }
-        text.push_str(&format!("  digest  {digest}"));
+        let text = self.describe_freeze(what, id, kind, d, &files, &commits, &digest);
         (self.say)(&text);
         if !confirm(yes, "freeze? this cannot be undone")? {
             (self.say)("not frozen");
@@ -195,6 +183,10 @@ impl Context<'_> {
                 "files".to_owned(),
                 serde_json::to_value(&files).unwrap_or_default(),
             ),
+            (
+                "commits".to_owned(),
+                serde_json::to_value(&commits).unwrap_or_default(),
+            ),
         ]);
         let e = self
             .ledger
@@ -204,6 +196,69 @@ impl Context<'_> {
             e.seq, e.at
         ));
         Ok(Done::Appended(e.seq))
+    }
+
+    /// What `freeze` shows before it asks: every digest it commits to, and for an amendment
+    /// what it changes of the frozen forms.
+    #[allow(clippy::too_many_arguments)]
+    fn describe_freeze(
+        &self,
+        what: &str,
+        id: &str,
+        kind: Kind,
+        d: &Decision,
+        files: &BTreeMap<String, String>,
+        commits: &crate::ledger::Commits,
+        digest: &str,
+    ) -> String {
+        let c = self.campaign;
+        // What the ledger holds of the amended preregistration, to say what changes.
+        let governed = crate::frozen::governed(c, &self.ledger, None);
+        let before = d.prereg.as_deref().and_then(|p| governed.get(p));
+        let mark = |old: Option<bool>| match old {
+            Some(true) | None if kind == Kind::Amend && before.is_some() => "  (changed)",
+            _ => "",
+        };
+        let mut text = format!("freeze {what} `{id}`, committing to:\n");
+        text.push_str(&format!(
+            "  declaration  sha256 {}\n",
+            crate::canonical::digest(&d.declaration)
+        ));
+        for (f, sha) in files {
+            let old = before.map(|g| g.files.get(f).is_none_or(|(s, _)| s != sha));
+            text.push_str(&format!("  {f}  sha256 {sha}{}\n", mark(old)));
+        }
+        for (name, decl) in &commits.runs {
+            let old = before.map(|g| g.runs.get(name).is_none_or(|(v, _)| v != decl));
+            text.push_str(&format!(
+                "  run `{name}`  sha256 {}{}\n",
+                crate::canonical::digest(decl),
+                mark(old)
+            ));
+        }
+        for (name, decl) in &commits.audits {
+            let old = before.map(|g| g.audits.get(name).is_none_or(|(v, _)| v != decl));
+            text.push_str(&format!(
+                "  audit `{name}`  sha256 {}{}\n",
+                crate::canonical::digest(decl),
+                mark(old)
+            ));
+        }
+        if !commits.stages.is_empty() || kind != Kind::Freeze {
+            let n = commits.stages.len();
+            let verb = if kind == Kind::Freeze {
+                "governs"
+            } else {
+                "selects"
+            };
+            text.push_str(&format!(
+                "  {verb} {n} run{}: {}\n",
+                if n == 1 { "" } else { "s" },
+                crate::diagnostic::name_list(commits.stages.iter().map(String::as_str), 10)
+            ));
+        }
+        text.push_str(&format!("  digest  {digest}"));
+        text
     }
 
     /// An amendment needs its preregistration frozen, and must come before the first

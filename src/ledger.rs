@@ -92,21 +92,51 @@ impl Entry {
             .and_then(|f| serde_json::from_value(f.clone()).ok())
             .unwrap_or_default()
     }
+
+    /// What a freeze, amend or invalidate entry commits to besides its own declaration and
+    /// files (`runs`, `stages`, `audits`); `None` in entries written before it existed.
+    pub fn commits(&self) -> Option<Commits> {
+        self.body
+            .get("commits")
+            .and_then(|c| serde_json::from_value(c.clone()).ok())
+    }
 }
 
-/// The digest a decision entry commits to.
+/// What a decision's freeze commits to besides its own declaration and files: the declarations
+/// of the runs it governs or affects and of the audits its rules read, and the expanded ids its
+/// selectors matched then.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Commits {
+    /// Run declaration name → declaration.
+    #[serde(default)]
+    pub runs: BTreeMap<String, serde_json::Value>,
+    /// Expanded run ids.
+    #[serde(default)]
+    pub stages: Vec<String>,
+    /// Audit declaration name → declaration.
+    #[serde(default)]
+    pub audits: BTreeMap<String, serde_json::Value>,
+}
+
+/// The digest a decision entry commits to (`commits` is absent from entries of the first
+/// form, and then from the digest).
 pub fn decision_digest(
     kind: Kind,
     id: &str,
     declaration: &serde_json::Value,
     files: &BTreeMap<String, String>,
+    commits: Option<&Commits>,
 ) -> String {
-    canonical::digest(&serde_json::json!({
+    let mut v = serde_json::json!({
         "kind": kind.as_str(),
         "id": id,
         "declaration": declaration,
         "files": files,
-    }))
+    });
+    if let Some(c) = commits {
+        v["commits"] = serde_json::to_value(c).unwrap_or_default();
+    }
+    canonical::digest(&v)
 }
 
 /// The seal commitment of `bytes` under `nonce`.
@@ -233,7 +263,13 @@ impl Ledger {
                         .get("declaration")
                         .cloned()
                         .unwrap_or(serde_json::Value::Null);
-                    let want = decision_digest(e.kind, &e.id, &declaration, &e.files());
+                    let want = decision_digest(
+                        e.kind,
+                        &e.id,
+                        &declaration,
+                        &e.files(),
+                        e.commits().as_ref(),
+                    );
                     if want != e.digest {
                         return bad(format!(
                             "its `digest` does not match its content ({} `{}` was altered)",
@@ -347,7 +383,7 @@ mod tests {
     fn freeze(ledger: &mut Ledger, root: &Path, clock: &FakeClock, id: &str) -> Entry {
         let decl = serde_json::json!({"title": id});
         let files = BTreeMap::from([("p.md".to_owned(), canonical::sha256_hex(b"text"))]);
-        let digest = decision_digest(Kind::Freeze, id, &decl, &files);
+        let digest = decision_digest(Kind::Freeze, id, &decl, &files, None);
         let body = BTreeMap::from([
             ("declaration".to_owned(), decl),
             ("files".to_owned(), serde_json::to_value(&files).unwrap()),
@@ -401,7 +437,7 @@ mod tests {
                 &crate::git::NoGit,
                 Kind::Invalidate,
                 "x",
-                decision_digest(Kind::Invalidate, "x", &decl, &BTreeMap::new()),
+                decision_digest(Kind::Invalidate, "x", &decl, &BTreeMap::new(), None),
                 BTreeMap::new(),
             )
             .unwrap_err();

@@ -20,6 +20,7 @@ pub mod diagnostic;
 pub mod executor;
 pub mod exit_code;
 pub mod fresh;
+pub mod frozen;
 pub mod git;
 pub mod graph_format;
 pub mod hashing;

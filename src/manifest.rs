@@ -391,9 +391,11 @@ pub struct PreregDecl {
     /// More paths frozen with it.
     #[serde(default)]
     pub files: Vec<Sp<String>>,
-    /// The declared sample, e.g. `{retrain: {seeds: 19}, trials: 20}`.
+    /// The declared sample, e.g. `{retrain: {seeds: 19}, trials: 20}`: a run's entry
+    /// `{KEYs: n}` counts the distinct values of its matrix key `KEY` (`seeds` → `seed`), a
+    /// plain number its expansions.
     #[serde(default)]
-    pub plan: Option<serde_json::Value>,
+    pub plan: Option<Sp<serde_json::Value>>,
     #[serde(default)]
     pub predictions: Decls<Sp<PredictionDecl>>,
 }
@@ -418,6 +420,13 @@ pub struct AmendmentDecl {
     /// Selectors of the runs it affects.
     pub affects: Vec<Sp<String>>,
     pub text: Option<Sp<String>>,
+    /// New versions of the preregistration's frozen files (or new files), frozen with the
+    /// amendment: what reads them becomes amended.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<Sp<String>>,
+    /// Entries that replace the preregistration's `plan` entries of the same name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<Sp<serde_json::Value>>,
     #[serde(default)]
     pub predictions: Decls<Sp<AmendedPrediction>>,
 }
@@ -465,7 +474,9 @@ pub struct SealDecl {
     pub purpose: Option<String>,
 }
 
-#[derive(Debug, Deserialize, JsonSchema)]
+/// A run as declared. Serialized (positions dropped, `resources` left out: where a command runs
+/// does not change what it computes), it is the form a freeze commits to.
+#[derive(Debug, Deserialize, Serialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RunDecl {
     /// Shell command (a minijinja template), run with `sh -c` in the project root.
@@ -484,6 +495,7 @@ pub struct RunDecl {
     pub params: Option<Sp<serde_json::Map<String, serde_json::Value>>>,
     /// The seal this run is blind to.
     pub blind_to: Option<Sp<String>>,
+    #[serde(skip_serializing)]
     pub resources: Option<Resources>,
 }
 
@@ -536,6 +548,27 @@ impl<'de> Deserialize<'de> for AuditDecl {
             }
         }
         d.deserialize_map(V)
+    }
+}
+
+impl AuditDecl {
+    /// The declaration as plain data (positions dropped): the form a freeze commits to.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        m.insert(
+            "kind".to_owned(),
+            serde_json::Value::from(self.kind.value.clone()),
+        );
+        if let Some(matrix) = &self.matrix {
+            m.insert(
+                "matrix".to_owned(),
+                serde_json::to_value(&matrix.value).unwrap_or_default(),
+            );
+        }
+        for (k, v) in &self.fields {
+            m.insert(k.value.clone(), v.value.to_json());
+        }
+        serde_json::Value::Object(m)
     }
 }
 

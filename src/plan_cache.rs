@@ -17,7 +17,7 @@ use crate::campaign::Campaign;
 use crate::source::SourceMap;
 
 pub const PLAN_CACHE: &str = ".dossier/plan.msgpack";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 #[derive(Serialize, Deserialize)]
 struct Plan {

@@ -42,24 +42,23 @@ pub fn status_str(s: Status) -> &'static str {
 }
 
 /// The stages selected by frozen invalidations, and the runs selected by frozen amendments of
-/// their own preregistration.
+/// their own preregistration (as their entries froze the selections).
 fn frozen_selections(c: &Campaign, ledger: &Ledger) -> (BTreeSet<usize>, BTreeSet<usize>) {
     let invalidated = c
         .decisions
         .invalidations
         .iter()
         .filter(|(id, _)| ledger.frozen(id).is_some())
-        .flat_map(|(_, d)| d.selects.iter().copied())
+        .flat_map(|(id, d)| crate::frozen::selected(c, ledger, id, d))
         .collect();
     let amended = c
         .decisions
         .amendments
         .iter()
         .filter(|(id, _)| ledger.frozen(id).is_some())
-        .flat_map(|(_, d)| {
-            d.selects
-                .iter()
-                .copied()
+        .flat_map(|(id, d)| {
+            crate::frozen::selected(c, ledger, id, d)
+                .into_iter()
                 .filter(|&i| c.stages[i].prereg.is_some() && c.stages[i].prereg == d.prereg)
         })
         .collect();
@@ -93,13 +92,26 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
                 .map(|p| (crate::validator::normalize(p), artifacts[id]))
         })
         .collect();
-    let frozen_files: BTreeSet<String> = c
-        .decisions
-        .preregs
-        .iter()
-        .filter(|(id, _)| ledger.frozen(id).is_some())
-        .flat_map(|(_, d)| d.files.iter().map(|f| crate::validator::normalize(f)))
-        .collect();
+    // Files frozen with a preregistration are confirmatory inputs; a new version that an
+    // amendment committed is amended. So is an audit whose declaration an amendment changed.
+    let governed = crate::frozen::governed(c, ledger, None);
+    let mut frozen_files: BTreeMap<String, Status> = BTreeMap::new();
+    let mut amended_audits: BTreeSet<&str> = BTreeSet::new();
+    for g in governed.values() {
+        for (path, (_, by)) in &g.files {
+            let st = if by.changed {
+                Status::Amended
+            } else {
+                Status::Confirmatory
+            };
+            frozen_files.insert(crate::validator::normalize(path), st);
+        }
+        for (name, (_, by)) in &g.audits {
+            if by.changed {
+                amended_audits.insert(name);
+            }
+        }
+    }
     let inputs = c.inputs_of();
     let mut st = vec![Status::Confirmatory; c.stages.len()];
     for &i in &c.order {
@@ -112,6 +124,8 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
                 Some(d) => d.into(),
                 None => Status::Exploratory,
             }
+        } else if s.kind == StageKind::Audit && amended_audits.contains(s.decl.as_str()) {
+            Status::Amended
         } else {
             Status::Confirmatory
         };
@@ -125,7 +139,11 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
                 continue;
             }
             let dep = crate::validator::normalize(dep);
-            if produced.contains(&dep) || frozen_files.contains(&dep) {
+            if produced.contains(&dep) {
+                continue;
+            }
+            if let Some(&st) = frozen_files.get(&dep) {
+                eff = eff.max(st);
                 continue;
             }
             eff = eff.max(
@@ -218,9 +236,18 @@ pub fn file_sha256(root: &Path, rel: &str) -> Option<String> {
         .map(|b| crate::canonical::sha256_hex(&b))
 }
 
-/// R2 at validation: a frozen declaration and its files are never edited. Records the ledger
-/// and the frozen files as consulted, so a cached plan is re-checked when either changes.
-pub fn check_frozen(root: &Path, c: &mut Campaign, ledger: &Ledger) -> Vec<Diagnostic> {
+/// R2 at validation: a frozen declaration and its files are never edited, and neither are the
+/// declarations a preregistration's freeze committed — the confirmatory runs that name it (none
+/// may be added) and the audits its rules read — unless a frozen amendment committed the new
+/// form. `pending` is an amendment being frozen now: what it commits counts as committed.
+/// Records the ledger and the frozen files as consulted, so a cached plan is re-checked when
+/// either changes.
+pub fn check_frozen(
+    root: &Path,
+    c: &mut Campaign,
+    ledger: &Ledger,
+    pending: Option<&str>,
+) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     let ledger_state = match std::fs::read(root.join(crate::ledger::LEDGER_FILE)) {
         Ok(b) => FileState::Content(blake3::hash(&b).to_hex().to_string()),
@@ -235,12 +262,12 @@ pub fn check_frozen(root: &Path, c: &mut Campaign, ledger: &Ledger) -> Vec<Diagn
         );
         return diags;
     }
+    let pending = pending.and_then(|id| pending_amendment(root, c, ledger, id));
     let sections = [
         ("preregistration", &c.decisions.preregs),
         ("amendment", &c.decisions.amendments),
         ("invalidation", &c.decisions.invalidations),
     ];
-    let mut consulted = Vec::new();
     for (what, decls) in sections {
         for (id, d) in decls {
             let Some(entry) = ledger.frozen(id) else {
@@ -261,37 +288,210 @@ pub fn check_frozen(root: &Path, c: &mut Campaign, ledger: &Ledger) -> Vec<Diagn
                     .with_hint("a frozen document is never edited: restore it, and declare the change as an amendment"),
                 );
             }
+        }
+    }
+    let governed = crate::frozen::governed(c, ledger, pending.as_ref());
+    let mut consulted = Vec::new();
+    // Frozen files: each path against the last form committed of it (an amendment's new
+    // version replaces the preregistration's).
+    let mut checked: BTreeSet<String> = BTreeSet::new();
+    let mut check_file = |diags: &mut Vec<Diagnostic>,
+                          path: &str,
+                          sha: &str,
+                          said: String,
+                          d: &crate::campaign::Decision,
+                          carrier: Option<&str>| {
+        if !checked.insert(path.to_owned()) {
+            return;
+        }
+        let now = file_sha256(root, path);
+        let state = match std::fs::read(root.join(path)) {
+            Ok(b) => FileState::Content(blake3::hash(&b).to_hex().to_string()),
+            Err(_) => FileState::Missing,
+        };
+        consulted.push((path.to_owned(), state));
+        if now.as_deref() != Some(sha) {
+            let how = if now.is_none() {
+                "is missing"
+            } else {
+                "changed since"
+            };
+            diags.push(
+                Diagnostic::at(format!("{said}; `{path}` {how} (R2)"), d.file, d.loc)
+                    .with_note(format!("frozen sha256 {sha}"))
+                    .with_hint(carrier_hint(carrier, "a frozen document is never edited: restore it (e.g. `git checkout`), or list the new version under `files:` of an amendment and freeze that")),
+            );
+        }
+    };
+    for (pid, g) in &governed {
+        let d = &c.decisions.preregs[pid];
+        for (path, (sha, by)) in &g.files {
+            let carrier = unfrozen_carrier(c, ledger, pid, |a| a.files.contains(path));
+            check_file(&mut diags, path, sha, by.describe(pid), d, carrier);
+        }
+    }
+    for (what, decls) in sections {
+        for (id, d) in decls {
+            let Some(entry) = ledger.frozen(id) else {
+                continue;
+            };
             for (path, sha) in entry.files() {
-                let now = file_sha256(root, &path);
-                let state = match std::fs::read(root.join(&path)) {
-                    Ok(b) => FileState::Content(blake3::hash(&b).to_hex().to_string()),
-                    Err(_) => FileState::Missing,
-                };
-                consulted.push((path.clone(), state));
-                if now.as_deref() != Some(sha.as_str()) {
-                    let how = if now.is_none() {
-                        "is missing"
-                    } else {
-                        "changed since"
-                    };
-                    diags.push(
-                        Diagnostic::at(
-                            format!(
-                                "{what} `{id}` was frozen at {} (ledger entry {}); `{path}` {how} (R2)",
-                                entry.at, entry.seq
-                            ),
-                            d.file,
-                            d.loc,
-                        )
-                        .with_note(format!("frozen sha256 {sha}"))
-                        .with_hint("a frozen document is never edited: restore it (e.g. `git checkout`), and declare the change as an amendment"),
-                    );
-                }
+                let said = format!(
+                    "{what} `{id}` was frozen at {} (ledger entry {})",
+                    entry.at, entry.seq
+                );
+                check_file(&mut diags, &path, &sha, said, d, None);
             }
         }
     }
     c.consulted.extend(consulted);
+    diags.extend(check_committed(c, ledger, &governed));
     diags
+}
+
+/// R2 over the declarations freezes committed: a confirmatory run that names a frozen
+/// preregistration must have the form the ledger holds (none may be added), and so must every
+/// audit its rules read. Pure: the release verifier calls it on the archived campaign.
+pub fn check_committed(
+    c: &Campaign,
+    ledger: &Ledger,
+    governed: &BTreeMap<String, crate::frozen::Governed<'_>>,
+) -> Vec<Diagnostic> {
+    let mut diags = Vec::new();
+    for (pid, g) in governed {
+        if g.legacy {
+            continue;
+        }
+        let mut reported: BTreeSet<&str> = BTreeSet::new();
+        for (i, s) in c.stages.iter().enumerate() {
+            if s.kind != StageKind::Run
+                || s.status != Some(DeclaredStatus::Confirmatory)
+                || s.prereg.as_deref() != Some(pid.as_str())
+                || reported.contains(s.decl.as_str())
+            {
+                continue;
+            }
+            let now = c.decisions.runs.get(&s.decl);
+            let carrier = unfrozen_carrier(c, ledger, pid, |a| a.selects.contains(&i));
+            let problem = match g.runs.get(&s.decl) {
+                None => Some(format!(
+                    "confirmatory run `{}` was declared after `{pid}` was frozen at {} (ledger entry {}) (R2)",
+                    s.decl, g.freeze.at, g.freeze.seq
+                )),
+                Some((form, by)) if Some(form) != now => Some(format!(
+                    "confirmatory run `{}` changed since {}{} (R2)",
+                    s.decl,
+                    by.describe(pid),
+                    now.map(|n| changed_fields(Some(form), n))
+                        .unwrap_or_default()
+                )),
+                Some((_, by)) if !g.stages.contains(&s.id) => Some(format!(
+                    "confirmatory run `{}` was added after {} (R2)",
+                    s.id,
+                    by.describe(pid)
+                )),
+                _ => None,
+            };
+            if let Some(message) = problem {
+                reported.insert(&s.decl);
+                diags.push(
+                    Diagnostic::at(message, s.file, s.loc).with_hint(carrier_hint(
+                        carrier,
+                        &format!("a confirmatory run is frozen with its preregistration: restore it, declare an amendment of `{pid}` that affects it and freeze that (its freeze commits the new declaration), or declare the run `status: exploratory`"),
+                    )),
+                );
+            }
+        }
+        for (name, (form, by)) in &g.audits {
+            let Some(stage) = c
+                .stages
+                .iter()
+                .find(|s| s.kind == StageKind::Audit && &s.decl == name)
+            else {
+                diags.push(
+                    Diagnostic::at(
+                        format!(
+                            "audit `{name}`, which the rules of `{pid}` read, is no longer declared: {} (R2)",
+                            by.describe(pid)
+                        ),
+                        c.decisions.preregs[pid].file,
+                        c.decisions.preregs[pid].loc,
+                    )
+                    .with_hint("restore its declaration"),
+                );
+                continue;
+            };
+            let now = c.decisions.audits.get(name);
+            if now != Some(form) {
+                let carrier = unfrozen_carrier(c, ledger, pid, |_| true);
+                diags.push(
+                    Diagnostic::at(
+                        format!(
+                            "audit `{name}`, which the rules of `{pid}` read, changed since {}{} (R2)",
+                            by.describe(pid),
+                            now.map(|n| changed_fields(Some(form), n)).unwrap_or_default()
+                        ),
+                        stage.file,
+                        stage.loc,
+                    )
+                    .with_hint(carrier_hint(carrier, &format!("an analysis its predictions read is frozen with the preregistration: restore it, or declare an amendment of `{pid}` and freeze that (its freeze commits the new declaration)"))),
+                );
+            }
+        }
+    }
+    diags
+}
+
+/// `hint` — or, when an unfrozen amendment already carries the change, how to freeze it.
+fn carrier_hint(carrier: Option<&str>, hint: &str) -> String {
+    match carrier {
+        Some(a) => format!(
+            "amendment `{a}` carries the change but is not frozen: `dossier freeze {a}` commits it"
+        ),
+        None => hint.to_owned(),
+    }
+}
+
+/// An amendment of `prereg` that is declared but not frozen and that `carries` the change.
+fn unfrozen_carrier<'c>(
+    c: &'c Campaign,
+    ledger: &Ledger,
+    prereg: &str,
+    carries: impl Fn(&crate::campaign::Decision) -> bool,
+) -> Option<&'c str> {
+    c.decisions
+        .amendments
+        .iter()
+        .find(|(id, a)| {
+            a.prereg.as_deref() == Some(prereg) && ledger.frozen(id).is_none() && carries(a)
+        })
+        .map(|(id, _)| id.as_str())
+}
+
+/// The amendment `id` as its freeze would commit it now (`None` when it is not an unfrozen
+/// amendment).
+fn pending_amendment(
+    root: &Path,
+    c: &Campaign,
+    ledger: &Ledger,
+    id: &str,
+) -> Option<crate::frozen::Pending> {
+    let d = c.decisions.amendments.get(id)?;
+    if ledger.frozen(id).is_some() {
+        return None;
+    }
+    let files = d
+        .files
+        .iter()
+        .filter_map(|f| file_sha256(root, f).map(|sha| (f.clone(), sha)))
+        .collect();
+    Some(crate::frozen::Pending {
+        id: id.to_owned(),
+        prereg: d.prereg.clone()?,
+        commits: crate::frozen::commits(c, Kind::Amend, id, d),
+        files,
+        plan: d.declaration.get("plan").cloned(),
+    })
 }
 
 /// `: field `a`, `b`` naming the top-level fields that differ.
@@ -444,7 +644,19 @@ pub fn audit_records(
         find("ledger", crate::ledger::LEDGER_FILE, e.to_string());
     }
     let frozen_at = |id: &str| ledger.frozen(id).and_then(|e| e.at_time());
-    let mut executed: BTreeMap<&str, usize> = BTreeMap::new();
+    let amendment_selects: Vec<(&String, BTreeSet<usize>)> = c
+        .decisions
+        .amendments
+        .iter()
+        .map(|(id, a)| {
+            (
+                id,
+                crate::frozen::selected(c, ledger, id, a)
+                    .into_iter()
+                    .collect(),
+            )
+        })
+        .collect();
     for s in &c.stages {
         if s.kind != StageKind::Run {
             continue;
@@ -453,9 +665,6 @@ pub fn audit_records(
         let mut firsts: BTreeMap<&str, &Execution> = BTreeMap::new();
         for x in &runs {
             firsts.entry(x.key.as_str()).or_insert(x);
-        }
-        if runs.iter().any(|x| x.outcome == Some(Outcome::Succeeded)) {
-            *executed.entry(&s.decl).or_default() += 1;
         }
         for x in firsts.values() {
             let start = time(&x.start);
@@ -487,8 +696,8 @@ pub fn audit_records(
         // R3: an amendment is frozen before the first execution of any run it affects.
         let index = c.stages.iter().position(|t| t.id == s.id);
         if let (Some(i), Some(first)) = (index, runs.first()) {
-            for (aid, a) in &c.decisions.amendments {
-                if !a.selects.contains(&i) {
+            for (aid, selects) in &amendment_selects {
+                if !selects.contains(&i) {
                     continue;
                 }
                 match frozen_at(aid) {
@@ -598,42 +807,127 @@ pub fn audit_records(
             );
         }
     }
-    // R7: declared sample sizes against runs executed.
+    findings.extend(plan_findings(c, ledger, records));
+    findings
+}
+
+/// R7's second half: each preregistration's plan in force (its frozen amendments' entries
+/// replacing its own) against what succeeded. `{RUN: {KEYs: n}}` wants `n` distinct values of
+/// the matrix key `KEY` to have succeeded for every combination of the run's other keys; a
+/// plain number wants that many expansions. Entries that name no run are not counted here.
+pub fn plan_findings(
+    c: &Campaign,
+    ledger: &Ledger,
+    records: &dyn Fn(&str) -> Vec<Line>,
+) -> Vec<Finding> {
+    use crate::validator::{PlanCount, plan_count, plan_key};
+    let governed = crate::frozen::governed(c, ledger, None);
+    let mut findings = Vec::new();
     for (pid, p) in &c.decisions.preregs {
-        let Some(serde_json::Value::Object(plan)) = p.declaration.get("plan") else {
-            continue;
+        // Entry name → (count, who set it).
+        let plan: BTreeMap<String, (serde_json::Value, Option<String>)> = match governed.get(pid) {
+            Some(g) => g
+                .plan
+                .iter()
+                .map(|(k, (v, by))| (k.clone(), (v.clone(), by.amendment.clone())))
+                .collect(),
+            None => match p.declaration.get("plan") {
+                Some(serde_json::Value::Object(m)) => m
+                    .iter()
+                    .map(|(k, v)| (k.clone(), (v.clone(), None)))
+                    .collect(),
+                _ => BTreeMap::new(),
+            },
         };
-        for (decl, want) in plan {
-            let Some(want) = declared_count(want) else {
+        for (decl, (want, by)) in &plan {
+            let Some(count) = plan_count(want) else {
                 continue;
             };
-            if !c.stages.iter().any(|s| &s.decl == decl) {
+            let stages: Vec<&crate::campaign::Stage> = c
+                .stages
+                .iter()
+                .filter(|s| s.kind == StageKind::Run && &s.decl == decl)
+                .collect();
+            if stages.is_empty() {
                 continue;
             }
-            let got = executed.get(decl.as_str()).copied().unwrap_or(0);
-            if got != want {
-                find(
-                    "R7",
-                    decl,
-                    format!("`{pid}` plans {want} executions of `{decl}`; {got} succeeded"),
-                );
+            let succeeded = |id: &str| {
+                executions_of(records(id))
+                    .iter()
+                    .any(|x| x.outcome == Some(Outcome::Succeeded))
+            };
+            let whose = match by {
+                Some(a) => format!("`{pid}` (as amendment `{a}` changed it)"),
+                None => format!("`{pid}`"),
+            };
+            match count {
+                PlanCount::Expansions(n) => {
+                    let got = stages.iter().filter(|s| succeeded(&s.id)).count() as u64;
+                    if got != n {
+                        findings.push(Finding {
+                            rule: "R7",
+                            subject: decl.clone(),
+                            message: format!(
+                                "{whose} plans {n} executions of `{decl}`; {got} succeeded"
+                            ),
+                        });
+                    }
+                }
+                PlanCount::Values(counted, n) => {
+                    let vars: BTreeSet<&str> = stages
+                        .iter()
+                        .flat_map(|s| s.vars.keys().map(String::as_str))
+                        .collect();
+                    let Some(key) = plan_key(counted, &vars) else {
+                        continue;
+                    };
+                    // Other keys' values → the values of `key` that succeeded.
+                    let mut groups: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+                    for s in &stages {
+                        let rest: Vec<String> = s
+                            .vars
+                            .iter()
+                            .filter(|(k, _)| k.as_str() != key)
+                            .map(|(k, v)| format!("{k}={v}"))
+                            .collect();
+                        let got = groups.entry(rest.join(",")).or_default();
+                        if succeeded(&s.id)
+                            && let Some(v) = s.vars.get(key)
+                        {
+                            got.insert(v.to_string());
+                        }
+                    }
+                    for (rest, got) in &groups {
+                        if got.len() as u64 == n {
+                            continue;
+                        }
+                        let of = if rest.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" for `{decl}@{rest}`")
+                        };
+                        let which = if got.is_empty() {
+                            String::new()
+                        } else {
+                            format!(
+                                " ({key} {})",
+                                got.iter().cloned().collect::<Vec<_>>().join(", ")
+                            )
+                        };
+                        findings.push(Finding {
+                            rule: "R7",
+                            subject: decl.clone(),
+                            message: format!(
+                                "{whose} plans {n} {counted} of `{decl}`; {} succeeded{of}{which}",
+                                got.len()
+                            ),
+                        });
+                    }
+                }
             }
         }
     }
     findings
-}
-
-/// A planned sample size: a number, or a one-key mapping such as `{seeds: 19}`.
-fn declared_count(v: &serde_json::Value) -> Option<usize> {
-    match v {
-        serde_json::Value::Number(n) => n.as_u64().map(|n| n as usize),
-        serde_json::Value::Object(m) if m.len() == 1 => m
-            .values()
-            .next()
-            .and_then(|n| n.as_u64())
-            .map(|n| n as usize),
-        _ => None,
-    }
 }
 
 #[cfg(test)]
@@ -832,8 +1126,13 @@ runs:
         // A history forged past the refusal is still caught.
         let mut ledger = Ledger::load(root).unwrap();
         let (_, d) = c.decisions.freezable("fix").unwrap();
-        let digest =
-            crate::ledger::decision_digest(Kind::Amend, "fix", &d.declaration, &BTreeMap::new());
+        let digest = crate::ledger::decision_digest(
+            Kind::Amend,
+            "fix",
+            &d.declaration,
+            &BTreeMap::new(),
+            None,
+        );
         ledger
             .append(
                 root,
@@ -949,7 +1248,7 @@ runs:
         assert_eq!(rules_of(&findings), vec![("R7", "train")]);
         assert_eq!(
             findings[0].message,
-            "`plan` plans 2 executions of `train`; 1 succeeded"
+            "`plan` plans 2 seeds of `train`; 1 succeeded (seed 1)"
         );
     }
 

@@ -546,37 +546,49 @@ fn dir_digest(sums: &BTreeMap<String, Sums>, dir: &str) -> Option<(String, u64)>
     Some((crate::hashing::hex(&Sha256::digest(&listing)), size))
 }
 
-/// Every frozen document's digest against the files.
+/// Every frozen document's digest against the files. A path that an amendment committed again
+/// (a new version under its `files:`) is checked against the last version committed of it for
+/// that preregistration.
 pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
     let mut out = Vec::new();
+    // (preregistration or decision, path) → the last entry committing it and its sha256.
+    let mut last: BTreeMap<(String, String), (&crate::ledger::Entry, String)> = BTreeMap::new();
     for e in &ledger.entries {
-        if !matches!(
-            e.kind,
-            LedgerKind::Freeze | LedgerKind::Amend | LedgerKind::Invalidate
-        ) {
-            continue;
-        }
+        let family = match e.kind {
+            LedgerKind::Freeze | LedgerKind::Invalidate => e.id.clone(),
+            LedgerKind::Amend => e
+                .body
+                .get("declaration")
+                .and_then(|d| d.get("amends"))
+                .and_then(|a| a.as_str())
+                .unwrap_or(&e.id)
+                .to_owned(),
+            _ => continue,
+        };
         for (path, sha) in e.files() {
-            let subject = format!("data/{path}");
-            match sums.get(&crate::validator::normalize(&path)) {
-                None => out.push(finding(
-                    "frozen-missing",
-                    &subject,
-                    format!(
-                        "frozen by `{}` (ledger entry {}) but not archived",
-                        e.id, e.seq
-                    ),
-                )),
-                Some(s) if s.sha256 != sha => out.push(finding(
-                    "frozen-edited",
-                    &subject,
-                    format!(
-                        "`{path}` differs from what `{}` froze (ledger entry {}, sha256 {sha})",
-                        e.id, e.seq
-                    ),
-                )),
-                Some(_) => {}
-            }
+            last.insert((family.clone(), path), (e, sha));
+        }
+    }
+    for ((_, path), (e, sha)) in last {
+        let subject = format!("data/{path}");
+        match sums.get(&crate::validator::normalize(&path)) {
+            None => out.push(finding(
+                "frozen-missing",
+                &subject,
+                format!(
+                    "frozen by `{}` (ledger entry {}) but not archived",
+                    e.id, e.seq
+                ),
+            )),
+            Some(s) if s.sha256 != sha => out.push(finding(
+                "frozen-edited",
+                &subject,
+                format!(
+                    "`{path}` differs from what `{}` froze (ledger entry {}, sha256 {sha})",
+                    e.id, e.seq
+                ),
+            )),
+            Some(_) => {}
         }
     }
     out
@@ -845,6 +857,10 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
                 ));
             }
         }
+    }
+    let governed = crate::frozen::governed(c, ledger, None);
+    for diag in crate::rules::check_committed(c, ledger, &governed) {
+        out.push(finding("frozen-edited", "declaration", diag.message));
     }
     for diag in crate::rules::check_blind(c) {
         out.push(finding("rule-R6", "blind run", diag.message));

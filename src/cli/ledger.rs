@@ -5,7 +5,7 @@ use std::path::Path;
 
 use clap::Subcommand;
 
-use super::{Printer, project_root, with_project};
+use super::{Printer, project_root, with_project, with_project_pending};
 use crate::decide::{Context, Done, Refusal};
 use crate::exit_code;
 use crate::ledger::Ledger;
@@ -33,7 +33,7 @@ pub enum Write {
 
 /// `freeze`, `record`, `seal`, `unseal`: one entry, under the project lock.
 pub fn write(printer: &Printer, root: Option<&Path>, what: Write, id: &str) -> i32 {
-    with_project(printer, root, true, |project, c| {
+    let body = |project: &crate::loader::Project, c: &crate::campaign::Campaign| {
         let _lock = match crate::executor::RunLock::acquire(&project.root, false, &mut |m| {
             eprintln!("{m}")
         }) {
@@ -78,7 +78,12 @@ pub fn write(printer: &Printer, root: Option<&Path>, what: Write, id: &str) -> i
                 exit_code::USAGE
             }
         }
-    })
+    };
+    match what {
+        // An amendment being frozen carries new forms: they count while it is checked.
+        Write::Freeze { .. } => with_project_pending(printer, root, id, body),
+        _ => with_project(printer, root, true, body),
+    }
 }
 
 /// `dossier ledger list|verify|head [--json]`: reads only the ledger (no manifests needed).

@@ -6,6 +6,68 @@ use super::*;
 use crate::manifest::{ArtifactDecl, SealDecl};
 
 impl Validator<'_> {
+    /// A `plan:` names runs: `{RUN: {KEYs: n}}` needs the matrix key `KEY` (or `KEYs`), `{RUN:
+    /// n}` counts expansions. An entry that names no run (e.g. `trials: 20`, counted outside
+    /// dossier) is taken as it is.
+    pub(super) fn check_plan(
+        &mut self,
+        plan: &Sp<serde_json::Value>,
+        file: FileId,
+        what: &str,
+        stages: &[Stage],
+    ) {
+        let serde_json::Value::Object(entries) = &plan.value else {
+            self.push(
+                Diagnostic::at(format!("`plan` of {what} is not a mapping"), file, plan.loc)
+                    .with_hint("write e.g. `plan: {retrain: {seeds: 19}, trials: 20}`"),
+            );
+            return;
+        };
+        for (name, want) in entries {
+            let loc = locate(self.sources, file, plan.loc, name);
+            let runs: Vec<&Stage> = stages
+                .iter()
+                .filter(|s| s.kind == StageKind::Run && &s.decl == name)
+                .collect();
+            match plan_count(want) {
+                None => self.push(
+                    Diagnostic::at(
+                        format!(
+                            "`plan` entry `{name}` of {what} is not a count: expected a non-negative integer or a one-key mapping such as `{{seeds: 19}}`"
+                        ),
+                        file,
+                        loc,
+                    ),
+                ),
+                Some(PlanCount::Values(key, _)) if !runs.is_empty() => {
+                    let vars: BTreeSet<&str> = runs
+                        .iter()
+                        .flat_map(|s| s.vars.keys().map(String::as_str))
+                        .collect();
+                    if plan_key(key, &vars).is_none() {
+                        let listed = if vars.is_empty() {
+                            "it has no matrix".to_owned()
+                        } else {
+                            format!("its matrix keys are {}", crate::diagnostic::name_list(vars.iter().copied(), 10))
+                        };
+                        self.push(
+                            Diagnostic::at(
+                                format!(
+                                    "`plan` entry `{name}` of {what} counts `{key}`, but run `{name}` has no matrix key `{key}` or `{}` ({listed})",
+                                    key.strip_suffix('s').unwrap_or(key)
+                                ),
+                                file,
+                                loc,
+                            )
+                            .with_hint("a plan entry `{RUN: {KEYs: n}}` counts the distinct values of the run's matrix key `KEY`; a plain number counts its expansions"),
+                        );
+                    }
+                }
+                Some(_) => {}
+            }
+        }
+    }
+
     pub(super) fn check_preregs(&mut self, preregs: &[Entry<'_, PreregDecl>]) {
         let env_for_rules = minijinja::Environment::new();
         for e in preregs {
@@ -112,6 +174,12 @@ impl Validator<'_> {
             if let Some(t) = &d.text {
                 self.check_existing_file(&t.value, e.file, t.loc, &format!("`text` of {what}"));
             }
+            for f in &d.files {
+                self.check_existing_file(&f.value, e.file, f.loc, &format!("a file of {what}"));
+            }
+            if let Some(plan) = &d.plan {
+                self.check_plan(plan, e.file, &what, stages);
+            }
             for sel in &d.affects {
                 for i in self.select(&run_index, sel, e.file, &what) {
                     let s = &stages[run_stage[i]];
@@ -192,12 +260,15 @@ impl Validator<'_> {
 
 /// The decisions of the campaign, resolved (selectors that match nothing were reported by
 /// [`Validator::check_amendments`] and select nothing here).
+#[allow(clippy::too_many_arguments)] // one slice per section of the manifest
 pub(super) fn decisions(
     preregs: &[Entry<'_, PreregDecl>],
     amendments: &[Entry<'_, AmendmentDecl>],
     invalidations: &[Entry<'_, InvalidationDecl>],
     artifacts: &[Entry<'_, ArtifactDecl>],
     sealed: &[Entry<'_, SealDecl>],
+    runs: &[Entry<'_, RunDecl>],
+    audits: &[Entry<'_, AuditDecl>],
     stages: &[Stage],
 ) -> crate::campaign::Decisions {
     use crate::campaign::Decision;
@@ -230,20 +301,64 @@ pub(super) fn decisions(
             selects: Vec::new(),
             status: None,
             blind_to: None,
+            rule_audits: BTreeSet::new(),
         }
     }
+    // The audit declaration each name a rule can use (an expanded id, or a declaration's
+    // name) stands for.
+    let audit_decl: BTreeMap<&str, &str> = stages
+        .iter()
+        .filter(|s| s.kind == StageKind::Audit)
+        .flat_map(|s| {
+            [
+                (s.id.as_str(), s.decl.as_str()),
+                (s.decl.as_str(), s.decl.as_str()),
+            ]
+        })
+        .collect();
+    let rule_audits = |rules: &mut dyn Iterator<Item = &str>| -> BTreeSet<String> {
+        rules
+            .flat_map(audit_refs)
+            .filter_map(|name| audit_decl.get(name).map(|d| (*d).to_owned()))
+            .collect()
+    };
     let mut out = crate::campaign::Decisions::default();
+    for e in runs {
+        out.runs.insert(
+            e.id.value.clone(),
+            serde_json::to_value(&e.decl.value).unwrap_or(serde_json::Value::Null),
+        );
+    }
+    for e in audits {
+        out.audits
+            .insert(e.id.value.clone(), e.decl.value.to_json());
+    }
     for e in preregs {
         let d = &e.decl.value;
         let mut files = vec![d.text.value.clone()];
         files.extend(d.files.iter().map(|f| f.value.clone()));
-        out.preregs.insert(e.id.value.clone(), base(e, files));
+        let mut decision = base(e, files);
+        decision.rule_audits = rule_audits(
+            &mut d
+                .predictions
+                .iter()
+                .filter_map(|(_, p)| p.value.rule.as_ref().map(|r| r.value.as_str())),
+        );
+        out.preregs.insert(e.id.value.clone(), decision);
     }
     for e in amendments {
         let d = &e.decl.value;
-        let mut decision = base(e, d.text.iter().map(|t| t.value.clone()).collect());
+        let mut files: Vec<String> = d.text.iter().map(|t| t.value.clone()).collect();
+        files.extend(d.files.iter().map(|f| f.value.clone()));
+        let mut decision = base(e, files);
         decision.prereg = Some(d.amends.value.clone());
         decision.selects = select(&d.affects);
+        decision.rule_audits = rule_audits(
+            &mut d
+                .predictions
+                .iter()
+                .filter_map(|(_, p)| p.value.rule.as_ref().map(|r| r.value.as_str())),
+        );
         out.amendments.insert(e.id.value.clone(), decision);
     }
     for e in invalidations {
@@ -266,4 +381,31 @@ pub(super) fn decisions(
         );
     }
     out
+}
+
+/// A planned count: the expansions of a run, or the distinct values of one of its matrix keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanCount<'a> {
+    Expansions(u64),
+    Values(&'a str, u64),
+}
+
+/// A plan entry's count: a number, or a one-key mapping such as `{seeds: 19}`.
+pub fn plan_count(v: &serde_json::Value) -> Option<PlanCount<'_>> {
+    match v {
+        serde_json::Value::Number(n) => n.as_u64().map(PlanCount::Expansions),
+        serde_json::Value::Object(m) if m.len() == 1 => {
+            let (k, n) = m.iter().next()?;
+            n.as_u64().map(|n| PlanCount::Values(k.as_str(), n))
+        }
+        _ => None,
+    }
+}
+
+/// The matrix key a plan's `KEYs` counts: `KEYs` itself when the run has it, else `KEY`.
+pub fn plan_key<'k>(counted: &'k str, vars: &BTreeSet<&str>) -> Option<&'k str> {
+    if vars.contains(counted) {
+        return Some(counted);
+    }
+    counted.strip_suffix('s').filter(|k| vars.contains(k))
 }

@@ -29,6 +29,7 @@ use crate::template::{self, RunOutputs, Scope, Shared, Templates};
 
 mod audits;
 mod decisions;
+pub use decisions::{PlanCount, plan_count, plan_key};
 mod runs;
 mod tables;
 
@@ -224,6 +225,16 @@ impl<'a> Validator<'a> {
         self.expand_tables(&tables, &templates, &mut stages);
         internal_stages(&mut stages);
 
+        for e in &preregs {
+            if let Some(plan) = &e.decl.value.plan {
+                self.check_plan(
+                    plan,
+                    e.file,
+                    &format!("preregistration `{}`", e.id.value),
+                    &stages,
+                );
+            }
+        }
         self.check_prediction_rules(&preregs, &stages);
 
         self.check_amendments(&amendments, &invalidations, &prereg_ids, &stages);
@@ -235,6 +246,8 @@ impl<'a> Validator<'a> {
             &invalidations,
             &artifacts,
             &sealed,
+            &runs,
+            &audits,
             &stages,
         );
         campaign.stages = stages;

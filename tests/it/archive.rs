@@ -516,6 +516,30 @@ fn tampering_is_named_with_its_own_code_and_file() {
     });
     rebag(&mut f);
     check(&f, "placeholder", "data/tables/main.tex");
+
+    // A frozen confirmatory run's declaration edited in the archived manifest (the bag redone):
+    // the freeze committed it.
+    let mut f = files.clone();
+    edit(&mut f, "data/manifests/main.yaml", |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        *b = text.replace("seed: [1, 2]", "seed: [2, 1]").into_bytes();
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        findings(&json)
+            .iter()
+            .any(|(code, _)| code == "frozen-edited"),
+        "{:?}",
+        findings(&json)
+    );
+    assert!(
+        out.stderr
+            .contains("confirmatory run `train` changed since preregistration `plan` was frozen"),
+        "{}",
+        out.stderr
+    );
 }
 
 #[test]

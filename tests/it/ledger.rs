@@ -447,6 +447,7 @@ fn a_clock_that_goes_backwards_is_refused() {
         "other",
         &decl,
         &Default::default(),
+        None,
     );
     ledger
         .append(

@@ -3,7 +3,7 @@
 
 use crate::harness::Project;
 
-const MANIFEST: &str = "splits:\n  ids:\n    file: ids.txt\npreregistrations:\n  p:\n    title: T\n    text: prereg.md\nruns:\n  a:\n    cmd: wc -l < {{ split(\"ids\") }} > {{ outs.n }}\n    outs: {n: out/n.txt}\n    status: confirmatory\n    prereg: p\n";
+const MANIFEST: &str = "splits:\n  ids:\n    file: ids.txt\npreregistrations:\n  p:\n    title: T\n    text: prereg.md\nruns:\n  a:\n    cmd: wc -l < {{ split(\"ids\") }} > {{ outs.n }}\n    outs: {n: out/n.txt}\n    status: confirmatory\n    prereg: p\n  e:\n    cmd: echo e > {{ outs.e }}\n    outs: {e: out/e.txt}\n    status: exploratory\n";
 
 fn project() -> Project {
     let p = Project::with_manifest(MANIFEST)
@@ -27,10 +27,24 @@ fn an_edited_manifest_is_validated_again() {
     assert_eq!(status(&p).stdout, "");
     std::fs::write(
         p.join("manifests/main.yaml"),
+        MANIFEST.replace("echo e", "echo  e"),
+    )
+    .unwrap();
+    assert_eq!(status(&p).stdout, "stale e\n  - command changed\n");
+    // The frozen confirmatory run's command is part of its preregistration's freeze.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
         MANIFEST.replace("wc -l", "wc  -l"),
     )
     .unwrap();
-    assert_eq!(status(&p).stdout, "stale a\n  - command changed\n");
+    let out = status(&p);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("confirmatory run `a` changed since"),
+        "{}",
+        out.stderr
+    );
+    std::fs::write(p.join("manifests/main.yaml"), MANIFEST).unwrap();
     // A new manifest file matching the include glob counts too.
     std::fs::write(
         p.join("manifests/more.yaml"),
