@@ -180,6 +180,9 @@ pub struct Ledger {
     pub unreadable: Option<LedgerError>,
     /// The file does not end with a newline (an append was cut short).
     pub torn: bool,
+    /// The first entry (1-based) whose line is not its entry's canonical bytes: its hash by
+    /// `sha256sum` would not be the hash the chain uses.
+    pub noncanonical: Option<u64>,
 }
 
 impl Ledger {
@@ -197,9 +200,16 @@ impl Ledger {
             torn: !text.is_empty() && !text.ends_with('\n'),
             ..Ledger::default()
         };
-        for (n, line) in text.lines().enumerate() {
+        let body = text.strip_suffix('\n').unwrap_or(text);
+        let lines = body.split('\n').filter(|_| !text.is_empty());
+        for (n, line) in lines.enumerate() {
             match serde_json::from_str::<Entry>(line) {
-                Ok(e) => ledger.entries.push(e),
+                Ok(e) => {
+                    if ledger.noncanonical.is_none() && canonical::bytes(&e) != line.as_bytes() {
+                        ledger.noncanonical = Some(n as u64 + 1);
+                    }
+                    ledger.entries.push(e)
+                }
                 Err(e) => {
                     ledger.unreadable = Some(LedgerError::Bad {
                         entry: n as u64 + 1,
@@ -231,6 +241,11 @@ impl Ledger {
         for (i, e) in self.entries.iter().enumerate() {
             let k = i as u64 + 1;
             let bad = |why: String| Err(LedgerError::Bad { entry: k, why });
+            if self.noncanonical == Some(k) {
+                return bad(
+                    "its line is not the entry's canonical bytes (RFC 8785: no spaces, sorted keys, shortest numbers), so `sha256sum` of the line is not the hash the chain uses".to_owned(),
+                );
+            }
             if e.seq != k {
                 return bad(format!(
                     "`seq` is {} where {k} was expected (an entry was deleted, inserted or moved)",

@@ -12,6 +12,13 @@ use crate::manifest::SplitDecl;
 use crate::rng::PortableRng;
 use crate::source::{FileId, Loc, Sp};
 
+/// The most ids a split may hold (ten million): a split is materialized, and a hostile
+/// manifest (`range: [0, 18446744073709551615]`) must end in an error, not in an allocation.
+pub const MAX_IDS: u64 = 10_000_000;
+
+/// The most ids all the splits of a project may hold together (fifty million).
+pub const MAX_TOTAL_IDS: u64 = 50_000_000;
+
 /// An evaluated split.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Split {
@@ -89,6 +96,7 @@ pub fn evaluate(
         stack: Vec::new(),
         read,
         diags: Vec::new(),
+        total: 0,
     };
     for i in 0..inputs.len() {
         ev.eval(i);
@@ -121,6 +129,8 @@ struct Evaluator<'a, 'r> {
     stack: Vec<usize>,
     read: &'r Reader<'r>,
     diags: Vec<Diagnostic>,
+    /// Ids held by the splits evaluated so far.
+    total: u64,
 }
 
 const OPERATIONS: [&str; 7] = [
@@ -163,8 +173,26 @@ impl<'a> Evaluator<'a, '_> {
         }
         self.state[i] = State::InProgress;
         self.stack.push(i);
-        let result = self.compute(i);
+        let mut result = self.compute(i);
         self.stack.pop();
+        if let Some(s) = &result {
+            self.total += s.ids.len() as u64;
+            if self.total > MAX_TOTAL_IDS {
+                let input = &self.inputs[i];
+                self.diags.push(
+                    Diagnostic::at(
+                        format!(
+                            "the splits up to `{}` hold {} ids, more than the {MAX_TOTAL_IDS} a project's splits may hold together",
+                            input.name.value, self.total
+                        ),
+                        input.file,
+                        input.name.loc,
+                    ),
+                );
+                self.state[i] = State::Failed;
+                result = None;
+            }
+        }
         if matches!(self.state[i], State::InProgress) {
             self.state[i] = match &result {
                 Some(s) => State::Done(s.clone()),
@@ -268,6 +296,16 @@ impl<'a> Evaluator<'a, '_> {
                     format!("`range` of split `{name}` is empty or reversed: {a} > {b}"),
                 );
             }
+            if b - a > MAX_IDS || self.total + (b - a) > MAX_TOTAL_IDS {
+                return self.error(
+                    i,
+                    range.loc,
+                    format!(
+                        "`range` of split `{name}` holds {} ids, more than a split may hold ({MAX_IDS}, and {MAX_TOTAL_IDS} for all of a project's splits together)",
+                        b - a
+                    ),
+                );
+            }
             return Some(Split::new((a..b).collect()));
         }
         if let Some(ids) = &d.ids {
@@ -291,6 +329,16 @@ impl<'a> Evaluator<'a, '_> {
                     continue;
                 }
                 match parse_id(line) {
+                    Some(_) if ids.len() as u64 >= MAX_IDS => {
+                        return self.error(
+                            i,
+                            file.loc,
+                            format!(
+                                "`{}` (split `{name}`) lists more than the {MAX_IDS} ids a split may hold",
+                                file.value
+                            ),
+                        );
+                    }
                     Some(id) => ids.push(id),
                     None => {
                         return self.error(
@@ -310,6 +358,16 @@ impl<'a> Evaluator<'a, '_> {
         if let Some(refs) = &d.union {
             let sets = self.references(i, refs)?;
             let all: BTreeSet<u64> = sets.iter().flat_map(|s| s.ids.iter().copied()).collect();
+            if all.len() as u64 > MAX_IDS {
+                return self.error(
+                    i,
+                    refs.loc,
+                    format!(
+                        "the union of split `{name}` holds {} ids, more than the {MAX_IDS} a split may hold",
+                        all.len()
+                    ),
+                );
+            }
             return Some(Split::new(all.into_iter().collect()));
         }
         for (op, refs, keep_common) in [

@@ -570,6 +570,40 @@ fn verify_names_a_deleted_entry_and_two_reordered_ones() {
 }
 
 #[test]
+fn a_ledger_line_that_is_not_its_entrys_canonical_bytes_is_named() {
+    // The chain a reviewer checks with `sha256sum` is the chain dossier checks: a line with the
+    // same entry in other bytes (a space, a CR, reordered keys) fails.
+    for (what, spoil) in [
+        (
+            "a space",
+            &(|l: &str| l.replacen("\"seq\":", "\"seq\": ", 1)) as &dyn Fn(&str) -> String,
+        ),
+        ("a carriage return", &|l: &str| format!("{l}\r")),
+        ("reordered keys", &|l: &str| {
+            let v: serde_json::Map<String, serde_json::Value> = serde_json::from_str(l).unwrap();
+            let mut pairs: Vec<String> = v
+                .iter()
+                .map(|(k, v)| format!("{}:{}", serde_json::to_string(k).unwrap(), v))
+                .collect();
+            pairs.reverse();
+            format!("{{{}}}", pairs.join(","))
+        }),
+    ] {
+        let p = four();
+        let mut l = lines(&p);
+        l[2] = spoil(&l[2]);
+        write_lines(&p, &l);
+        let err = fails(&p, &["ledger", "verify"], 1);
+        assert!(
+            err.starts_with(
+                "error: `dossier.ledger` entry 3: its line is not the entry's canonical bytes"
+            ),
+            "{what}: {err}"
+        );
+    }
+}
+
+#[test]
 fn ledger_list_and_head_print_json() {
     let p = four();
     let list: serde_json::Value =

@@ -112,3 +112,20 @@ fn show_unknown_split() {
         "error: unknown split `forgot`\n  = hint: did you mean `forget`?\n\n"
     );
 }
+
+#[test]
+fn a_split_larger_than_the_cap_is_an_error_not_an_allocation() {
+    for range in [
+        "[0, 18446744073709551615]",
+        "[0, 4000000000]",
+        "[5, 10000006]",
+    ] {
+        let p = Project::with_manifest(&format!("splits:\n  huge:\n    range: {range}\n"));
+        let err = p.validate_err();
+        assert!(
+            err.starts_with("error: `range` of split `huge` holds ")
+                && err.contains("ids, more than a split may hold (10000000, and 50000000 for all of a project's splits together)\n --> manifests/main.yaml:3:12"),
+            "{range}: {err}"
+        );
+    }
+}
