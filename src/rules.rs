@@ -79,7 +79,14 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
         .iter()
         .map(|(id, d)| {
             let declared = d.status.map_or(Status::Exploratory, Status::from);
-            (id.clone(), declared)
+            // A confirmatory measurement counts as such once the ledger records it (R5).
+            let recorded = ledger.find(Kind::Record, id).is_some();
+            let st = if declared == Status::Confirmatory && !recorded {
+                Status::Exploratory
+            } else {
+                declared
+            };
+            (id.clone(), st)
         })
         .collect();
     let artifact_paths: BTreeMap<String, Status> = c
@@ -773,6 +780,13 @@ pub fn audit_records(
             && let Some(p) = &a.prereg
         {
             match (recorded.and_then(|e| e.at_time()), ledger.frozen(p)) {
+                _ if recorded.is_none() => find(
+                    "R5",
+                    id,
+                    format!(
+                        "confirmatory artifact `{id}` has no `record` entry in the ledger: it counts as exploratory until `dossier record {id}`"
+                    ),
+                ),
                 (Some(_), None) => find(
                     "R5",
                     id,
@@ -1092,7 +1106,11 @@ runs:
         executed(root, "train@seed=2", "k2", 300, Some(310));
         let ledger = Ledger::load(root).unwrap();
         let findings = audit(root, &c, &ledger);
-        assert_eq!(rules_of(&findings), vec![("R1", "train@seed=1")]);
+        // (`trials` is declared confirmatory and never recorded: R5 says so.)
+        assert_eq!(
+            rules_of(&findings),
+            vec![("R1", "train@seed=1"), ("R5", "trials")]
+        );
         assert_eq!(
             findings[0].message,
             format!(
@@ -1245,9 +1263,9 @@ runs:
         executed(root, "train@seed=1", "k", 10, Some(20));
         let ledger = Ledger::load(root).unwrap();
         let findings = audit(root, &c, &ledger);
-        assert_eq!(rules_of(&findings), vec![("R7", "train")]);
+        assert_eq!(rules_of(&findings), vec![("R5", "trials"), ("R7", "train")]);
         assert_eq!(
-            findings[0].message,
+            findings[1].message,
             "`plan` plans 2 seeds of `train`; 1 succeeded (seed 1)"
         );
     }

@@ -865,6 +865,7 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
     for diag in crate::rules::check_blind(c) {
         out.push(finding("rule-R6", "blind run", diag.message));
     }
+    out.extend(seal_checks(ledger, a));
     for (id, s) in &d.seals {
         if ledger.find(LedgerKind::Unseal, id).is_some() {
             continue;
@@ -881,6 +882,94 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
                     format!("still sealed by `{id}` but archived"),
                 ));
             }
+        }
+    }
+    out
+}
+
+/// Every unsealed file against its seal: `sha256("dossier-seal-v1\0" ‖ nonce ‖ bytes)` with the
+/// published nonce must be the commitment the seal entry holds (a directory commits to its
+/// canonical `[path, sha256]` listing). A replaced or missing file is a finding, and so is one
+/// too large to hold for checking.
+fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for unseal in ledger
+        .entries
+        .iter()
+        .filter(|e| e.kind == LedgerKind::Unseal)
+    {
+        let id = &unseal.id;
+        let Some(seal) = ledger
+            .entries
+            .iter()
+            .find(|e| e.kind == LedgerKind::Seal && &e.id == id)
+        else {
+            continue; // the chain's own check names an unseal without a seal
+        };
+        let path = seal.body.get("path").and_then(|p| p.as_str()).unwrap_or("");
+        let path = crate::validator::normalize(path);
+        let subject = format!("data/{path}");
+        let nonce = unseal
+            .body
+            .get("nonce")
+            .and_then(|n| n.as_str())
+            .and_then(crate::decide::decode_hex);
+        let Some(nonce) = nonce else {
+            out.push(finding(
+                "seal-mismatch",
+                &subject,
+                format!(
+                    "the nonce `{id}` published (ledger entry {}) is not 32 bytes of hex",
+                    unseal.seq
+                ),
+            ));
+            continue;
+        };
+        let bytes: Option<Vec<u8>> = match a.payload(&path) {
+            Some(f) => {
+                match &f.bytes {
+                    Some(b) => Some(b.to_vec()),
+                    None => {
+                        out.push(finding(
+                        "seal-unchecked",
+                        &subject,
+                        format!("unsealed by `{id}` but too large to hold for checking its commitment"),
+                    ));
+                        continue;
+                    }
+                }
+            }
+            None => {
+                let prefix = format!("data/{path}/");
+                let pairs: Vec<(String, String)> = a
+                    .files
+                    .iter()
+                    .filter_map(|(p, f)| {
+                        p.strip_prefix(&prefix)
+                            .map(|rel| (rel.to_owned(), f.sums.sha256.clone()))
+                    })
+                    .collect();
+                (!pairs.is_empty()).then(|| crate::hashing::listing(&pairs))
+            }
+        };
+        match bytes {
+            None => out.push(finding(
+                "seal-missing",
+                &subject,
+                format!(
+                    "unsealed by `{id}` (ledger entry {}) but not archived: nobody can check the commitment",
+                    unseal.seq
+                ),
+            )),
+            Some(b) if crate::ledger::seal_commitment(&nonce, &b) != seal.digest => out.push(finding(
+                "seal-mismatch",
+                &subject,
+                format!(
+                    "does not match the commitment of seal `{id}` (ledger entry {}) under the published nonce: it is not the file that was sealed",
+                    seal.seq
+                ),
+            )),
+            Some(_) => {}
         }
     }
     out

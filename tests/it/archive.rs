@@ -207,6 +207,11 @@ fn tar_of(files: &[(String, Vec<u8>, u32)]) -> Vec<u8> {
 /// What a forger does after editing payload: recompute both manifests, the Payload-Oxum and
 /// the tag manifest, so that only dossier's semantic checks can tell.
 fn rebag(files: &mut Vec<(String, Vec<u8>, u32)>) {
+    rebag_with(files, true)
+}
+
+/// [`rebag`], leaving bag-info's ledger head as it was when `recompute_head` is false.
+fn rebag_with(files: &mut Vec<(String, Vec<u8>, u32)>, recompute_head: bool) {
     let top = files[0].0.split('/').next().unwrap().to_owned();
     let data = format!("{top}/data/");
     let mut payload: Vec<(String, Vec<u8>)> = files
@@ -224,6 +229,13 @@ fn rebag(files: &mut Vec<(String, Vec<u8>, u32)>) {
         .map(|(p, b)| format!("{}  {p}\n", hex(&Sha512::digest(b))))
         .collect();
     let octets: usize = payload.iter().map(|(_, b)| b.len()).sum();
+    // A consistent forger publishes the head of the ledger they ship.
+    let head = payload
+        .iter()
+        .find(|(p, _)| p == "data/dossier.ledger")
+        .and_then(|(_, b)| String::from_utf8(b.clone()).ok())
+        .and_then(|t| t.lines().last().map(|l| sha256_hex(l.as_bytes())))
+        .unwrap_or_else(|| "0".repeat(64));
     let set = |files: &mut Vec<(String, Vec<u8>, u32)>, name: &str, bytes: Vec<u8>| {
         let path = format!("{top}/{name}");
         files.retain(|f| f.0 != path);
@@ -237,6 +249,8 @@ fn rebag(files: &mut Vec<(String, Vec<u8>, u32)>) {
         .map(|l| {
             if l.starts_with("Payload-Oxum:") {
                 format!("Payload-Oxum: {octets}.{}\n", payload.len())
+            } else if recompute_head && l.starts_with("Dossier-Ledger-Head:") {
+                format!("Dossier-Ledger-Head: {head}\n")
             } else {
                 format!("{l}\n")
             }
@@ -485,7 +499,7 @@ fn tampering_is_named_with_its_own_code_and_file() {
             .replace("The plan", "The plot")
             .into_bytes();
     });
-    rebag(&mut f);
+    rebag_with(&mut f, false);
     check(&f, "ledger-chain", "data/dossier.ledger");
     // ... and the head bag-info states is no longer the ledger's.
     check(&f, "bag-info-mismatch", "bag-info.txt");
@@ -926,4 +940,91 @@ fn random_damage_never_panics() {
         let (out, _) = verify(&b, &[]);
         assert!(out.code == 0 || out.code == 1);
     }
+}
+
+#[test]
+fn an_unsealed_file_replaced_or_missing_in_the_release_is_found() {
+    let manifest = format!(
+        "{MANIFEST}sealed:\n  map:\n    path: secret/map.json\n    purpose: the blind map\n"
+    );
+    let p = Project::with_manifest(&manifest)
+        .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+        .file("scripts/train.sh", "echo \"$1\"\n")
+        .file(
+            "templates/t.tex.j2",
+            "mean & {{ audits[context.audit].mean | num(2) }} \\\\\n",
+        )
+        .file("archive/checklist.yaml", CHECKLIST)
+        .file("secret/map.json", "{\"1\": \"a\"}\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["seal", "map"]);
+    ok(&p, &["run"]);
+    ok(&p, &["unseal", "map"]);
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let files = files_of(&bytes);
+    let (out, _) = verify(&bytes, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(files.iter().any(|f| f.0.ends_with("data/secret/map.json")));
+
+    // Replaced after the unseal, the bag recomputed: the commitment says it is another file.
+    let mut f = files.clone();
+    edit(&mut f, "data/secret/map.json", |b| {
+        *b = b"{\"1\": \"b\"}\n".to_vec();
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "seal-mismatch", "data/secret/map.json"),
+        "{:?}",
+        findings(&json)
+    );
+
+    // Left out of the release.
+    let mut f = files.clone();
+    f.retain(|e| !e.0.ends_with("data/secret/map.json"));
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "seal-missing", "data/secret/map.json"),
+        "{:?}",
+        findings(&json)
+    );
+}
+
+#[test]
+fn a_confirmatory_artifact_whose_record_entry_was_dropped_is_found() {
+    let manifest = format!(
+        "{MANIFEST}artifacts:\n  trials:\n    path: data/trials.csv\n    status: confirmatory\n    prereg: plan\n"
+    );
+    let p = Project::with_manifest(&manifest)
+        .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+        .file("scripts/train.sh", "echo \"$1\"\n")
+        .file(
+            "templates/t.tex.j2",
+            "mean & {{ audits[context.audit].mean | num(2) }} \\\\\n",
+        )
+        .file("archive/checklist.yaml", CHECKLIST)
+        .file("data/trials.csv", "trial,ok\n1,1\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["run"]);
+    ok(&p, &["record", "trials"]);
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, _) = verify(&bytes, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    // The last entry (the record) dropped, the head and the bag recomputed: the chain holds,
+    // but the artifact is declared confirmatory with nothing recording it.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/dossier.ledger", |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        assert!(lines.last().unwrap().contains("\"kind\":\"record\""));
+        lines.pop();
+        *b = (lines.join("\n") + "\n").into_bytes();
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(has(&json, "rule-R5", "trials"), "{:?}", findings(&json));
 }
