@@ -20,6 +20,10 @@ pub struct VerifyArgs {
     /// The ledger head hash the authors published; the archived ledger must end there.
     #[arg(long, value_name = "HASH")]
     pub expect_head: Option<String>,
+    /// A head hash published earlier (repeatable): the archived ledger must contain an entry
+    /// whose line hashes to it, so everything up to it is fixed.
+    #[arg(long = "anchor", value_name = "HASH")]
+    pub anchors: Vec<String>,
     /// Largest file accepted, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_entry)]
     pub max_entry: u64,
@@ -93,13 +97,18 @@ pub(super) fn pack(
 }
 
 pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
-    if let Some(h) = &args.expect_head
-        && (h.len() != 64 || !h.bytes().all(|b| b.is_ascii_hexdigit()))
-    {
-        printer.error(&format!(
-            "`--expect-head` takes a 64-digit hex hash (`dossier ledger head`), not `{h}`"
-        ));
-        return exit_code::USAGE;
+    let hashes = args
+        .expect_head
+        .iter()
+        .map(|h| ("--expect-head", h))
+        .chain(args.anchors.iter().map(|h| ("--anchor", h)));
+    for (flag, h) in hashes {
+        if h.len() != 64 || !h.bytes().all(|b| b.is_ascii_hexdigit()) {
+            printer.error(&format!(
+                "`{flag}` takes a 64-digit hex hash (`dossier ledger head`), not `{h}`"
+            ));
+            return exit_code::USAGE;
+        }
     }
     let file = match std::fs::File::open(&args.archive) {
         Ok(f) => f,
@@ -116,6 +125,7 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
             max_ratio: args.max_ratio,
         },
         expect_head: args.expect_head.clone(),
+        anchors: args.anchors.clone(),
         recompute: args.recompute,
     };
     let report = verifier::verify(std::io::BufReader::new(file), &opts);

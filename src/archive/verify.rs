@@ -68,6 +68,9 @@ impl From<Reject> for Finding {
 pub struct Options {
     pub limits: Limits,
     pub expect_head: Option<String>,
+    /// Heads published earlier (`--anchor`): the ledger must hold an entry whose line hashes to
+    /// each, so everything up to it is fixed.
+    pub anchors: Vec<String>,
     pub recompute: bool,
 }
 
@@ -706,6 +709,18 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
             &ledger_subject,
             format!("the ledger head is {head}, not the expected {want}"),
         ));
+    }
+    let hashes: BTreeSet<String> = ledger.entries.iter().map(|e| e.hash()).collect();
+    for anchor in &opts.anchors {
+        if !hashes.contains(&anchor.to_ascii_lowercase()) {
+            out.push(finding(
+                "anchor-missing",
+                &ledger_subject,
+                format!(
+                    "no entry of the ledger hashes to the published anchor {anchor}: the history up to it was rewritten, or it belongs to another ledger"
+                ),
+            ));
+        }
     }
     // The head bag-info states is the ledger's (a bag re-made around another ledger is not).
     let stated = a

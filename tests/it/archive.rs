@@ -1028,3 +1028,34 @@ fn a_confirmatory_artifact_whose_record_entry_was_dropped_is_found() {
     assert_eq!(out.code, 1, "{}", out.stderr);
     assert!(has(&json, "rule-R5", "trials"), "{:?}", findings(&json));
 }
+
+#[test]
+fn an_anchor_published_earlier_must_be_an_entry_of_the_ledger() {
+    let p = campaign();
+    let anchor = ok(&p, &["ledger", "head"]).stdout.trim().to_owned();
+    // A later decision: the anchor is no longer the head, but still an entry.
+    std::fs::write(
+        p.join("manifests/more.yaml"),
+        "invalidations:\n  late:\n    date: \"2026-12-02\"\n    reason: a broken GPU\n    runs: [\"train@seed=2\"]\n",
+    )
+    .unwrap();
+    ok(&p, &["freeze", "late", "--yes"]);
+    ok(&p, &["run"]);
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, _) = verify(&bytes, &["--anchor", &anchor]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    // The same campaign frozen again elsewhere (a ledger made anew) verifies on its own, but
+    // not against the anchor the authors published.
+    std::thread::sleep(std::time::Duration::from_millis(5));
+    let q = campaign();
+    let (bytes, _, _) = pack(&q, "1700000000", None);
+    let (out, _) = verify(&bytes, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let (out, json) = verify(&bytes, &["--anchor", &anchor]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "anchor-missing", "data/dossier.ledger"),
+        "{:?}",
+        findings(&json)
+    );
+}
