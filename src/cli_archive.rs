@@ -132,7 +132,8 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
     }
 }
 
-/// The summary on stderr: what was read, the checklist item by item, then every finding.
+/// The summary on stderr: what was read, the checklist item by item, the disclosed executions,
+/// then every finding.
 fn human(path: &Path, r: &verifier::Report) -> String {
     let mut s = String::new();
     if r.checked_semantics {
@@ -166,6 +167,12 @@ fn human(path: &Path, r: &verifier::Report) -> String {
         }
         None if r.checked_semantics => {}
         None => {}
+    }
+    if !r.disclosed.is_empty() {
+        s.push_str("disclosed (R7: failed and killed executions, kept in the record):\n");
+        for d in &r.disclosed {
+            s.push_str(&format!("  {}\n", d.line()));
+        }
     }
     for w in &r.warnings {
         s.push_str(&format!("warning: {w}\n"));

@@ -625,6 +625,18 @@ impl RunLock {
         Some(RunLock { _file: file })
     }
 
+    /// Whether a `dossier run` holds the project lock now (nothing is created to ask).
+    pub fn held(root: &Path) -> bool {
+        let Ok(file) = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(root.join(RUN_LOCK))
+        else {
+            return false;
+        };
+        matches!(file.try_lock(), Err(std::fs::TryLockError::WouldBlock))
+    }
+
     pub fn acquire(
         root: &Path,
         no_wait: bool,

@@ -361,10 +361,15 @@ pub fn check_blind(c: &Campaign) -> Vec<Diagnostic> {
 /// One execution of a stage, as the records tell it.
 #[derive(Debug, Clone)]
 pub struct Execution {
+    pub execution: String,
     pub key: String,
     pub start: String,
     pub end: Option<String>,
     pub outcome: Option<Outcome>,
+    pub exit_code: Option<i32>,
+    pub message: Option<String>,
+    /// The outputs its `ended` line recorded (none without one).
+    pub products: BTreeMap<String, crate::lockfile::LockedOut>,
 }
 
 /// The executions of `stage` in `records/`, in order (a `started` without `ended` was killed or
@@ -382,24 +387,41 @@ pub fn executions_of(lines: Vec<Line>) -> Vec<Execution> {
             Line::Started(s) => {
                 open.insert(s.execution.clone(), out.len());
                 out.push(Execution {
+                    execution: s.execution,
                     key: s.key,
                     start: s.start,
                     end: None,
                     outcome: None,
+                    exit_code: None,
+                    message: None,
+                    products: BTreeMap::new(),
                 });
             }
-            Line::Ended(e) => match open.remove(&e.execution) {
-                Some(k) => {
-                    out[k].end = Some(e.end);
-                    out[k].outcome = Some(e.outcome);
-                }
-                None => out.push(Execution {
-                    key: e.key,
-                    start: e.start,
-                    end: Some(e.end),
-                    outcome: Some(e.outcome),
-                }),
-            },
+            Line::Ended(e) => {
+                let e = *e;
+                let k = match open.remove(&e.execution) {
+                    Some(k) => k,
+                    None => {
+                        out.push(Execution {
+                            execution: e.execution,
+                            key: e.key,
+                            start: e.start,
+                            end: None,
+                            outcome: None,
+                            exit_code: None,
+                            message: None,
+                            products: BTreeMap::new(),
+                        });
+                        out.len() - 1
+                    }
+                };
+                let x = &mut out[k];
+                x.end = Some(e.end);
+                x.outcome = Some(e.outcome);
+                x.exit_code = e.exit_code;
+                x.message = e.byproducts.message;
+                x.products = e.products;
+            }
         }
     }
     out
@@ -417,8 +439,9 @@ pub struct Finding {
     pub message: String,
 }
 
-/// Judges a whole history — ledger and execution records — against R1, R3, R5, R6 and R7, as
-/// the release verifier does. Each rule judges the first execution of each (stage, key).
+/// Judges a whole history — ledger and execution records — against R1, R3, R5, R6 and R7's
+/// planned sample sizes, as the release verifier does. Each rule judges the first execution of
+/// each (stage, key). R7's file drawer (what is disclosed, what is missing) is [`file_drawer`].
 pub fn audit(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Finding> {
     audit_records(c, ledger, &|stage| {
         crate::record::read(root, stage).unwrap_or_default()
@@ -511,24 +534,6 @@ pub fn audit_records(
                     _ => {}
                 }
             }
-        }
-        // R7: the file drawer — executions without a result.
-        for x in &runs {
-            let what = match x.outcome {
-                Some(Outcome::Succeeded) => continue,
-                Some(Outcome::Failed) => "failed",
-                Some(Outcome::MissingOutput) => "left a declared output missing",
-                Some(Outcome::Killed) => "was killed",
-                None => "was killed or never ended",
-            };
-            find(
-                "R7",
-                &s.id,
-                format!(
-                    "execution of `{}` started at {} {what}: it stays in the record",
-                    s.id, x.start
-                ),
-            );
         }
         // R6: a reveal precedes no blind run's end.
         if let Some(seal) = &s.blind_to
@@ -636,6 +641,149 @@ fn declared_count(v: &serde_json::Value) -> Option<usize> {
     }
 }
 
+/// A failed or killed execution: it stays in the record and is disclosed (R7), which is not a
+/// violation.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Disclosure {
+    pub stage: String,
+    pub execution: String,
+    pub key: String,
+    /// `failed`, `missing-output` or `killed`.
+    pub outcome: Outcome,
+    pub exit_code: Option<i32>,
+    pub start: String,
+    pub end: String,
+    /// What the recorder said of it (a missing output, a Slurm state), if anything.
+    pub message: Option<String>,
+}
+
+impl Disclosure {
+    /// One line: `STAGE  execution E failed (exit code 1), started S, ended E`.
+    pub fn line(&self) -> String {
+        let what = match (self.outcome, self.exit_code) {
+            (Outcome::Failed, Some(c)) => format!("failed (exit code {c})"),
+            (Outcome::Failed, None) => "failed".to_owned(),
+            (Outcome::MissingOutput, _) => "left a declared output missing".to_owned(),
+            (Outcome::Killed, _) => "was killed".to_owned(),
+            (Outcome::Succeeded, _) => "succeeded".to_owned(),
+        };
+        let message = self
+            .message
+            .as_deref()
+            .map(|m| format!(": {m}"))
+            .unwrap_or_default();
+        format!(
+            "{}  execution {} {what}{message}, started {}, ended {}",
+            self.stage, self.execution, self.start, self.end
+        )
+    }
+}
+
+/// What R7's file drawer finds: executions that are missing, hidden or altered (`errors`, rule
+/// `R7`), and the failed and killed executions the records disclose (`disclosed`).
+#[derive(Debug, Clone, Default)]
+pub struct Drawer {
+    pub errors: Vec<Finding>,
+    pub disclosed: Vec<Disclosure>,
+}
+
+/// R7, the file drawer: every execution is recorded and disclosed. A failed or killed
+/// execution is a [`Disclosure`]. An error is an execution whose `started` line has no `ended`
+/// (unless `in_progress(stage, execution)`: the newest execution of a stage that a `dossier
+/// run` still holds; in an archive nothing is), a stage of the lock with no successful
+/// execution of its key and outputs on record, and a records file the lock relies on that is
+/// missing. `records(stage)` gives a stage's record lines, `None` when its file does not exist.
+pub fn file_drawer(
+    c: &Campaign,
+    lock: Option<&crate::lockfile::Lock>,
+    records: &dyn Fn(&str) -> Option<Vec<Line>>,
+    in_progress: &dyn Fn(&str, &str) -> bool,
+) -> Drawer {
+    let mut drawer = Drawer::default();
+    let mut error = |subject: &str, message: String| {
+        drawer.errors.push(Finding {
+            rule: "R7",
+            subject: subject.to_owned(),
+            message,
+        })
+    };
+    let mut disclosed = Vec::new();
+    let mut judged: BTreeMap<&str, Vec<Execution>> = BTreeMap::new();
+    for s in &c.stages {
+        judged.insert(
+            s.id.as_str(),
+            executions_of(records(&s.id).unwrap_or_default()),
+        );
+    }
+    for (stage, runs) in &judged {
+        let newest = runs.len().saturating_sub(1);
+        for (n, x) in runs.iter().enumerate() {
+            match (x.outcome, &x.end) {
+                (Some(Outcome::Succeeded), _) => {}
+                (Some(outcome), Some(end)) => disclosed.push(Disclosure {
+                    stage: (*stage).to_owned(),
+                    execution: x.execution.clone(),
+                    key: x.key.clone(),
+                    outcome,
+                    exit_code: x.exit_code,
+                    start: x.start.clone(),
+                    end: end.clone(),
+                    message: x.message.clone(),
+                }),
+                _ if n == newest && in_progress(stage, &x.execution) => {}
+                _ => error(
+                    stage,
+                    format!(
+                        "execution {} of `{stage}` started at {} but its `ended` line is missing: the record hides how it ended",
+                        x.execution, x.start
+                    ),
+                ),
+            }
+        }
+    }
+    if let Some(lock) = lock {
+        for (stage, entry) in &lock.stages {
+            let rel = crate::record::path(Path::new(""), stage)
+                .to_string_lossy()
+                .replace('\\', "/");
+            let runs = match judged.get(stage.as_str()) {
+                Some(runs) if !runs.is_empty() => runs.clone(),
+                Some(_) | None => match records(stage) {
+                    None => {
+                        error(
+                            stage,
+                            format!(
+                                "the lock records `{stage}`, but its record `{rel}` is missing"
+                            ),
+                        );
+                        continue;
+                    }
+                    Some(lines) => executions_of(lines),
+                },
+            };
+            let ok = |x: &&Execution| {
+                x.outcome == Some(Outcome::Succeeded) && x.key == entry.key
+            };
+            if !runs.iter().any(|x| ok(&x) && x.products == entry.outs) {
+                let why = if runs.iter().any(|x| ok(&x)) {
+                    "its outputs differ from every successful execution of that key on record"
+                } else {
+                    "no successful execution of that key is on record"
+                };
+                error(
+                    stage,
+                    format!(
+                        "the lock records `{stage}` with key {}, but {why} in `{rel}`",
+                        &entry.key[..entry.key.len().min(16)]
+                    ),
+                );
+            }
+        }
+    }
+    drawer.disclosed = disclosed;
+    drawer
+}
+
 #[cfg(test)]
 mod tests {
     //! Every rule judged over a history written with a fake clock and a fake git.
@@ -706,6 +854,33 @@ runs:
 
     /// An execution of `stage` from `start` to `end` (seconds after T0); `None`: killed.
     fn executed(root: &Path, stage: &str, key: &str, start: u64, end: Option<u64>) {
+        executed_as(root, stage, key, start, end, Outcome::Succeeded);
+    }
+
+    /// The file drawer over the records of `root`.
+    fn drawer_of(
+        root: &Path,
+        c: &Campaign,
+        lock: Option<&crate::lockfile::Lock>,
+        in_progress: &dyn Fn(&str, &str) -> bool,
+    ) -> Drawer {
+        let records = |stage: &str| {
+            crate::record::path(root, stage)
+                .exists()
+                .then(|| crate::record::read(root, stage).unwrap_or_default())
+        };
+        file_drawer(c, lock, &records, in_progress)
+    }
+
+    /// [`executed`], ending with `outcome`.
+    fn executed_as(
+        root: &Path,
+        stage: &str,
+        key: &str,
+        start: u64,
+        end: Option<u64>,
+        outcome: Outcome,
+    ) {
         let execution = format!("{stage}-{start}");
         crate::record::append(
             root,
@@ -733,8 +908,8 @@ runs:
                 command: "true".to_owned(),
                 start: t(T0 + start),
                 end: t(T0 + end),
-                outcome: Outcome::Succeeded,
-                exit_code: Some(0),
+                outcome,
+                exit_code: Some(if outcome == Outcome::Succeeded { 0 } else { 1 }),
                 host: "h".to_owned(),
                 dossier_version: "0".to_owned(),
                 git: None,
@@ -853,9 +1028,11 @@ runs:
             rules_of(&findings).contains(&("R3", "train@seed=2")),
             "{findings:?}"
         );
+        let drawer = drawer_of(root, &c, None, &|_, _| false);
         assert!(
-            rules_of(&findings).contains(&("R7", "train@seed=2")),
-            "killed: {findings:?}"
+            rules_of(&drawer.errors).contains(&("R7", "train@seed=2")),
+            "never ended: {:?}",
+            drawer.errors
         );
     }
 
@@ -950,6 +1127,71 @@ runs:
         assert_eq!(
             findings[0].message,
             "`plan` plans 2 executions of `train`; 1 succeeded"
+        );
+    }
+
+    #[test]
+    fn r7_a_failed_execution_is_disclosed_and_a_missing_end_is_an_error() {
+        let (dir, c) = project();
+        let root = dir.path();
+        executed_as(root, "train@seed=1", "k", 10, Some(20), Outcome::Failed);
+        executed(root, "train@seed=1", "k", 30, Some(40));
+        let drawer = drawer_of(root, &c, None, &|_, _| false);
+        assert_eq!(drawer.errors, vec![]);
+        assert_eq!(drawer.disclosed.len(), 1);
+        let d = &drawer.disclosed[0];
+        assert_eq!(
+            (d.stage.as_str(), d.outcome, d.exit_code),
+            ("train@seed=1", Outcome::Failed, Some(1))
+        );
+        assert_eq!(
+            d.line(),
+            format!(
+                "train@seed=1  execution train@seed=1-10 failed (exit code 1), started {}, ended {}",
+                t(T0 + 10),
+                t(T0 + 20)
+            )
+        );
+        // A `started` with no `ended` is an error, unless it is the newest execution of a run
+        // still in progress.
+        executed(root, "train@seed=2", "k2", 50, None);
+        let running = drawer_of(root, &c, None, &|s, e| {
+            s == "train@seed=2" && e == "train@seed=2-50"
+        });
+        assert_eq!(running.errors, vec![]);
+        let after = drawer_of(root, &c, None, &|_, _| false);
+        assert_eq!(rules_of(&after.errors), vec![("R7", "train@seed=2")]);
+        executed(root, "train@seed=2", "k2", 60, Some(70));
+        let older = drawer_of(root, &c, None, &|_, _| true);
+        assert_eq!(rules_of(&older.errors), vec![("R7", "train@seed=2")]);
+    }
+
+    #[test]
+    fn r7_a_locked_stage_needs_its_successful_execution_on_record() {
+        let (dir, c) = project();
+        let root = dir.path();
+        executed(root, "train@seed=1", "k", 10, Some(20));
+        let entry = |key: &str| crate::lockfile::LockEntry {
+            key: key.to_owned(),
+            cmd: "true".to_owned(),
+            params: serde_json::Value::Null,
+            deps: BTreeMap::new(),
+            splits: BTreeMap::new(),
+            env: BTreeMap::new(),
+            outs: BTreeMap::new(),
+        };
+        let mut lock = crate::lockfile::Lock::default();
+        lock.stages.insert("train@seed=1".to_owned(), entry("k"));
+        assert_eq!(drawer_of(root, &c, Some(&lock), &|_, _| false).errors, vec![]);
+        lock.stages.insert("train@seed=1".to_owned(), entry("other"));
+        lock.stages.insert("score".to_owned(), entry("k"));
+        let drawer = drawer_of(root, &c, Some(&lock), &|_, _| false);
+        assert_eq!(
+            drawer.errors.iter().map(|f| f.message.as_str()).collect::<Vec<_>>(),
+            vec![
+                "the lock records `score`, but its record `records/score.jsonl` is missing",
+                "the lock records `train@seed=1` with key other, but no successful execution of that key is on record in `records/train@seed=1.jsonl`",
+            ]
         );
     }
 

@@ -14,6 +14,8 @@ use unicode_normalization::UnicodeNormalization;
 /// The exact bytes of `bagit.txt`.
 pub const BAGIT_TXT: &str = "BagIt-Version: 1.0\nTag-File-Character-Encoding: UTF-8\n";
 pub const BAG_INFO: &str = "bag-info.txt";
+/// The `bag-info.txt` field stating how many failed or killed executions the records disclose.
+pub const DISCLOSED: &str = "Dossier-Disclosed-Executions";
 pub const BAGIT: &str = "bagit.txt";
 pub const MANIFEST_SHA256: &str = "manifest-sha256.txt";
 pub const MANIFEST_SHA512: &str = "manifest-sha512.txt";

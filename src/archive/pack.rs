@@ -404,7 +404,19 @@ pub fn pack(
             skip.insert(rel.to_string_lossy().replace('\\', "/"));
         }
     }
-    let (files, mut problems, warnings) = collect(root, project, c, &ledger, &lock, skip);
+    let (files, mut problems, mut warnings) = collect(root, project, c, &ledger, &lock, skip);
+    // R7: the failed and killed executions the records disclose are counted in bag-info.txt;
+    // a record the verifier will find hidden or missing is said now.
+    let records = |stage: &str| {
+        crate::record::path(root, stage)
+            .exists()
+            .then(|| crate::record::read(root, stage).unwrap_or_default())
+    };
+    let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &|_, _| false);
+    for f in &drawer.errors {
+        warnings.push(format!("{} (R7); `dossier verify` will report it", f.message));
+    }
+    let disclosed = drawer.disclosed.len();
     // Names (RFC 8493) and collisions.
     for path in files.keys() {
         if let Some(why) = bagit::name_problem(path) {
@@ -447,7 +459,7 @@ pub fn pack(
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     let head = ledger.head();
-    let written = write(root, &base, &files, &head, opts.epoch, gzip, dir)
+    let written = write(root, &base, &files, &head, disclosed, opts.epoch, gzip, dir)
         .map_err(|e| vec![format!("cannot write `{}`: {e}", out.display())])?;
     // The packed bytes must be what the lock and the ledger recorded.
     let sums = &written.sums;
@@ -657,6 +669,7 @@ fn write(
     base: &str,
     files: &BTreeMap<String, Source>,
     head: &str,
+    disclosed: usize,
     epoch: u64,
     gzip: bool,
     dir: &Path,
@@ -709,6 +722,7 @@ fn write(
         ("Bagging-Date", date.get(..10).unwrap_or("").to_owned()),
         ("External-Identifier", base.to_owned()),
         ("Dossier-Ledger-Head", head.to_owned()),
+        (bagit::DISCLOSED, disclosed.to_string()),
         (
             "Payload-Oxum",
             bagit::payload_oxum(octets, files.len() as u64),

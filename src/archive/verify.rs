@@ -147,6 +147,9 @@ pub struct Report {
     pub bytes: u64,
     pub ledger_head: Option<String>,
     pub findings: Vec<Finding>,
+    /// The failed and killed executions the archived records disclose (R7): reported, not
+    /// findings.
+    pub disclosed: Vec<crate::rules::Disclosure>,
     /// `None` when the archive has no checklist.
     pub checklist: Option<Vec<ItemReport>>,
     pub warnings: Vec<String>,
@@ -720,9 +723,13 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
     report.ledger_head = Some(head);
     out.extend(frozen_mismatches(&ledger, &sums));
     out.extend(artifact_mismatches(&ledger, &sums));
+    let mut lock = None;
     match a.text(crate::lockfile::LOCK_FILE) {
         Ok(Some(t)) => match serde_json::from_str::<Lock>(&t) {
-            Ok(lock) => out.extend(lock_mismatches(&lock, &sums)),
+            Ok(l) => {
+                out.extend(lock_mismatches(&l, &sums));
+                lock = Some(l);
+            }
             Err(e) => out.push(finding(
                 "bad-lock",
                 &format!("data/{}", crate::lockfile::LOCK_FILE),
@@ -742,6 +749,10 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
     if let Some(c) = &campaign {
         out.extend(decision_checks(c, &ledger, a));
         out.extend(rule_checks(c, &ledger, a));
+        let drawer = drawer_checks(c, lock.as_ref(), a);
+        out.extend(drawer.errors);
+        report.disclosed = drawer.disclosed;
+        out.extend(disclosure_count(a, report.disclosed.len()));
         out.extend(table_checks(c, a));
         if opts.recompute {
             out.extend(recompute(c, a, &ledger));
@@ -887,6 +898,62 @@ fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
         .filter(|f| f.rule != "ledger")
         .map(|f| finding(&format!("rule-{}", f.rule), &f.subject, f.message))
         .collect()
+}
+
+/// R7's file drawer over the archived records and lock: the disclosed executions, and the
+/// errors (in an archive no execution is in progress, so every `started` needs its `ended`).
+fn drawer_checks(c: &Campaign, lock: Option<&Lock>, a: &Archived) -> Disclosed {
+    let records = |stage: &str| -> Option<Vec<crate::record::Line>> {
+        let rel = crate::record::path(Path::new(""), stage)
+            .to_string_lossy()
+            .replace('\\', "/");
+        a.payload(&rel)?;
+        Some(match a.text(&rel) {
+            Ok(Some(t)) => crate::record::parse(&t),
+            _ => Vec::new(),
+        })
+    };
+    let drawer = crate::rules::file_drawer(c, lock, &records, &|_, _| false);
+    Disclosed {
+        errors: drawer
+            .errors
+            .into_iter()
+            .map(|f| finding(&format!("rule-{}", f.rule), &f.subject, f.message))
+            .collect(),
+        disclosed: drawer.disclosed,
+    }
+}
+
+struct Disclosed {
+    errors: Vec<Finding>,
+    disclosed: Vec<crate::rules::Disclosure>,
+}
+
+/// The count of disclosed executions `bag-info.txt` states (`Dossier-Disclosed-Executions`,
+/// written by `dossier pack`) must be what the archived records disclose.
+fn disclosure_count(a: &Archived, n: usize) -> Option<Finding> {
+    let stated = a
+        .files
+        .get(bagit::BAG_INFO)
+        .and_then(|f| f.bytes.as_deref())
+        .and_then(|b| std::str::from_utf8(b).ok())
+        .and_then(|t| bagit::parse_bag_info(t).ok())
+        .and_then(|fields| {
+            fields
+                .into_iter()
+                .find(|(k, _)| k == bagit::DISCLOSED)
+                .map(|(_, v)| v)
+        })?;
+    (stated.trim() != n.to_string()).then(|| {
+        finding(
+            "bag-info-mismatch",
+            bagit::BAG_INFO,
+            format!(
+                "states {} disclosed execution(s), but the archived records disclose {n}",
+                stated.trim()
+            ),
+        )
+    })
 }
 
 /// Every table's sidecar resolves to an archived audit result (with the hash it names).

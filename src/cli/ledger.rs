@@ -177,8 +177,9 @@ pub fn ledger(printer: &Printer, root: Option<&Path>, action: &LedgerAction, jso
     }
 }
 
-/// `dossier ledger rules`: every finding of [`crate::rules::audit`]; exit 1 when one is a
-/// violation (R7's file-drawer report alone is not).
+/// `dossier ledger rules`: every finding of [`crate::rules::audit`] and of R7's
+/// [`crate::rules::file_drawer`], then the disclosed (failed and killed) executions; exit 1
+/// when a finding is a violation (a disclosure is not, nor is R7's planned sample size alone).
 fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
     with_project(printer, root, true, |project, c| {
         let ledger = match Ledger::load(&project.root) {
@@ -188,22 +189,60 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
                 return exit_code::PROBLEMS;
             }
         };
-        let findings = crate::rules::audit(&project.root, c, &ledger);
+        let lock = match crate::lockfile::Lock::load(&project.root) {
+            Ok(l) => l,
+            Err(e) => {
+                printer.error(&e.to_string());
+                return exit_code::PROBLEMS;
+            }
+        };
+        let mut findings = crate::rules::audit(&project.root, c, &ledger);
+        let violation = findings.iter().any(|f| f.rule != "R7");
+        // The newest execution of a stage may still be running: under a `dossier run` that
+        // holds the project lock, or as a Slurm job the next `run --executor slurm` adopts.
+        let running = crate::executor::RunLock::held(&project.root);
+        let open: std::collections::BTreeSet<String> =
+            crate::slurm::journal::read(&project.root)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|o| o.launch.execution)
+                .collect();
+        let in_progress = |_: &str, execution: &str| running || open.contains(execution);
+        let records = |stage: &str| {
+            crate::record::path(&project.root, stage)
+                .exists()
+                .then(|| crate::record::read(&project.root, stage).unwrap_or_default())
+        };
+        let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &in_progress);
+        let missing = !drawer.errors.is_empty();
+        findings.extend(drawer.errors);
         if json {
+            let v = serde_json::json!({"findings": findings, "disclosed": drawer.disclosed});
             printer.out(&format!(
                 "{}\n",
-                serde_json::to_string_pretty(&findings).unwrap_or_default()
+                serde_json::to_string_pretty(&v).unwrap_or_default()
             ));
         } else {
             let mut text = String::new();
             for f in &findings {
                 text.push_str(&format!("{}  {}\n", f.rule, f.message));
             }
+            if !drawer.disclosed.is_empty() {
+                text.push_str("disclosed (R7: failed and killed executions, kept in the record):\n");
+                for d in &drawer.disclosed {
+                    text.push_str(&format!("  {}\n", d.line()));
+                }
+            }
             printer.out(&text);
             let n = findings.len();
-            eprintln!("{n} finding{}", if n == 1 { "" } else { "s" });
+            let d = drawer.disclosed.len();
+            eprintln!(
+                "{n} finding{}, {d} disclosed execution{}",
+                if n == 1 { "" } else { "s" },
+                if d == 1 { "" } else { "s" }
+            );
         }
-        if findings.iter().any(|f| f.rule != "R7") {
+        if violation || missing {
             exit_code::PROBLEMS
         } else {
             exit_code::OK

@@ -903,3 +903,154 @@ fn random_damage_never_panics() {
         assert!(out.code == 0 || out.code == 1);
     }
 }
+
+/// [`campaign`], where `train@seed=1` failed once (while `fail.flag` existed) before it
+/// succeeded.
+fn campaign_that_failed_once() -> Project {
+    let p = Project::with_manifest(&MANIFEST.replace(
+        "    cmd: sh scripts/train.sh",
+        "    cmd: test ! -e fail{{ seed }}.flag && sh scripts/train.sh",
+    ))
+    .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+    .file("scripts/train.sh", "echo \"$1\"\n")
+    .file(
+        "templates/t.tex.j2",
+        "mean & {{ audits[context.audit].mean | num(2) }} \\\\\n",
+    )
+    .file("archive/checklist.yaml", CHECKLIST)
+    .file("fail1.flag", "");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    let failed = dossier(p.path(), "1700000000", &["run", "--keep-going"]);
+    assert_eq!(failed.code, 3, "{}", failed.stderr);
+    std::fs::remove_file(p.join("fail1.flag")).unwrap();
+    ok(&p, &["run"]);
+    p
+}
+
+#[test]
+fn a_run_that_failed_then_succeeded_is_disclosed_and_its_release_verifies() {
+    let p = campaign_that_failed_once();
+    let rules = dossier(p.path(), "0", &["ledger", "rules"]);
+    assert_eq!(rules.code, 0, "{}{}", rules.stdout, rules.stderr);
+    let lines: Vec<&str> = rules.stdout.lines().collect();
+    assert_eq!(
+        lines[0],
+        "disclosed (R7: failed and killed executions, kept in the record):",
+        "{}",
+        rules.stdout
+    );
+    assert_eq!(lines.len(), 2, "{}", rules.stdout);
+    assert!(
+        lines[1].starts_with("  train@seed=1  execution ")
+            && lines[1].contains(" failed (exit code 1), started "),
+        "{}",
+        rules.stdout
+    );
+    assert!(
+        rules.stderr.contains("0 findings, 1 disclosed execution"),
+        "{}",
+        rules.stderr
+    );
+    let json = ok(&p, &["ledger", "rules", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json.stdout).unwrap();
+    assert_eq!(v["findings"], serde_json::json!([]));
+    let d = &v["disclosed"][0];
+    assert_eq!(
+        (&d["stage"], &d["outcome"], &d["exit_code"]),
+        (
+            &serde_json::json!("train@seed=1"),
+            &serde_json::json!("failed"),
+            &serde_json::json!(1)
+        ),
+        "{v:#}"
+    );
+
+    let (archive, _, _) = pack(&p, "1700000000", None);
+    let info = files_of(&archive)
+        .into_iter()
+        .find(|f| f.0.ends_with("/bag-info.txt"))
+        .unwrap();
+    assert!(
+        String::from_utf8(info.1)
+            .unwrap()
+            .contains("Dossier-Disclosed-Executions: 1\n")
+    );
+    let (out, report) = verify(&archive, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert_eq!(findings(&report), vec![]);
+    assert_eq!(report["disclosed"].as_array().unwrap().len(), 1, "{report:#}");
+    assert_eq!(report["disclosed"][0]["stage"], "train@seed=1");
+    assert!(
+        out.stderr.contains(
+            "disclosed (R7: failed and killed executions, kept in the record):\n  train@seed=1  execution "
+        ),
+        "{}",
+        out.stderr
+    );
+    assert!(out.stderr.ends_with("verified: no finding\n"), "{}", out.stderr);
+}
+
+#[test]
+fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
+    // The `ended` line of the success the lock relies on, deleted: the execution is hidden.
+    let p = campaign_that_failed_once();
+    let rel = "records/train@seed=1.jsonl";
+    let text = std::fs::read_to_string(p.join(rel)).unwrap();
+    let kept: Vec<&str> = text.lines().take(3).collect();
+    assert_eq!(kept.len(), 3, "{text}");
+    std::fs::write(p.join(rel), format!("{}\n", kept.join("\n"))).unwrap();
+    let rules = dossier(p.path(), "0", &["ledger", "rules"]);
+    assert_eq!(rules.code, 1, "{}{}", rules.stdout, rules.stderr);
+    assert!(
+        rules.stdout.contains("R7  execution ")
+            && rules
+                .stdout
+                .contains(" of `train@seed=1` started at ")
+            && rules.stdout.contains("but its `ended` line is missing"),
+        "{}",
+        rules.stdout
+    );
+    assert!(
+        rules.stdout.contains(
+            "R7  the lock records `train@seed=1` with key "
+        ) && rules
+            .stdout
+            .contains("but no successful execution of that key is on record in `records/train@seed=1.jsonl`"),
+        "{}",
+        rules.stdout
+    );
+    let (archive, _, _) = pack(&p, "1700000000", None);
+    let (out, report) = verify(&archive, &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert_eq!(
+        findings(&report),
+        vec![
+            ("rule-R7".to_owned(), "train@seed=1".to_owned()),
+            ("rule-R7".to_owned(), "train@seed=1".to_owned())
+        ],
+        "{report:#}"
+    );
+    assert_eq!(report["disclosed"].as_array().unwrap().len(), 1);
+
+    // The whole record file of a locked stage, deleted.
+    let p = campaign();
+    std::fs::remove_file(p.join("records/train@seed=2.jsonl")).unwrap();
+    let rules = dossier(p.path(), "0", &["ledger", "rules"]);
+    assert_eq!(rules.code, 1, "{}{}", rules.stdout, rules.stderr);
+    assert_eq!(
+        rules.stdout,
+        "R7  the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing\n"
+    );
+    let (archive, _, _) = pack(&p, "1700000000", None);
+    let (out, report) = verify(&archive, &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert_eq!(
+        findings(&report),
+        vec![("rule-R7".to_owned(), "train@seed=2".to_owned())]
+    );
+    assert!(
+        out.stderr.contains("error[rule-R7] `train@seed=2`: the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing"),
+        "{}",
+        out.stderr
+    );
+}

@@ -284,7 +284,8 @@ fn the_reduced_example_campaign_runs_end_to_end() {
     // The rules find nothing but the smaller sample than the preregistration planned (R7
     // findings alone exit 0).
     let rules = ok(&p, &["ledger", "rules", "--json"]);
-    let findings: Vec<serde_json::Value> = serde_json::from_str(&rules.stdout).unwrap();
+    let rules: serde_json::Value = serde_json::from_str(&rules.stdout).unwrap();
+    let findings = rules["findings"].as_array().unwrap();
     assert!(findings.iter().all(|f| f["rule"] == "R7"), "{findings:#?}");
     assert!(
         findings
