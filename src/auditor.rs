@@ -20,7 +20,7 @@ use std::path::Path;
 
 use serde_json::{Value, json};
 
-use crate::campaign::{Campaign, Stage};
+use crate::campaign::{Campaign, Stage, StageKind};
 use crate::manifest::Status;
 use crate::stats;
 use crate::stats::artifact::{self, Losses};
@@ -33,6 +33,8 @@ pub fn revision(kind: &str) -> u32 {
     match kind {
         // 2: `unlabelled` counts empty labels instead of counting them as a label.
         "tally" => 2,
+        // 2: `field_status`, the status of the parts computed from fewer inputs.
+        "conformal" => 2,
         _ => 1,
     }
 }
@@ -73,6 +75,10 @@ pub struct Job {
     pub split_hashes: BTreeMap<String, String>,
     pub status: Status,
     pub result: String,
+    /// Whether the audit reads only other audits' results (no file, no run's output), so that
+    /// its status is exactly the weakest of theirs and a part's status can be told from the
+    /// results that part read.
+    pub reads_only_audits: bool,
 }
 
 /// Reads input files, remembering the sha256 of each.
@@ -292,6 +298,36 @@ fn horizon(fields: &BTreeMap<String, Value>) -> Result<(usize, usize), String> {
     }
 }
 
+/// Whether every input of `stage` is another audit's result.
+fn reads_only_audits(c: &Campaign, stage: &Stage) -> bool {
+    let mut results = std::collections::BTreeSet::new();
+    for &j in &stage.after {
+        match c.stages.get(j) {
+            Some(s) if s.kind == StageKind::Audit => {
+                results.insert(crate::campaign::audit_result_path(&s.id));
+            }
+            _ => return false,
+        }
+    }
+    stage
+        .deps
+        .iter()
+        .all(|d| results.contains(&crate::validator::normalize(d)))
+}
+
+/// The `status` an audit result states (a result without one counts as exploratory).
+fn result_status(result: &Value) -> Status {
+    result
+        .get("status")
+        .and_then(|s| serde_json::from_value(s.clone()).ok())
+        .unwrap_or(Status::Exploratory)
+}
+
+/// One reference token of a JSON pointer (RFC 6901): `~` as `~0`, `/` as `~1`.
+pub fn pointer_token(key: &str) -> String {
+    key.replace('~', "~0").replace('/', "~1")
+}
+
 fn to_value<T: serde::Serialize>(r: Result<T, stats::StatsError>) -> Result<Value, String> {
     let v = r.map_err(|e| e.to_string())?;
     serde_json::to_value(v).map_err(|e| e.to_string())
@@ -345,6 +381,7 @@ impl Job {
                 .collect(),
             status,
             result: crate::campaign::audit_result_path(&stage.id),
+            reads_only_audits: reads_only_audits(c, stage),
         }
     }
 
@@ -365,19 +402,43 @@ impl Job {
             .map_err(|e| format!("cannot write `{}`: {e}", self.result))
     }
 
-    /// The result: the kind's fields, then `kind`, `status`, `inputs`, `params`.
+    /// The result: the kind's fields, then `kind`, `status`, `inputs`, `params`, and
+    /// `field_status` where a part of the result has a status of its own.
+    ///
+    /// `status` is the weakest status of everything the audit read. A part computed from
+    /// fewer inputs (a `conformal` candidate: the replicas and that candidate; `K`, `alpha`
+    /// and `replica_scores`: the replicas) has the weakest status of those alone, and
+    /// `field_status` maps the JSON pointer of every part whose status differs from
+    /// `status` to it (absent when none does). A value inside a part has the part's status.
     pub fn compute(&self, root: &Path) -> Result<Value, String> {
         let mut inputs = Inputs {
             root,
             read: BTreeMap::new(),
         };
-        let (mut value, extra_status) = self.kind_value(&mut inputs)?;
+        let mut parts = BTreeMap::new();
+        let (mut value, extra_status) = self.kind_value(&mut inputs, &mut parts)?;
         let status = extra_status.map_or(self.status, |s| s.max(self.status));
+        // What every part shares besides the results it read: nothing, when the audit reads
+        // only audits (an audit has no status of its own); else, to be safe, all of it.
+        let common = if self.reads_only_audits {
+            Status::Confirmatory
+        } else {
+            status
+        };
+        let field_status: BTreeMap<String, &str> = parts
+            .into_iter()
+            .map(|(pointer, st): (String, Status)| (pointer, st.max(common)))
+            .filter(|(_, st)| *st != status)
+            .map(|(pointer, st)| (pointer, crate::rules::status_str(st)))
+            .collect();
         let Value::Object(map) = &mut value else {
             return Err("an audit result must be an object".to_owned());
         };
         map.insert("kind".to_owned(), json!(self.kind));
         map.insert("status".to_owned(), json!(crate::rules::status_str(status)));
+        if !field_status.is_empty() {
+            map.insert("field_status".to_owned(), json!(field_status));
+        }
         map.insert("inputs".to_owned(), json!(inputs.read));
         map.insert("params".to_owned(), json!(self.fields));
         if !self.split_hashes.is_empty() {
@@ -386,8 +447,14 @@ impl Job {
         Ok(value)
     }
 
-    /// The kind's own result fields, and (for `derive`) the weakest status it read.
-    fn kind_value(&self, inp: &mut Inputs<'_>) -> Result<(Value, Option<Status>), String> {
+    /// The kind's own result fields, and (for `derive`) the weakest status it read; `parts`
+    /// gets the status of each part computed from only some of the results read (JSON
+    /// pointer → the weakest status of those results).
+    fn kind_value(
+        &self,
+        inp: &mut Inputs<'_>,
+        parts: &mut BTreeMap<String, Status>,
+    ) -> Result<(Value, Option<Status>), String> {
         let f = &self.fields;
         let field = f.get("field").and_then(Value::as_str);
         let v = match self.kind.as_str() {
@@ -514,7 +581,7 @@ impl Job {
                     .map_err(|e| format!("`floor` is not a floor result: {e}"))?;
                 to_value(stats::bank::closure(&model, &base, &floor, bootstrap(f)))?
             }
-            "conformal" => self.conformal(inp)?,
+            "conformal" => self.conformal(inp, parts)?,
             "derive" => {
                 let expr = str_field(f, "expr")?;
                 let mut audits = BTreeMap::new();
@@ -672,7 +739,13 @@ impl Job {
         ))
     }
 
-    fn conformal(&self, inp: &mut Inputs<'_>) -> Result<Value, String> {
+    /// The joint conformal test. The calibration (`K`, `alpha`, `replica_scores`) reads the
+    /// replicas; a candidate's `score`, `p` and `reject` read the replicas and that candidate.
+    fn conformal(
+        &self,
+        inp: &mut Inputs<'_>,
+        parts: &mut BTreeMap<String, Status>,
+    ) -> Result<Value, String> {
         let f = &self.fields;
         let coords = list_field(f, "coordinates")?;
         let replicas = list_field(f, "replicas")?;
@@ -682,6 +755,21 @@ impl Job {
         for id in replicas.iter().chain(&candidates) {
             let v = inp.audit(id)?;
             audits.insert(id.clone(), v);
+        }
+        let status_of = |id: &str| result_status(&audits[id]);
+        let calibration = replicas
+            .iter()
+            .map(|r| status_of(r))
+            .max()
+            .unwrap_or(Status::Confirmatory);
+        for field in ["K", "alpha", "replica_scores"] {
+            parts.insert(format!("/{field}"), calibration);
+        }
+        for c in &candidates {
+            parts.insert(
+                format!("/candidates/{}", pointer_token(c)),
+                calibration.max(status_of(c)),
+            );
         }
         let vector = |id: &str| -> Result<Vec<f64>, String> {
             coords

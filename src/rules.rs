@@ -761,9 +761,7 @@ pub fn file_drawer(
                     Some(lines) => executions_of(lines),
                 },
             };
-            let ok = |x: &&Execution| {
-                x.outcome == Some(Outcome::Succeeded) && x.key == entry.key
-            };
+            let ok = |x: &&Execution| x.outcome == Some(Outcome::Succeeded) && x.key == entry.key;
             if !runs.iter().any(|x| ok(&x) && x.products == entry.outs) {
                 let why = if runs.iter().any(|x| ok(&x)) {
                     "its outputs differ from every successful execution of that key on record"
@@ -1182,12 +1180,20 @@ runs:
         };
         let mut lock = crate::lockfile::Lock::default();
         lock.stages.insert("train@seed=1".to_owned(), entry("k"));
-        assert_eq!(drawer_of(root, &c, Some(&lock), &|_, _| false).errors, vec![]);
-        lock.stages.insert("train@seed=1".to_owned(), entry("other"));
+        assert_eq!(
+            drawer_of(root, &c, Some(&lock), &|_, _| false).errors,
+            vec![]
+        );
+        lock.stages
+            .insert("train@seed=1".to_owned(), entry("other"));
         lock.stages.insert("score".to_owned(), entry("k"));
         let drawer = drawer_of(root, &c, Some(&lock), &|_, _| false);
         assert_eq!(
-            drawer.errors.iter().map(|f| f.message.as_str()).collect::<Vec<_>>(),
+            drawer
+                .errors
+                .iter()
+                .map(|f| f.message.as_str())
+                .collect::<Vec<_>>(),
             vec![
                 "the lock records `score`, but its record `records/score.jsonl` is missing",
                 "the lock records `train@seed=1` with key other, but no successful execution of that key is on record in `records/train@seed=1.jsonl`",

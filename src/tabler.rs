@@ -17,8 +17,9 @@ use crate::latex::{AuditInput, TableInput};
 use crate::manifest::Status;
 
 /// The revision of the renderer's output (the `.tex` and its sidecar), part of every table key:
-/// bump it whenever the renderer writes something else for the same inputs.
-pub const REVISION: u32 = 1;
+/// bump it whenever the renderer writes something else for the same inputs (2: cells take
+/// the status of the field they show, and a cell group carries one marker).
+pub const REVISION: u32 = 2;
 
 /// One table to render.
 pub struct Job {

@@ -414,7 +414,10 @@ pub fn pack(
     };
     let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &|_, _| false);
     for f in &drawer.errors {
-        warnings.push(format!("{} (R7); `dossier verify` will report it", f.message));
+        warnings.push(format!(
+            "{} (R7); `dossier verify` will report it",
+            f.message
+        ));
     }
     let disclosed = drawer.disclosed.len();
     // Names (RFC 8493) and collisions.

@@ -201,12 +201,11 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
         // The newest execution of a stage may still be running: under a `dossier run` that
         // holds the project lock, or as a Slurm job the next `run --executor slurm` adopts.
         let running = crate::executor::RunLock::held(&project.root);
-        let open: std::collections::BTreeSet<String> =
-            crate::slurm::journal::read(&project.root)
-                .unwrap_or_default()
-                .into_iter()
-                .map(|o| o.launch.execution)
-                .collect();
+        let open: std::collections::BTreeSet<String> = crate::slurm::journal::read(&project.root)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|o| o.launch.execution)
+            .collect();
         let in_progress = |_: &str, execution: &str| running || open.contains(execution);
         let records = |stage: &str| {
             crate::record::path(&project.root, stage)
@@ -228,7 +227,9 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
                 text.push_str(&format!("{}  {}\n", f.rule, f.message));
             }
             if !drawer.disclosed.is_empty() {
-                text.push_str("disclosed (R7: failed and killed executions, kept in the record):\n");
+                text.push_str(
+                    "disclosed (R7: failed and killed executions, kept in the record):\n",
+                );
                 for d in &drawer.disclosed {
                     text.push_str(&format!("  {}\n", d.line()));
                 }

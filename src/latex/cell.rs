@@ -22,6 +22,9 @@ pub struct Origin {
     /// `None`: the audit has no result (not run yet, or not an audit at all).
     pub result: Option<Arc<serde_json::Value>>,
     pub status: Option<Status>,
+    /// The statuses of parts of the result that differ from `status` (the result's
+    /// `field_status`: JSON pointer → status); see [`status_at`].
+    pub field_status: BTreeMap<String, Status>,
     pub hash: Option<String>,
     /// Counts cells that were turned into strings behind the formatter's back (`~`, `join`,
     /// `string`): those would lose their status, so rendering fails if any occurred.
@@ -52,6 +55,47 @@ pub fn path_string(path: &[Seg]) -> String {
     s
 }
 
+/// The JSON pointer (RFC 6901) of a path: `/candidates/r200/score`, `/replica_scores/3`.
+pub fn pointer(path: &[Seg]) -> String {
+    let mut s = String::new();
+    for seg in path {
+        s.push('/');
+        match seg {
+            Seg::Key(k) => s.push_str(&crate::auditor::pointer_token(k)),
+            Seg::Index(i) => s.push_str(&i.to_string()),
+        }
+    }
+    s
+}
+
+/// The status of the value at `path`: that of the most specific part of the result that
+/// has one (`field_status`), else the result's.
+pub fn status_at(origin: &Origin, path: &[Seg]) -> Option<Status> {
+    let status = origin.status?;
+    if origin.field_status.is_empty() {
+        return Some(status);
+    }
+    (0..=path.len())
+        .rev()
+        .find_map(|n| origin.field_status.get(&pointer(&path[..n])).copied())
+        .or(Some(status))
+}
+
+/// A result's `field_status`, when it states the status the caller knows it has (otherwise
+/// its parts cannot be trusted to be stronger, and none is).
+pub fn field_status(result: &serde_json::Value, status: Status) -> BTreeMap<String, Status> {
+    let stated: Option<Status> = result
+        .get("status")
+        .and_then(|s| serde_json::from_value(s.clone()).ok());
+    if stated != Some(status) {
+        return BTreeMap::new();
+    }
+    result
+        .get("field_status")
+        .and_then(|m| serde_json::from_value(m.clone()).ok())
+        .unwrap_or_default()
+}
+
 /// What a formatted cell shows.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Look {
@@ -69,6 +113,8 @@ pub struct Shown {
     pub filter: &'static str,
     pub reads: Vec<String>,
     pub look: Look,
+    /// The weakest status of the fields read ([`status_at`]).
+    pub status: Option<Status>,
 }
 
 /// A value from an audit result.
@@ -271,6 +317,7 @@ impl Object for Audits {
                 audit: id.to_owned(),
                 result: None,
                 status: None,
+                field_status: BTreeMap::new(),
                 hash: None,
                 strays: Arc::clone(&self.strays),
             }),

@@ -9,7 +9,7 @@
 use minijinja::value::Value;
 use minijinja::{Error, ErrorKind};
 
-use super::cell::{Cell, Look, Read, Seg, Shown, node, path_string, read};
+use super::cell::{Cell, Look, Read, Seg, Shown, node, path_string, read, status_at};
 use super::format::{self, MAX_DIGITS, escape, fixed, fixed_math, p_value, signed, strip_brackets};
 
 /// What a filter is applied to.
@@ -118,11 +118,18 @@ fn apply(
         })?),
     };
     match cell {
-        Some(c) => Ok(Value::from_object(c.with_shown(Shown {
-            filter: name,
-            reads: paths.iter().map(|p| path_string(p)).collect(),
-            look,
-        }))),
+        Some(c) => Ok(Value::from_object(
+            c.with_shown(Shown {
+                filter: name,
+                reads: paths.iter().map(|p| path_string(p)).collect(),
+                look,
+                status: paths
+                    .iter()
+                    .filter_map(|p| status_at(&c.origin, p))
+                    .max()
+                    .or(c.origin.status),
+            }),
+        )),
         None => Ok(match look {
             Look::Text(t) => Value::from_safe_string(t),
             Look::Null(_) => Value::from_safe_string(super::NULL_TEXT.to_owned()),

@@ -238,15 +238,21 @@ fn emit(cell: &Cell, policy: &Policy) -> Result<Emitted, Error> {
         Some(s) => (s.reads.clone(), Some(s.filter)),
         None => (vec![path_string(&cell.path)], None),
     };
+    // The status of the fields shown (a part of the result may be stronger than the whole).
+    let status = match &cell.shown {
+        Some(s) => s.status,
+        None => cell::status_at(o, &cell.path),
+    };
     let mut e = Emitted {
         audit: Some(o.audit.clone()),
         fields,
         filter,
-        status: o.status,
+        status,
         hash: o.hash.clone(),
         shown: Shown::Value,
         reason: None,
         text: String::new(),
+        marker: None,
     };
     if o.result.is_none() {
         e.shown = Shown::Placeholder;
@@ -301,9 +307,8 @@ fn emit(cell: &Cell, policy: &Policy) -> Result<Emitted, Error> {
         }
         Look::Text(t) => e.text = t,
     }
-    if let Some(m) = o.status.and_then(|s| marker(&policy.markers, s)) {
-        e.text.push_str(&m);
-    }
+    // Appended by `sidecar::finish`, once per cell group.
+    e.marker = status.and_then(|s| marker(&policy.markers, s));
     Ok(e)
 }
 
@@ -317,6 +322,7 @@ fn placeholder_for_undefined() -> Emitted {
         shown: Shown::Placeholder,
         reason: None,
         text: PLACEHOLDER.to_owned(),
+        marker: None,
     }
 }
 
@@ -443,6 +449,7 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
                 audit: id.clone(),
                 result: Some(Arc::new(a.result.clone())),
                 status: Some(a.status),
+                field_status: cell::field_status(&a.result, a.status),
                 hash: Some(a.hash.clone()),
                 strays: Arc::clone(&strays),
             };

@@ -51,7 +51,10 @@ pub struct Emitted {
     pub hash: Option<String>,
     pub shown: Shown,
     pub reason: Option<String>,
+    /// The text, without the marker.
     pub text: String,
+    /// The marker of its status, if any: [`finish`] appends it once per cell group.
+    pub marker: Option<String>,
 }
 
 /// One cell of the sidecar.
@@ -84,11 +87,63 @@ pub struct Sidecar {
     pub cells: Vec<SidecarCell>,
 }
 
-/// Removes the brackets from `raw` and places every cell. `Err` names a bracket that does
-/// not belong to a cell (text inserted raw that contained one).
+/// Removes the brackets from `raw`, places every cell and appends the status markers. `Err`
+/// names a bracket that does not belong to a cell (text inserted raw that contained one).
+///
+/// One marker per cell group: cells of one audit with the same marker that follow each other
+/// in one cell of a table (on one line, with no `&` or `\\` between them, inside a `tabular`
+/// or not) are one group, and the marker follows the last of them (`0.655 [0.48,
+/// 0.81]$^\ddagger$`).
 pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell>), String> {
+    let (mut out, mut cells, ends) = place(raw, emitted)?;
+    let markers: Vec<Option<&String>> = cells
+        .iter()
+        .zip(&ends)
+        .map(|(c, end)| {
+            emitted[end.emitted]
+                .marker
+                .as_ref()
+                .filter(|_| c.audit.is_some())
+        })
+        .collect();
+    let same_group = |a: usize, b: usize| {
+        let (x, y) = (&cells[a], &cells[b]);
+        x.audit == y.audit && markers[a] == markers[b] && ends[a].segment == ends[b].segment
+    };
+    let printed: Vec<bool> = (0..cells.len())
+        .map(|i| markers[i].is_some() && (i + 1 == cells.len() || !same_group(i, i + 1)))
+        .collect();
+    for i in (0..cells.len()).rev() {
+        if let (true, Some(m)) = (printed[i], markers[i]) {
+            out.insert_str(ends[i].offset, m);
+        }
+    }
+    for (i, c) in cells.iter_mut().enumerate() {
+        if let (true, Some(m)) = (printed[i], markers[i]) {
+            c.text.push_str(m);
+        }
+    }
+    Ok((out, cells))
+}
+
+/// Where a placed cell's text ends.
+struct End {
+    /// The index of what was emitted.
+    emitted: usize,
+    /// The offset in the output.
+    offset: usize,
+    /// The stretch of output it is in: a new one starts at every line, `&` and `\\`.
+    segment: usize,
+}
+
+/// [`finish`] without the markers: the output, the cells, and where each cell's text ends.
+type Placed = (String, Vec<SidecarCell>, Vec<End>);
+
+fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
     let mut out = String::with_capacity(raw.len());
     let mut cells = Vec::new();
+    let mut ends = Vec::new();
+    let mut segment = 0;
     // One (row, column) per open tabular.
     let mut tables: Vec<(usize, usize)> = Vec::new();
     let mut line = 1;
@@ -106,12 +161,18 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
                 }
                 digits.push(c);
             }
-            let e = digits
+            let k = digits
                 .parse::<usize>()
                 .ok()
-                .filter(|_| closed)
-                .and_then(|k| emitted.get(k))
+                .filter(|&k| closed && k < emitted.len())
                 .ok_or_else(|| format!("a stray cell marker on line {line}"))?;
+            let e = &emitted[k];
+            // The formatter wrote the text right after the bracket; it is copied as is.
+            ends.push(End {
+                emitted: k,
+                offset: out.len() + e.text.len(),
+                segment,
+            });
             let (row, column) = match tables.last() {
                 Some(&(r, c)) => (Some(r), Some(c)),
                 None => (None, None),
@@ -139,11 +200,13 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
         match ch {
             '\n' => {
                 line += 1;
+                segment += 1;
                 comment = false;
             }
             _ if comment => {}
             '%' => comment = true,
             '&' => {
+                segment += 1;
                 if let Some(t) = tables.last_mut() {
                     t.1 += 1;
                 }
@@ -151,6 +214,7 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
             '\\' => {
                 let rest = &raw[i + 1..];
                 if rest.starts_with('\\') || rest.starts_with("tabularnewline") {
+                    segment += 1;
                     if let Some(t) = tables.last_mut() {
                         *t = (t.0 + 1, 0);
                     }
@@ -181,7 +245,7 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
             _ => {}
         }
     }
-    Ok((out, cells))
+    Ok((out, cells, ends))
 }
 
 #[cfg(test)]
@@ -198,6 +262,7 @@ mod tests {
             shown: Shown::Value,
             reason: None,
             text: text.into(),
+            marker: None,
         }
     }
 

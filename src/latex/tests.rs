@@ -329,3 +329,64 @@ fn descriptions_are_the_first_comment_line() {
     assert!(builtin("trials").is_some());
     assert!(builtin("nope").is_none());
 }
+
+/// A conformal result over confirmatory replicas, one confirmatory and one amended candidate.
+fn joint() -> serde_json::Value {
+    json!({"K": 19, "alpha": 0.05, "replica_scores": [1.0, 2.0],
+           "candidates": {"theta0": {"score": 40.2, "p": 0.05, "reject": true},
+                          "r200": {"score": 31.7, "p": 0.05, "reject": true}},
+           "status": "amended",
+           "field_status": {"/K": "confirmatory", "/alpha": "confirmatory",
+                            "/replica_scores": "confirmatory",
+                            "/candidates/theta0": "confirmatory"}})
+}
+
+#[test]
+fn a_cell_takes_the_status_of_the_field_it_shows() {
+    let a = one("c", joint(), Status::Amended);
+    let source = "{{ audits.c.candidates.theta0.score | num(1) }} & {{ audits.c.candidates.theta0.p | num(3) }} \\\\\n\
+                  {{ audits.c.candidates.r200.score | num(1) }} & {{ audits.c.candidates.r200.p | num(3) }} \\\\\n\
+                  {{ audits.c.K }} & {{ audits.c.alpha | num(2) }} & {{ audits.c.replica_scores[1] }}";
+    let r = render_with(source, &a, json!({})).unwrap();
+    assert_eq!(
+        r.tex,
+        "40.2 & 0.050 \\\\\n31.7$^\\ddagger$ & 0.050$^\\ddagger$ \\\\\n19 & 0.05 & 2.0\n"
+    );
+    let statuses: Vec<_> = r.sidecar.cells.iter().map(|c| c.status).collect();
+    let (c, m) = (Some(Status::Confirmatory), Some(Status::Amended));
+    assert_eq!(statuses, [c, c, m, m, c, c, c]);
+    // A result whose stated status is not the one the table knows: its parts are not trusted.
+    let stale = one("c", joint(), Status::Exploratory);
+    let r = render_with("{{ audits.c.K }}", &stale, json!({})).unwrap();
+    assert_eq!(r.tex, "19$^\\dagger$\n");
+}
+
+#[test]
+fn a_cell_group_of_one_result_carries_one_marker() {
+    let mut a = one("m", mia(), Status::Amended);
+    a.insert("e".into(), audit(mia(), Status::Exploratory));
+    // `num` then `ci` of one result in one cell: one marker, after the last.
+    assert_eq!(
+        tex("{{ audits.m.auc | num(3) }} {{ audits.m.auc | ci(2) }}", &a),
+        "0.990 [0.96, 1.00]$^\\ddagger$\n"
+    );
+    // Another column, another result, or another marker is another group.
+    let source = "\\begin{tabular}{lll}\n{{ audits.m.auc | num(3) }} {{ audits.m.auc | ci(2) }} & {{ audits.m.vs_null | signed(2) }} & {{ audits.m.auc | num(2) }} {{ audits.e.auc | num(2) }} \\\\\n\\end{tabular}";
+    let r = render_with(source, &a, json!({})).unwrap();
+    assert_eq!(
+        r.tex,
+        "\\begin{tabular}{lll}\n0.990 [0.96, 1.00]$^\\ddagger$ & \\ensuremath{-}0.11$^\\ddagger$ & 0.99$^\\ddagger$ 0.99$^\\dagger$ \\\\\n\\end{tabular}\n"
+    );
+    // The sidecar shows each cell's text as inserted: the marker where it was printed.
+    let texts: Vec<_> = r.sidecar.cells.iter().map(|c| c.text.as_str()).collect();
+    assert_eq!(
+        texts,
+        [
+            "0.990",
+            "[0.96, 1.00]$^\\ddagger$",
+            "\\ensuremath{-}0.11$^\\ddagger$",
+            "0.99$^\\ddagger$",
+            "0.99$^\\dagger$"
+        ]
+    );
+}

@@ -934,8 +934,7 @@ fn a_run_that_failed_then_succeeded_is_disclosed_and_its_release_verifies() {
     assert_eq!(rules.code, 0, "{}{}", rules.stdout, rules.stderr);
     let lines: Vec<&str> = rules.stdout.lines().collect();
     assert_eq!(
-        lines[0],
-        "disclosed (R7: failed and killed executions, kept in the record):",
+        lines[0], "disclosed (R7: failed and killed executions, kept in the record):",
         "{}",
         rules.stdout
     );
@@ -978,7 +977,11 @@ fn a_run_that_failed_then_succeeded_is_disclosed_and_its_release_verifies() {
     let (out, report) = verify(&archive, &[]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert_eq!(findings(&report), vec![]);
-    assert_eq!(report["disclosed"].as_array().unwrap().len(), 1, "{report:#}");
+    assert_eq!(
+        report["disclosed"].as_array().unwrap().len(),
+        1,
+        "{report:#}"
+    );
     assert_eq!(report["disclosed"][0]["stage"], "train@seed=1");
     assert!(
         out.stderr.contains(
@@ -987,7 +990,11 @@ fn a_run_that_failed_then_succeeded_is_disclosed_and_its_release_verifies() {
         "{}",
         out.stderr
     );
-    assert!(out.stderr.ends_with("verified: no finding\n"), "{}", out.stderr);
+    assert!(
+        out.stderr.ends_with("verified: no finding\n"),
+        "{}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -1003,9 +1010,7 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
     assert_eq!(rules.code, 1, "{}{}", rules.stdout, rules.stderr);
     assert!(
         rules.stdout.contains("R7  execution ")
-            && rules
-                .stdout
-                .contains(" of `train@seed=1` started at ")
+            && rules.stdout.contains(" of `train@seed=1` started at ")
             && rules.stdout.contains("but its `ended` line is missing"),
         "{}",
         rules.stdout
@@ -1052,5 +1057,45 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
         out.stderr.contains("error[rule-R7] `train@seed=2`: the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing"),
         "{}",
         out.stderr
+    );
+}
+
+#[test]
+fn recompute_compares_the_status_of_every_part_of_a_result() {
+    let p = Project::with_manifest(crate::audits::JOINT)
+        .file("plan.md", "plan\n")
+        .file("t.tex.j2", crate::audits::JOINT_TEMPLATE);
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["freeze", "gate", "--yes"]);
+    ok(&p, &["run"]);
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, json) = verify(&bytes, &["--recompute"]);
+    assert_eq!(out.code, 0, "{json}");
+    // One part's status claimed weaker than the archived inputs give: a mismatch there.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/results/audits/joint.json", |b| {
+        let text = String::from_utf8_lossy(b).into_owned();
+        let edited = text.replace(
+            "\"/candidates/s-theta0\": \"confirmatory\"",
+            "\"/candidates/s-theta0\": \"exploratory\"",
+        );
+        assert_ne!(edited, text);
+        *b = edited.into_bytes();
+    });
+    rebag(&mut f);
+    let (_, json) = verify(&tar_of(&f), &["--recompute"]);
+    let mismatch = json["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["code"] == "recompute-mismatch")
+        .unwrap_or_else(|| panic!("{json:#}"));
+    assert_eq!(mismatch["subject"], "data/results/audits/joint.json");
+    assert!(
+        mismatch["message"]
+            .as_str()
+            .unwrap()
+            .ends_with("differs at `field_status./candidates/s-theta0`"),
+        "{mismatch}"
     );
 }

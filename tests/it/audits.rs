@@ -599,3 +599,136 @@ fn a_conformal_audit_reads_its_coordinates_from_other_audits() {
     assert_eq!(joint["candidates"]["cand"]["reject"], false);
     assert_eq!(joint["replica_scores"].as_array().unwrap().len(), 4);
 }
+
+/// Four confirmatory replicas, a confirmatory candidate `theta0` and a candidate `r200` whose
+/// run a frozen amendment affects; `w-r200` a Wilson interval over the amended run.
+pub(crate) const JOINT: &str = r#"preregistrations:
+  plan:
+    title: T
+    text: plan.md
+amendments:
+  gate:
+    amends: plan
+    date: "2026-12-01"
+    reason: the gate moved
+    affects: [r200]
+runs:
+  rep:
+    matrix: {seed: [1, 2, 3, 4]}
+    cmd: printf '1\n{{ seed }}\n' > {{ outs.o }}
+    outs: {o: "out/rep{{ seed }}.txt"}
+    status: confirmatory
+    prereg: plan
+  theta0:
+    cmd: printf '9\n8\n' > {{ outs.o }}
+    outs: {o: out/theta0.txt}
+    status: confirmatory
+    prereg: plan
+  r200:
+    cmd: printf '1\n0\n1\n1\n' > {{ outs.o }}
+    outs: {o: out/r200.txt}
+    status: confirmatory
+    prereg: plan
+audits:
+  s1: {kind: summary, values: 'out("rep@seed=1", "o")'}
+  s2: {kind: summary, values: 'out("rep@seed=2", "o")'}
+  s3: {kind: summary, values: 'out("rep@seed=3", "o")'}
+  s4: {kind: summary, values: 'out("rep@seed=4", "o")'}
+  s-theta0: {kind: summary, values: 'out("theta0", "o")'}
+  s-r200: {kind: summary, values: 'out("r200", "o")'}
+  w-r200: {kind: wilson, outcomes: 'out("r200", "o")'}
+  joint:
+    kind: conformal
+    replicas: [s1, s2, s3, s4]
+    candidates: [s-theta0, s-r200]
+    coordinates: ["this.mean"]
+tables:
+  joint-table:
+    template: t.tex.j2
+    out: tables/joint.tex
+    context: {audit: joint, wilson: w-r200}
+"#;
+
+pub(crate) const JOINT_TEMPLATE: &str = r#"{% set c = audits[context.audit] %}
+\begin{tabular}{lll}
+theta0 & {{ c.candidates["s-theta0"].score | num(1) }} & {{ c.candidates["s-theta0"].p | num(2) }} \\
+r200 & {{ c.candidates["s-r200"].score | num(1) }} & {{ c.candidates["s-r200"].p | num(2) }} \\
+$K$ = {{ c.K }}, $\alpha$ = {{ c.alpha | num(2) }} & {{ audits[context.wilson].estimate | num(2) }} {{ audits[context.wilson] | ci(2) }} & \\
+\end{tabular}
+"#;
+
+#[test]
+fn conformal_parts_and_their_cells_carry_the_status_of_their_own_inputs() {
+    let p = Project::with_manifest(JOINT)
+        .file("plan.md", "plan\n")
+        .file("t.tex.j2", JOINT_TEMPLATE);
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["freeze", "gate", "--yes"]);
+    ok(&p, &["run"]);
+    let joint = result(&p, "joint");
+    assert_eq!(joint["status"], "amended", "the weakest of all: {joint}");
+    assert_eq!(
+        joint["field_status"],
+        serde_json::json!({
+            "/K": "confirmatory",
+            "/alpha": "confirmatory",
+            "/replica_scores": "confirmatory",
+            "/candidates/s-theta0": "confirmatory",
+        }),
+        "{joint}"
+    );
+    let tex = std::fs::read_to_string(p.join("tables/joint.tex")).unwrap();
+    let rows: Vec<&str> = tex.lines().collect();
+    assert!(!rows[1].contains("dagger"), "confirmatory: {tex}");
+    assert_eq!(
+        rows[2].matches("$^\\ddagger$").count(),
+        2,
+        "amended: {tex:?}"
+    );
+    let last = rows[3];
+    let (k_alpha, wilson) = last.split_once(" & ").unwrap();
+    assert_eq!(k_alpha, "$K$ = 4, $\\alpha$ = 0.05", "{tex}");
+    // `num` then `ci` of one amended result in one cell: one marker, after the interval.
+    assert_eq!(wilson.matches("dagger").count(), 1, "{tex}");
+    assert!(
+        wilson.starts_with("0.75 [") && wilson.contains("]$^\\ddagger$"),
+        "{tex}"
+    );
+    // The sidecar records each cell's own status.
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("tables/joint.tex.json")).unwrap())
+            .unwrap();
+    let statuses: Vec<&str> = sidecar["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["status"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        statuses,
+        [
+            "confirmatory",
+            "confirmatory",
+            "amended",
+            "amended",
+            "confirmatory",
+            "confirmatory",
+            "amended",
+            "amended"
+        ]
+    );
+    // The status of a part enters the result's bytes: with the amendment gone (a fresh
+    // project without it), the result has no `field_status` and another hash.
+    let plain = Project::with_manifest(&JOINT.replace(
+        "amendments:\n  gate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the gate moved\n    affects: [r200]\n",
+        "",
+    ))
+    .file("plan.md", "plan\n")
+    .file("t.tex.j2", JOINT_TEMPLATE);
+    ok(&plain, &["freeze", "plan", "--yes"]);
+    ok(&plain, &["run"]);
+    let plain_joint = result(&plain, "joint");
+    assert_eq!(plain_joint["status"], "confirmatory");
+    assert!(plain_joint.get("field_status").is_none(), "{plain_joint}");
+    assert_eq!(plain_joint["candidates"], joint["candidates"]);
+}
