@@ -1370,6 +1370,7 @@ impl Executor<'_> {
             };
             removed.map_err(|e| Problem(format!("cannot clear output `{path}`: {e}")))?;
         }
+        close_dangling(root, &stage.id, self.clock.as_ref())?;
         record::append(root, &stage.id, &Line::Started(started)).map_err(|e| {
             Problem(format!(
                 "cannot write the execution record of `{}`: {e}",
@@ -1404,6 +1405,60 @@ impl Executor<'_> {
             .map(|i| i.key)
             .map_err(|(dep, e)| format!("dependency `{dep}` {e}"))
     }
+}
+
+/// Records as killed the newest execution of `stage` if it never ended: the `dossier run`
+/// that started it died (a local run catches no interrupt) and nothing can be running it now,
+/// since this run holds the project lock and nothing of an earlier Slurm run is open. The
+/// record then discloses it (R7) instead of hiding how it ended.
+fn close_dangling(root: &Path, stage: &str, clock: &dyn Clock) -> Result<(), Problem> {
+    let lines = record::read(root, stage).unwrap_or_default();
+    let Some(last) = crate::rules::executions_of(lines.clone()).pop() else {
+        return Ok(());
+    };
+    if last.end.is_some() {
+        return Ok(());
+    }
+    let Some(started) = lines.into_iter().rev().find_map(|l| match l {
+        Line::Started(s) if s.execution == last.execution => Some(s),
+        _ => None,
+    }) else {
+        return Ok(());
+    };
+    let ended = record::Ended {
+        version: record::FORMAT_VERSION,
+        execution: started.execution,
+        stage: started.stage,
+        key: started.key,
+        command: started.command,
+        start: started.start,
+        end: rfc3339(clock.now()),
+        outcome: Outcome::Killed,
+        exit_code: None,
+        host: started.host,
+        dossier_version: env!("CARGO_PKG_VERSION").to_owned(),
+        git: None,
+        status: None,
+        prereg: None,
+        prereg_digest: None,
+        materials: BTreeMap::new(),
+        products: BTreeMap::new(),
+        byproducts: record::Byproducts {
+            log: log_path(stage),
+            message: Some(
+                "the `dossier run` that started it ended without recording its end; recorded by the next run"
+                    .to_owned(),
+            ),
+        },
+        env: BTreeMap::new(),
+        tools: BTreeMap::new(),
+        slurm: None,
+    };
+    record::append(root, stage, &Line::Ended(Box::new(ended))).map_err(|e| {
+        Problem(format!(
+            "cannot write the execution record of `{stage}`: {e}"
+        ))
+    })
 }
 
 /// Whether this build computes `stage` (every run; audits of the kinds the auditor knows).

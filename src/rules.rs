@@ -12,7 +12,9 @@
 //! starts anything; R2 and R6's static half by [`check_frozen`] and [`check_blind`] at
 //! validation; R3, R5 and R6 again by `freeze`, `record` and `unseal` ([`crate::decide`]).
 //! [`audit`] judges a whole history — the ledger with the execution records — as the release
-//! verifier does, and reports every finding.
+//! verifier does, and reports every finding; [`file_drawer`] is R7's file drawer over the
+//! records and the lock: failed and killed executions are disclosed, and only an execution
+//! hidden or missing from the record is an error.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;

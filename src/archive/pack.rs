@@ -667,6 +667,7 @@ fn header(size: u64, mode: u32, epoch: u64, kind: tar::EntryType) -> tar::Header
 }
 
 /// Writes the tar (gzipped or not) to a temp file in `dir`.
+#[allow(clippy::too_many_arguments)]
 fn write(
     root: &Path,
     base: &str,

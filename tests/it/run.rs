@@ -494,6 +494,15 @@ fn kill_9_mid_stage_leaves_a_consistent_project() {
     }
     assert_eq!(record_types(&p, "a"), ["started", "ended"]);
     assert_eq!(record_types(&p, "b"), ["started"], "a killed execution");
+    // Nothing holds the project lock: a `started` without `ended` is a record hiding how an
+    // execution ended (R7) until a run records it.
+    let rules = p.run(&["ledger", "rules"]);
+    assert_eq!(rules.code, 1, "{}{}", rules.stdout, rules.stderr);
+    assert!(
+        rules.stdout.starts_with("R7  execution ") && rules.stdout.contains("of `b` started at "),
+        "{}",
+        rules.stdout
+    );
 
     let status = ok(&p, &["status", "--explain"]);
     assert_eq!(
@@ -512,7 +521,24 @@ fn kill_9_mid_stage_leaves_a_consistent_project() {
     assert_eq!(bytes(&p, "out/a.txt"), a_out);
     assert_eq!(text(&p, "out/b.txt"), "b\n");
     assert_eq!(record_types(&p, "a"), ["started", "ended"]);
-    assert_eq!(record_types(&p, "b"), ["started", "started", "ended"]);
+    // The next run recorded the killed execution's end before it ran `b` again: disclosed.
+    assert_eq!(
+        record_types(&p, "b"),
+        ["started", "ended", "started", "ended"]
+    );
+    let b = records(&p, "b");
+    assert_eq!(b[1]["outcome"], "killed");
+    assert_eq!(b[1]["execution"], b[0]["execution"]);
+    let rules = ok(&p, &["ledger", "rules"]);
+    assert!(
+        rules.stdout.starts_with(
+            "disclosed (R7: failed and killed executions, kept in the record):\n  b  execution "
+        ) && rules
+            .stdout
+            .contains(" was killed: the `dossier run` that started it ended"),
+        "{}",
+        rules.stdout
+    );
     let l = lock(&p);
     assert!(l["stages"]["a"].is_object() && l["stages"]["b"].is_object());
     assert!(!p.join(".dossier/journal.jsonl").exists());
