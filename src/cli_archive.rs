@@ -67,6 +67,13 @@ pub(super) fn pack(
                 for w in &p.warnings {
                     eprintln!("warning: {w}");
                 }
+                if p.disclosed > 0 {
+                    eprintln!(
+                        "note: the records disclose {} failed or killed execution{} (R7; `dossier ledger rules` lists them)",
+                        p.disclosed,
+                        if p.disclosed == 1 { "" } else { "s" }
+                    );
+                }
                 eprintln!(
                     "packed {} files ({} bytes) into `{}`; identity in `{}`",
                     p.files,

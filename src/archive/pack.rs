@@ -66,6 +66,8 @@ pub struct Packed {
     pub bytes: u64,
     /// Warnings (no checklist, skipped sealed files).
     pub warnings: Vec<String>,
+    /// How many failed or killed executions the packed records disclose (R7).
+    pub disclosed: usize,
 }
 
 /// Where a payload file's bytes come from.
@@ -511,6 +513,7 @@ pub fn pack(
         files: files.len(),
         bytes: written.bytes,
         warnings,
+        disclosed,
     })
 }
 

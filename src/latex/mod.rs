@@ -20,7 +20,10 @@
 //!   renders [`NULL_TEXT`], `---`, with the audit's `reason` in the sidecar; it is not a
 //!   placeholder;
 //! - any other value renders as formatted, followed by the marker of its status when that
-//!   status is not confirmatory ([`marker`]; placeholders and refusals carry none).
+//!   status is not confirmatory ([`marker`]; placeholders and refusals carry none). A value's
+//!   status is that of the field it shows ([`cell::status_at`]: the most specific part of the
+//!   result with a `field_status`, else the result's); the refusal judges the result's. The
+//!   marker is printed once per cell group ([`sidecar::finish`]).
 //!
 //! A cell turned into a string behind the formatter (`~`, `join`, `string`) would lose its
 //! status, so it fails the rendering. Template errors (syntax, unknown filters, a filter given

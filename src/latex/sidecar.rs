@@ -22,6 +22,8 @@
 //! `shown` is `value`, `null` (the audit gives no value, e.g. an undefined closure; `reason`
 //! says why), `placeholder` (a value that does not exist) or `refused` (its status is weaker
 //! than the table accepts). `audit` is null for a placeholder that is not an audit lookup.
+//! `status` is the status of the fields the cell shows (a part of a result may have one of its
+//! own), and `text` carries the marker only where it was printed: once per cell group.
 
 use serde::Serialize;
 

@@ -964,7 +964,16 @@ fn a_run_that_failed_then_succeeded_is_disclosed_and_its_release_verifies() {
         "{v:#}"
     );
 
-    let (archive, _, _) = pack(&p, "1700000000", None);
+    let packed = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(packed.code, 0, "{}", packed.stderr);
+    assert!(
+        packed
+            .stderr
+            .contains("note: the records disclose 1 failed or killed execution (R7;"),
+        "{}",
+        packed.stderr
+    );
+    let archive = std::fs::read(p.join("t-1.tar")).unwrap();
     let info = files_of(&archive)
         .into_iter()
         .find(|f| f.0.ends_with("/bag-info.txt"))
