@@ -18,7 +18,8 @@ pub enum LedgerAction {
     Verify,
     /// Print the head hash (publish it elsewhere to anchor the chain).
     Head,
-    /// Judge the ledger and the execution records against rules R1–R7.
+    /// Judge the ledger and the execution records against rules R1–R7; list the failed and
+    /// killed executions the records disclose.
     Rules,
 }
 
