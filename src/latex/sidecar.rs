@@ -169,10 +169,17 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
                 .filter(|&k| closed && k < emitted.len())
                 .ok_or_else(|| format!("a stray cell marker on line {line}"))?;
             let e = &emitted[k];
-            // The formatter wrote the text right after the bracket; it is copied as is.
+            // The formatter wrote the text right after the bracket, and it is copied as is
+            // (should anything have changed it, the marker goes before it: never mid-char).
+            let rest = chars.peek().map_or("", |&(j, _)| &raw[j..]);
+            let offset = if rest.starts_with(e.text.as_str()) {
+                out.len() + e.text.len()
+            } else {
+                out.len()
+            };
             ends.push(End {
                 emitted: k,
-                offset: out.len() + e.text.len(),
+                offset,
                 segment,
             });
             let (row, column) = match tables.last() {
