@@ -66,6 +66,8 @@ pub struct Packed {
     pub bytes: u64,
     /// Warnings (no checklist, skipped sealed files).
     pub warnings: Vec<String>,
+    /// How many failed or killed executions the packed records disclose (R7).
+    pub disclosed: usize,
 }
 
 /// Where a payload file's bytes come from.
@@ -404,7 +406,22 @@ pub fn pack(
             skip.insert(rel.to_string_lossy().replace('\\', "/"));
         }
     }
-    let (files, mut problems, warnings) = collect(root, project, c, &ledger, &lock, skip);
+    let (files, mut problems, mut warnings) = collect(root, project, c, &ledger, &lock, skip);
+    // R7: the failed and killed executions the records disclose are counted in bag-info.txt;
+    // a record the verifier will find hidden or missing is said now.
+    let records = |stage: &str| {
+        crate::record::path(root, stage)
+            .exists()
+            .then(|| crate::record::read(root, stage).unwrap_or_default())
+    };
+    let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &|_, _| false);
+    for f in &drawer.errors {
+        warnings.push(format!(
+            "{} (R7); `dossier verify` will report it",
+            f.message
+        ));
+    }
+    let disclosed = drawer.disclosed.len();
     // Names (RFC 8493) and collisions.
     for path in files.keys() {
         if let Some(why) = bagit::name_problem(path) {
@@ -447,7 +464,7 @@ pub fn pack(
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     let head = ledger.head();
-    let written = write(root, &base, &files, &head, opts.epoch, gzip, dir)
+    let written = write(root, &base, &files, &head, disclosed, opts.epoch, gzip, dir)
         .map_err(|e| vec![format!("cannot write `{}`: {e}", out.display())])?;
     // The packed bytes must be what the lock and the ledger recorded.
     let sums = &written.sums;
@@ -496,6 +513,7 @@ pub fn pack(
         files: files.len(),
         bytes: written.bytes,
         warnings,
+        disclosed,
     })
 }
 
@@ -652,11 +670,13 @@ fn header(size: u64, mode: u32, epoch: u64, kind: tar::EntryType) -> tar::Header
 }
 
 /// Writes the tar (gzipped or not) to a temp file in `dir`.
+#[allow(clippy::too_many_arguments)]
 fn write(
     root: &Path,
     base: &str,
     files: &BTreeMap<String, Source>,
     head: &str,
+    disclosed: usize,
     epoch: u64,
     gzip: bool,
     dir: &Path,
@@ -709,6 +729,7 @@ fn write(
         ("Bagging-Date", date.get(..10).unwrap_or("").to_owned()),
         ("External-Identifier", base.to_owned()),
         ("Dossier-Ledger-Head", head.to_owned()),
+        (bagit::DISCLOSED, disclosed.to_string()),
         (
             "Payload-Oxum",
             bagit::payload_oxum(octets, files.len() as u64),
