@@ -31,10 +31,15 @@ pub enum StatsKind {
     /// The exact McNemar test on paired 0/1 outcomes, or on the discordant counts.
     Mcnemar {
         /// 0/1 per trial for the condition.
-        #[arg(long, value_name = "LIST", requires = "reference", conflicts_with_all = ["b", "c"])]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true, requires = "reference", conflicts_with_all = ["b", "c"])]
         condition: Option<String>,
         /// 0/1 per trial for the reference, paired by position.
-        #[arg(long, value_name = "LIST", requires = "condition")]
+        #[arg(
+            long,
+            value_name = "LIST",
+            allow_hyphen_values = true,
+            requires = "condition"
+        )]
         reference: Option<String>,
         /// Pairs where the reference succeeded and the condition failed.
         #[arg(long, value_name = "B", requires = "c")]
@@ -45,14 +50,14 @@ pub enum StatsKind {
     },
     /// Welch's two-sided t test of equal means.
     Welch {
-        #[arg(long, value_name = "LIST")]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         a: String,
-        #[arg(long, value_name = "LIST")]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         b: String,
     },
     /// Stouffer's combination of one-sided p-values.
     Stouffer {
-        #[arg(long, value_name = "LIST")]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         p: String,
     },
     /// The rank AUC of members against non-members, with a stratified bootstrap CI.
@@ -82,14 +87,14 @@ pub enum StatsKind {
         /// `@FILE`: a JSON array of K coordinate vectors (or the array inline).
         #[arg(long, value_name = "@FILE")]
         replicas: String,
-        #[arg(long, value_name = "LIST")]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         candidate: String,
         #[arg(long, value_name = "A", default_value_t = stats::conformal::DEFAULT_ALPHA)]
         alpha: f64,
     },
     /// n, mean, SD, min, max and median of a list.
     Summary {
-        #[arg(long, value_name = "LIST")]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         values: String,
     },
 }
@@ -97,9 +102,9 @@ pub enum StatsKind {
 /// Member and non-member scores and their orientation.
 #[derive(clap::Args, Debug)]
 pub struct Scores {
-    #[arg(long, value_name = "LIST")]
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
     members: String,
-    #[arg(long, value_name = "LIST")]
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
     nonmembers: String,
     /// A lower score is more member-like (losses); by default a higher one is.
     #[arg(long)]

@@ -607,3 +607,63 @@ fn malformed_input_is_a_clear_error_never_a_panic() {
         2,
     );
 }
+
+/// A list may start with a negative number, comma- or space-separated, for every list option
+/// of every kind (clap read `-0.71,...` as an unknown flag).
+#[test]
+fn lists_may_start_with_a_negative_number() {
+    let p = Project::empty();
+    for (a, b) in [("-0.71,1.74", "-2,-1.5,-3"), ("-0.71 1.74", "-2 -1.5 -3")] {
+        let v = json(&p, &["welch", "--a", a, "--b", b]);
+        assert_eq!(f(&v, "mean_a"), (-0.71 + 1.74) / 2.0);
+        assert_eq!(f(&v, "mean_b"), -6.5 / 3.0);
+    }
+    let v = json(&p, &["summary", "--values", "-1,2,3"]);
+    assert_eq!((f(&v, "min"), f(&v, "mean")), (-1.0, 4.0 / 3.0));
+    let v = json(&p, &["summary", "--values", "-1 2 3"]);
+    assert_eq!(f(&v, "min"), -1.0);
+    // Member scores -1 and 3 against non-members -2 and 0: 3 of 4 pairs favour members.
+    let v = json(&p, &["auc", "--members", "-1,3", "--nonmembers", "-2 0"]);
+    assert_eq!(f(&v, "auc"), 0.75);
+    let v = json(
+        &p,
+        &[
+            "permutation",
+            "--members",
+            "-1,3",
+            "--nonmembers",
+            "-2,0",
+            "--permutations",
+            "9",
+            "--seed",
+            "1",
+        ],
+    );
+    assert_eq!(f(&v, "auc"), 0.75);
+    // A negative "one-sided p" is refused by the statistic, not by the command line.
+    let e = fails(&p, &["stouffer", "--p", "-0.5,0.5"], 2);
+    assert_eq!(
+        e,
+        "error: `p` must lie strictly between 0 and 1, got -0.5 at position 0\n"
+    );
+    let e = fails(
+        &p,
+        &["mcnemar", "--condition", "-1,0", "--reference", "1,0"],
+        2,
+    );
+    assert_eq!(
+        e,
+        "error: `condition` must be 0 or 1, got -1 at position 0\n"
+    );
+    let v = json(
+        &p,
+        &[
+            "conformal",
+            "--replicas",
+            "[[-1, 2], [0, 3], [1, 5]]",
+            "--candidate",
+            "-4,1",
+        ],
+    );
+    assert!(f(&v, "score") > 0.0, "{v}");
+}
