@@ -5,10 +5,12 @@
 # binary is a produced, hashed input of everything downstream. Its source files are frozen
 # with the preregistration (`files:` of act-c50, the same list), so the build is confirmatory;
 # the workspace's Cargo.toml and Cargo.lock are not declared, since they change with dossier's
-# own dependencies (`--locked` keeps the build to the committed lock).
+# own dependencies (`--locked` keeps the build to the committed lock). `--target-dir target`
+# puts the binary at its declared path whatever cargo's configuration says (CARGO_TARGET_DIR,
+# CARGO_BUILD_TARGET_DIR, `build.target-dir`).
 runs:
   build:
-    cmd: cargo build --release --locked --quiet -p toybc
+    cmd: cargo build --release --locked --quiet -p toybc --target-dir target
     deps:
       - examples/toybc/Cargo.toml
       - examples/toybc/src/main.rs

@@ -59,7 +59,7 @@ fn reduced_act(bin: &Path) -> String {
     );
     let s = replace(
         &s,
-        "cmd: cargo build --release --locked --quiet -p toybc",
+        "cmd: cargo build --release --locked --quiet -p toybc --target-dir target",
         &build,
         1,
     );
@@ -310,4 +310,68 @@ fn the_reduced_example_campaign_runs_end_to_end() {
         "{report:#}"
     );
     assert!(report["checked_semantics"].as_bool().unwrap());
+}
+
+/// The shipped `build` stage (its command verbatim, status made exploratory so that it runs
+/// without the freeze) writes its declared binary whatever cargo's configuration names as the
+/// target directory: `CARGO_TARGET_DIR`, `CARGO_BUILD_TARGET_DIR` and a `build.target-dir` in
+/// a cargo config all point elsewhere. The workspace is a stand-in with a dependency-free
+/// `toybc`, so the build takes a second.
+#[test]
+fn the_build_stage_writes_its_binary_whatever_cargo_s_target_dir() {
+    let act = read("manifests/act.yaml");
+    let start = act.find("\n  build:\n").expect("a `build` run") + 1;
+    let len = act[start..]
+        .find("\n  retrain:\n")
+        .expect("`retrain` after `build`")
+        + 1;
+    let build = replace(
+        &act[start..start + len],
+        "    status: confirmatory\n    prereg: act-c50\n",
+        "    status: exploratory\n",
+        1,
+    );
+    assert!(
+        build.contains("    outs: {bin: target/release/toybc}\n"),
+        "{build}"
+    );
+    let mut p = Project::empty()
+        .file(
+            "dossier.yaml",
+            "dossier: 1\nproject: t\nversion: \"1\"\ninclude: [manifests/*.yaml]\n",
+        )
+        .file("manifests/act.yaml", &format!("runs:\n{build}"))
+        .file(
+            "Cargo.toml",
+            "[workspace]\nmembers = [\"examples/toybc\"]\nresolver = \"3\"\n",
+        )
+        .file(
+            "Cargo.lock",
+            "version = 4\n\n[[package]]\nname = \"toybc\"\nversion = \"0.1.0\"\n",
+        )
+        .file(
+            "examples/toybc/Cargo.toml",
+            "[package]\nname = \"toybc\"\nversion = \"0.1.0\"\nedition = \"2024\"\n",
+        )
+        .file("examples/toybc/src/main.rs", "fn main() {}\n")
+        .file(
+            ".cargo/config.toml",
+            "[build]\ntarget-dir = \"config-target\"\n",
+        );
+    for module in ["measure", "model", "operators", "rng", "task", "train"] {
+        p = p.file(&format!("examples/toybc/src/{module}.rs"), "\n");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_dossier"))
+        .args(["-C", p.path().to_str().unwrap(), "run", "build", "-q"])
+        .env("NO_COLOR", "1")
+        .env("CARGO_TARGET_DIR", p.join("env-target"))
+        .env("CARGO_BUILD_TARGET_DIR", p.join("build-env-target"))
+        .output()
+        .expect("run dossier");
+    assert!(
+        out.status.success(),
+        "stderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(p.join("target/release/toybc").is_file());
 }
