@@ -65,19 +65,53 @@ struct KeyInput<'a> {
 #[serde(tag = "reason", rename_all = "kebab-case")]
 pub enum Reason {
     NeverRun,
+    /// Not in the lock, and its last execution ended without success.
+    Failed {
+        end: String,
+        outcome: Outcome,
+        exit_code: Option<i32>,
+        message: Option<String>,
+    },
+    /// Not in the lock, and its last execution has a `started` record but no `ended` one.
+    NeverEnded {
+        start: String,
+    },
     CommandChanged,
     ParamsChanged,
-    EnvChanged { var: String },
-    SplitChanged { split: String },
-    DependencyChanged { path: String },
-    DependencyAdded { path: String },
-    DependencyRemoved { path: String },
+    EnvChanged {
+        var: String,
+    },
+    SplitChanged {
+        split: String,
+    },
+    DependencyChanged {
+        path: String,
+    },
+    DependencyAdded {
+        path: String,
+    },
+    DependencyRemoved {
+        path: String,
+    },
     OutputsRedeclared,
-    OutputMissing { name: String, path: String },
-    OutputModified { name: String, path: String },
-    UpstreamStale { stage: String },
-    StatusChanged { from: String, to: String },
-    PreregChanged { prereg: String },
+    OutputMissing {
+        name: String,
+        path: String,
+    },
+    OutputModified {
+        name: String,
+        path: String,
+    },
+    UpstreamStale {
+        stage: String,
+    },
+    StatusChanged {
+        from: String,
+        to: String,
+    },
+    PreregChanged {
+        prereg: String,
+    },
     FormatChanged,
 }
 
@@ -85,6 +119,33 @@ impl std::fmt::Display for Reason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Reason::NeverRun => write!(f, "never run"),
+            Reason::Failed {
+                end,
+                outcome,
+                exit_code,
+                message,
+            } => {
+                // As `dossier run` said it when it failed.
+                let what = match (outcome, exit_code, message) {
+                    (Outcome::MissingOutput | Outcome::Killed, _, m) => m.clone(),
+                    (_, Some(c), Some(m)) => Some(format!("exit code {c}: {m}")),
+                    (_, Some(c), None) => Some(format!("exit code {c}")),
+                    (_, None, m) => Some(m.clone().unwrap_or_else(|| "killed by a signal".into())),
+                };
+                let word = if *outcome == Outcome::Killed {
+                    "killed"
+                } else {
+                    "failed"
+                };
+                match what {
+                    Some(w) => write!(f, "{word} at {end}: {w}"),
+                    None => write!(f, "{word} at {end}"),
+                }
+            }
+            Reason::NeverEnded { start } => write!(
+                f,
+                "started at {start} and never ended (killed, or still running)"
+            ),
             Reason::CommandChanged => write!(f, "command changed"),
             Reason::ParamsChanged => write!(f, "params changed"),
             Reason::EnvChanged { var } => write!(f, "environment variable `{var}` changed"),
@@ -383,7 +444,7 @@ impl<'a> Executor<'a> {
     /// Why `stage` is stale given its current inputs (empty: up to date).
     fn reasons(&mut self, stage: &Stage, inputs: &Inputs) -> Vec<Reason> {
         let Some(entry) = self.lock.stages.get(&stage.id) else {
-            return vec![Reason::NeverRun];
+            return vec![self.unlocked_reason(stage)];
         };
         let mut reasons = Vec::new();
         if entry.key == inputs.key {
@@ -452,6 +513,22 @@ impl<'a> Executor<'a> {
             }
         }
         reasons
+    }
+
+    /// Why a stage the lock does not know is stale: its last execution failed, was killed or
+    /// never ended, as its records say; else it never ran.
+    fn unlocked_reason(&self, stage: &Stage) -> Reason {
+        let lines = record::read(self.root, &stage.id).unwrap_or_default();
+        match lines.into_iter().next_back() {
+            Some(Line::Ended(e)) if e.outcome != Outcome::Succeeded => Reason::Failed {
+                end: e.end,
+                outcome: e.outcome,
+                exit_code: e.exit_code,
+                message: e.byproducts.message,
+            },
+            Some(Line::Started(s)) => Reason::NeverEnded { start: s.start },
+            _ => Reason::NeverRun,
+        }
     }
 
     /// Why the key changed when nothing the lock keeps did: what the last successful

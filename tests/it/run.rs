@@ -414,10 +414,35 @@ fn declared_output_missing_fails_the_stage() {
     assert!(records(&p, "after").is_empty());
     assert!(lock(&p)["stages"].get("lazy").is_none());
     let status = ok(&p, &["status", "--explain"]);
-    assert!(
-        status.stdout.starts_with("stale lazy\n  - never run\n"),
-        "{}",
-        status.stdout
+    let want = format!(
+        "stale lazy\n  - failed at {}: declared output `o` (`out/never.txt`) does not exist\n",
+        recs[1]["end"].as_str().unwrap()
+    );
+    assert!(status.stdout.starts_with(&want), "{}", status.stdout);
+}
+
+/// A stage that ran and failed is not "never run": `status --explain` says when its last
+/// execution ended and with which exit code (and `--json` carries the same).
+#[test]
+fn status_explain_says_when_a_stage_failed_and_its_exit_code() {
+    let p = Project::with_manifest(
+        "runs:\n  bad:\n    cmd: exit 3\n    outs: {o: out/bad.txt}\n    status: exploratory\n  fresh:\n    cmd: \"true\"\n    outs: {o: out/fresh.txt}\n    status: exploratory\n",
+    );
+    let out = p.run(&["run", "bad"]);
+    assert_eq!(out.code, 3, "{}", out.stderr);
+    let recs = records(&p, "bad");
+    let end = recs[1]["end"].as_str().unwrap().to_owned();
+    let status = ok(&p, &["status", "--explain"]);
+    assert_eq!(
+        status.stdout,
+        format!("stale bad\n  - failed at {end}: exit code 3\nstale fresh\n  - never run\n")
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&p, &["status", "--json"]).stdout).unwrap();
+    assert_eq!(
+        json["stages"][0]["reasons"],
+        serde_json::json!([{"reason": "failed", "end": end, "outcome": "failed",
+            "exit_code": 3, "message": null}])
     );
 }
 
@@ -497,7 +522,11 @@ fn kill_9_mid_stage_leaves_a_consistent_project() {
 
     let status = ok(&p, &["status", "--explain"]);
     assert_eq!(
-        status.stdout, "stale b\n  - never run\n",
+        status.stdout,
+        format!(
+            "stale b\n  - started at {} and never ended (killed, or still running)\n",
+            records(&p, "b")[0]["start"].as_str().unwrap()
+        ),
         "{}",
         status.stderr
     );
@@ -722,7 +751,14 @@ fn symlink_output_is_refused() {
     assert_eq!(recs[1]["outcome"], "missing-output");
     assert_eq!(recs[1]["products"], serde_json::json!({}));
     let status = ok(&p, &["status", "--explain"]);
-    assert_eq!(status.stdout, "stale s\n  - never run\n");
+    assert_eq!(
+        status.stdout,
+        format!(
+            "stale s\n  - failed at {}: {}\n",
+            recs[1]["end"].as_str().unwrap(),
+            recs[1]["byproducts"]["message"].as_str().unwrap()
+        )
+    );
 }
 
 /// Regression: a symbolic link left by a refused execution stopped every later `dossier run`
