@@ -1,15 +1,20 @@
-//! `dossier init`: scaffolds a small, commented project that validates.
+//! `dossier init`: scaffolds a small, commented project that validates, runs (after
+//! `dossier freeze main`), renders its table, packs and verifies.
 
 use std::path::{Path, PathBuf};
 
 /// The files of a new project: path relative to its root, and contents.
-pub const FILES: [(&str, &str); 3] = [
+pub const FILES: [(&str, &str); 4] = [
     ("dossier.yaml", include_str!("scaffold/dossier.yaml")),
     (
         "manifests/campaign.yaml",
         include_str!("scaffold/campaign.yaml"),
     ),
     ("prereg/main.md", include_str!("scaffold/prereg.md")),
+    (
+        crate::archive::checklist::CHECKLIST,
+        include_str!("scaffold/checklist.yaml"),
+    ),
 ];
 
 /// Writes the scaffold into `dir` (created if needed); refuses to overwrite any file.

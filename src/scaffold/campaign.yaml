@@ -1,6 +1,7 @@
 # yaml-language-server: $schema=../schemas/dossier.schema.json
-# A small campaign: three splits, a preregistration, a fleet of seeded runs and an audit.
-# `dossier validate` checks it; `dossier graph` shows its DAG.
+# A small campaign: three splits, a preregistration, a fleet of seeded runs, an audit and a
+# table. `dossier validate` checks it; `dossier graph` shows its DAG; after
+# `dossier freeze main`, `dossier run` runs it all and renders paper/tables/evidence.tex.
 
 splits:
   episodes:
@@ -37,7 +38,14 @@ runs:
     prereg: main
   losses:
     matrix: {seed: [1, 2, 3]}
-    cmd: cp {{ out("train@seed=" ~ seed, "model") }} {{ outs.losses }}
+    # A stand-in for an evaluation program: per-episode losses of the model in a format the
+    # audits read, {"scores": {"<episode>": loss}} (plain sh; replace it with your own).
+    cmd: >-
+      test -s {{ out("train@seed=" ~ seed, "model") }} &&
+      { printf '{"scores": {'; sep='';
+      while read -r e; do
+      printf '%s"%s": 1.%02d' "$sep" "$e" $(( (e * 37 + {{ seed }} * 11) % 100 )); sep=', ';
+      done < {{ split("episodes") }}; printf '}}\n'; } > {{ outs.losses }}
     outs: {losses: "runs/train/s{{ seed }}/losses.json"}
     status: confirmatory
     prereg: main
@@ -50,3 +58,13 @@ audits:
     members: forget
     nonmembers: retain
     bootstrap: {resamples: 2000, seed: 7}
+
+# Tables are rendered by `dossier run` from audit results only; `dossier templates` lists the
+# built-in templates and `dossier templates show evidence-ladder` says what `context` it reads.
+tables:
+  evidence:
+    template: evidence-ladder
+    out: paper/tables/evidence.tex
+    context:
+      rows:
+        - {label: "seed 1", audit: mia}

@@ -13,6 +13,7 @@ fn init_scaffolds_a_project_that_validates() {
         "dossier.yaml",
         "manifests/campaign.yaml",
         "prereg/main.md",
+        "archive/checklist.yaml",
         "schemas/dossier.schema.json",
         ".gitignore",
     ] {
@@ -22,8 +23,56 @@ fn init_scaffolds_a_project_that_validates() {
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert_eq!(
         out.stdout,
-        "ok: 7 stages (6 runs, 1 audits, 0 tables), 3 splits, 1 preregistrations\n"
+        "ok: 8 stages (6 runs, 1 audits, 1 tables), 3 splits, 1 preregistrations\n"
     );
+}
+
+/// The scaffold is a campaign that works, not only one that validates: freeze, run (with
+/// `--strict`), a table with no placeholder, clean ledger rules, nothing stale, and a release
+/// that packs and verifies with no finding.
+#[test]
+fn init_scaffold_runs_renders_packs_and_verifies_clean() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run_in(dir.path(), &["init", "study"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let study = dir.path().join("study");
+    let ok = |args: &[&str]| {
+        let out = run_in(&study, args);
+        assert_eq!(
+            out.code, 0,
+            "dossier {args:?}\nstdout:\n{}\nstderr:\n{}",
+            out.stdout, out.stderr
+        );
+        out
+    };
+    ok(&["freeze", "main", "--yes"]);
+    let run = ok(&["run", "--strict"]);
+    assert!(
+        run.stderr.contains("8 ran, 0 up to date\n"),
+        "{}",
+        run.stderr
+    );
+    let table = std::fs::read_to_string(study.join("paper/tables/evidence.tex")).unwrap();
+    assert!(!table.contains("??"), "{table}");
+    assert!(table.contains("seed 1 & 0."), "{table}");
+    let rules = ok(&["ledger", "rules"]);
+    assert!(rules.stderr.contains("0 findings"), "{}", rules.stderr);
+    let status = ok(&["status", "--explain"]);
+    assert_eq!(status.stdout, "");
+    assert!(
+        status.stderr.contains("0 of 8 stages stale"),
+        "{}",
+        status.stderr
+    );
+    let pack = ok(&["pack"]);
+    assert!(!pack.stderr.contains("warning"), "{}", pack.stderr);
+    let verify = ok(&["verify", "my-study-0.1.0.tar"]);
+    assert!(
+        verify.stderr.ends_with("verified: no finding\n"),
+        "{}",
+        verify.stderr
+    );
+    assert!(!verify.stderr.contains("warning"), "{}", verify.stderr);
 }
 
 #[test]
