@@ -13,7 +13,7 @@ pub const FILES: [(&str, &str); 4] = [
     ("prereg/main.md", include_str!("scaffold/prereg.md")),
     (
         crate::archive::checklist::CHECKLIST,
-        include_str!("scaffold/checklist.yaml"),
+        include_str!("scaffold/archive/checklist.yaml"),
     ),
 ];
 
