@@ -12,6 +12,8 @@ use serde_saphyr::options::DuplicateKeyPolicy;
 use crate::diagnostic::{Diagnostic, did_you_mean, name_list};
 use crate::source::{FileId, Loc, SourceMap};
 
+mod indent;
+
 /// Largest manifest file dossier reads.
 pub const MAX_FILE_BYTES: usize = 16 * 1024 * 1024;
 
@@ -25,6 +27,8 @@ pub struct ParseError {
     pub message: String,
     pub loc: Option<Loc>,
     pub hint: Option<String>,
+    /// Secondary facts (what the parser itself said, when an indentation mistake explains it).
+    pub notes: Vec<String>,
 }
 
 fn options() -> serde_saphyr::Options {
@@ -48,13 +52,14 @@ pub fn parse<T: DeserializeOwned>(text: &str) -> Result<T, ParseError> {
             ),
             loc: None,
             hint: None,
+            notes: Vec::new(),
         });
     }
     serde_saphyr::from_str_with_options::<T>(text, options()).map_err(|e| translate(&e, text))
 }
 
 /// Where an error sits in the document, as section and id (`runs`, `train`), read off the
-/// indentation of the lines above it. Good enough for block-style YAML, which is what manifests
+/// indentation of its line and the lines above it. Good enough for block-style YAML, which is what manifests
 /// are; flow-style documents just get a less specific message.
 fn enclosing_keys(text: &str, loc: Loc) -> Vec<String> {
     let lines: Vec<&str> = text.split('\n').collect();
@@ -66,6 +71,8 @@ fn enclosing_keys(text: &str, loc: Loc) -> Vec<String> {
     }
     let mut indent = (loc.col as usize).saturating_sub(1);
     let mut keys = Vec::new();
+    // The error's own line counts when the error is in its value (`params: {lr: 1}`).
+    idx += 1;
     while idx > 0 && indent > 0 {
         idx -= 1;
         let line = lines[idx];
@@ -112,6 +119,14 @@ fn context(text: &str, loc: Loc) -> Option<String> {
     }
     match keys.as_slice() {
         [section, id, ..] => singular(section).map(|s| format!("{s} `{id}`")),
+        _ => None,
+    }
+}
+
+/// The section, its singular and the id of the declaration around `loc`, if any.
+fn entry(text: &str, loc: Loc) -> Option<(String, &'static str, String)> {
+    match enclosing_keys(text, loc).as_slice() {
+        [section, id, ..] => Some((section.clone(), singular(section)?, id.clone())),
         _ => None,
     }
 }
@@ -199,25 +214,54 @@ fn translate(err: &serde_saphyr::Error, text: &str) -> ParseError {
             format!("{m}{in_ctx}")
         }
     };
+    // A mis-indented line shows up as its consequence; say what the indentation made of it.
+    if let Some(l) = loc {
+        let around = entry(text, l);
+        let found = indent::explain(
+            text,
+            l,
+            around
+                .as_ref()
+                .map(|(s, one, id)| (s.as_str(), *one, id.as_str())),
+            &raw,
+            &crate::schema::entry_fields,
+        );
+        if let Some(e) = found {
+            return ParseError {
+                message: e.message,
+                loc: Some(e.loc),
+                hint: Some(e.hint),
+                notes: vec![format!("as read: {message}")],
+            };
+        }
+    }
     if hint.is_none()
         && let Some(l) = loc
         && text
             .split('\n')
             .nth(l.line.saturating_sub(1) as usize)
-            .is_some_and(|line| line.contains("{{") || line.contains("{%"))
+            .is_some_and(indent::unquoted_template_in_flow)
     {
         hint = Some(
             "inside `{...}` and `[...]`, quote a templated string: `\"runs/{{ seed }}.json\"`"
                 .to_owned(),
         );
     }
-    ParseError { message, loc, hint }
+    ParseError {
+        message,
+        loc,
+        hint,
+        notes: Vec::new(),
+    }
 }
 
 /// Parses file `file` of `sources`, reporting a failure as a diagnostic.
 pub fn parse_file<T: DeserializeOwned>(sources: &SourceMap, file: FileId) -> Result<T, Diagnostic> {
     parse(&sources.get(file).text).map_err(|e| {
-        let d = Diagnostic::new(e.message).with_hint_opt(e.hint);
+        let mut d = Diagnostic::new(e.message).with_hint_opt(e.hint);
+        for note in e.notes {
+            d = d.with_note(note);
+        }
         match e.loc {
             Some(loc) => d.with_label(file, loc),
             None => d.with_note(format!("in `{}`", sources.get(file).display)),

@@ -353,3 +353,136 @@ fn empty_sections_are_allowed() {
     p.validate_ok();
     let _ = ROOT;
 }
+
+/// A run's `params:` dedented to the indentation of the run ids: YAML reads a run named
+/// `params`, which takes `status` with it. The message says so, at the dedented key, instead
+/// of only "missing field `status`" (with a quoting hint for the templated line above).
+#[test]
+fn dedented_field_is_explained_as_the_entry_it_became() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo hi > {{ outs.o }}\n    outs: {o: out.txt}\n  params:\n    lr: 0.1\n    status: exploratory\n",
+    );
+    assert_eq!(
+        p.validate_err(),
+        "error: `params` is at the indentation of `runs` entries, so it is read as a run named `params`; `status` after it belongs to that run, not to `train`
+ --> manifests/main.yaml:5:3
+  |
+5 |   params:
+  |   ^^^^^^
+  = note: as read: missing field `status` in run `train`
+  = hint: indent `params:` and the lines under it by 2 more spaces, under `train`
+
+error: validation found 1 problem
+"
+    );
+    // Two dedented fields; and one with a flow value, whose own field is the parser's error.
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo\n  params:\n    lr: 1\n  status: exploratory\n",
+    );
+    let err = p.validate_err();
+    assert!(
+        err.starts_with("error: `params` and `status` are at the indentation of `runs` entries, so they are read as runs of those names\n --> manifests/main.yaml:4:3\n"),
+        "{err}"
+    );
+    assert!(
+        err.contains("  = hint: indent `params` and `status` and the lines under them by 2 more spaces, under `train`\n"),
+        "{err}"
+    );
+    let p =
+        Project::with_manifest("audits:\n  mia:\n      kind: mia\n  model: out(\"a\", \"m\")\n");
+    assert_eq!(
+        p.validate_err(),
+        "error: `model` is at the indentation of `audits` entries, so it is read as an audit named `model`
+ --> manifests/main.yaml:4:3
+  |
+4 |   model: out(\"a\", \"m\")
+  |   ^^^^^
+  = note: as read: expected mapping start in audit `model`
+  = hint: indent `model:` by 4 more spaces, under `mia`
+
+error: validation found 1 problem
+"
+    );
+    // Fields with no id above them.
+    let p = Project::with_manifest("runs:\n  cmd: echo hi\n  status: exploratory\n");
+    let err = p.validate_err();
+    assert!(
+        err.contains("  = hint: each entry of `runs` is an id with its fields under it: add a line `ID:` above `cmd` and `status` and indent them under it\n"),
+        "{err}"
+    );
+}
+
+/// A key indented deeper than the `key: value` line above it continues that value; the
+/// message names both keys and their indentation, at the over-indented key, and gives no
+/// quoting hint although the line holds a template.
+#[test]
+fn over_indented_key_is_explained_as_part_of_the_value_above() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo hi\n      outs: {o: \"runs/{{ seed }}.txt\"}\n    status: exploratory\n",
+    );
+    assert_eq!(
+        p.validate_err(),
+        "error: `outs` is indented more than `cmd` on the line above (6 spaces, not 4), so it is read as part of the value of `cmd`, not as a key beside it
+ --> manifests/main.yaml:4:7
+  |
+4 |       outs: {o: \"runs/{{ seed }}.txt\"}
+  |       ^^^^
+  = note: as read: invalid yaml: mapping values are not allowed in this context
+  = hint: indent `outs:` as `cmd:` is (4 spaces)
+
+error: validation found 1 problem
+"
+    );
+    // After a flow value, and after a scalar the parser reads on into the next line.
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo\n    outs: {o: out.txt}\n      status: exploratory\n",
+    );
+    let err = p.validate_err();
+    assert!(
+        err.starts_with("error: `status` is indented more than `outs` on the line above (6 spaces, not 4), so it is read as part of the value of `outs`, not as a key beside it\n --> manifests/main.yaml:5:7\n"),
+        "{err}"
+    );
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo\n    status: exploratory\n      prereg: p\n",
+    );
+    let err = p.validate_err();
+    assert!(
+        err.starts_with("error: `prereg` is indented more than `status` on the line above (6 spaces, not 4), so it is read as part of the value of `status`, not as a key beside it\n --> manifests/main.yaml:5:7\n"),
+        "{err}"
+    );
+    assert!(
+        err.contains("  = note: as read: unknown value `exploratory prereg` in run `train`\n"),
+        "{err}"
+    );
+}
+
+/// A mapping's first key left at the indentation of its opener: the opener is empty and the
+/// key is read as a field of the run. A misspelt field after an empty key stays a typo.
+#[test]
+fn key_not_indented_under_its_opener_is_explained() {
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo\n    status: exploratory\n    params:\n    lr: 1\n",
+    );
+    assert_eq!(
+        p.validate_err(),
+        "error: `lr` is at the indentation of `params` above it, so `params` is read as empty and `lr` as a field of run `train`
+ --> manifests/main.yaml:6:5
+  |
+6 |     lr: 1
+  |     ^^
+  = note: as read: unknown field `lr` in run `train`
+  = hint: indent `lr:` (and what else belongs to `params`) under `params:`
+
+error: validation found 1 problem
+"
+    );
+    let p = Project::with_manifest(
+        "runs:\n  train:\n    cmd: echo\n    status: exploratory\n    params:\n    dpes: [a]\n",
+    );
+    let err = p.validate_err();
+    assert!(
+        err.starts_with("error: unknown field `dpes` in run `train`\n"),
+        "{err}"
+    );
+    assert!(err.contains("did you mean `deps`?"), "{err}");
+}
