@@ -163,6 +163,12 @@ pub enum Command {
         /// Pack tables that still show placeholders.
         #[arg(long)]
         allow_placeholders: bool,
+        /// Pack although stages are stale (`dossier status` names them).
+        #[arg(long)]
+        allow_stale: bool,
+        /// Pack although `dossier verify` would report findings (rules, checklist, ...).
+        #[arg(long)]
+        allow_findings: bool,
     },
     /// Verify a release archive in one streaming pass, without extracting it.
     Verify(archive::VerifyArgs),
@@ -571,7 +577,18 @@ fn run(args: Args) -> i32 {
         Command::Pack {
             out,
             allow_placeholders,
-        } => archive::pack(&printer, args.root.as_deref(), out, allow_placeholders),
+            allow_stale,
+            allow_findings,
+        } => archive::pack(
+            &printer,
+            args.root.as_deref(),
+            out,
+            archive::Allow {
+                placeholders: allow_placeholders,
+                stale: allow_stale,
+                findings: allow_findings,
+            },
+        ),
         Command::Verify(v) => archive::verify(&printer, &v),
         Command::Show { what, json } => ledger::show(&printer, args.root.as_deref(), &what, json),
         Command::Graph { format } => with_campaign(&printer, args.root.as_deref(), |c| {

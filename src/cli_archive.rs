@@ -34,11 +34,19 @@ pub struct VerifyArgs {
     pub max_ratio: u64,
 }
 
+/// What `dossier pack` is told to pack although `verify` or `status` would object.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Allow {
+    pub placeholders: bool,
+    pub stale: bool,
+    pub findings: bool,
+}
+
 pub(super) fn pack(
     printer: &Printer,
     root: Option<&Path>,
     out: Option<PathBuf>,
-    allow_placeholders: bool,
+    allow: Allow,
 ) -> i32 {
     let epoch = match packer::epoch_from_env() {
         Ok(e) => e,
@@ -59,7 +67,9 @@ pub(super) fn pack(
     with_project(printer, root, false, |project, c| {
         let opts = packer::Options {
             out,
-            allow_placeholders,
+            allow_placeholders: allow.placeholders,
+            allow_stale: allow.stale,
+            allow_findings: allow.findings,
             epoch,
         };
         match packer::pack(&project.root, project, c, &opts) {

@@ -41,6 +41,10 @@ const CHUNK: usize = 1 << 20;
 pub struct Options {
     pub out: Option<PathBuf>,
     pub allow_placeholders: bool,
+    /// Pack although stages are stale (as `dossier status` judges them).
+    pub allow_stale: bool,
+    /// Pack although `dossier verify` would report findings of the archive.
+    pub allow_findings: bool,
     /// Seconds since the epoch for every mtime and the Bagging-Date.
     pub epoch: u64,
 }
@@ -388,6 +392,13 @@ pub fn pack(
         return Err(vec![e.to_string()]);
     }
     let lock = crate::lockfile::Lock::load(root).map_err(|e| vec![e.to_string()])?;
+    // What is stale would be released as it was last computed: refused, but the archive is
+    // still written to a temp file and verified below, so every refusal is named at once.
+    let stale = if opts.allow_stale {
+        Vec::new()
+    } else {
+        stale_stages(root, project, c).map_err(|e| vec![e])?
+    };
     let base = base_name(project);
     let out = opts
         .out
@@ -440,7 +451,7 @@ pub fn pack(
         problems.push(e);
     }
     if !problems.is_empty() {
-        return Err(problems);
+        return Err(stale.into_iter().chain(problems).collect());
     }
     let dir = out
         .parent()
@@ -451,7 +462,8 @@ pub fn pack(
         .map_err(|e| vec![format!("cannot write `{}`: {e}", out.display())])?;
     // The packed bytes must be what the lock and the ledger recorded.
     let sums = &written.sums;
-    let mut problems = Vec::new();
+    let stale_count = stale.len();
+    let mut problems = stale;
     for m in super::verify::lock_mismatches(&lock, sums) {
         problems.push(format!(
             "{}; run `dossier run` (or `dossier checkout`) before packing",
@@ -463,6 +475,42 @@ pub fn pack(
     }
     for m in super::verify::artifact_mismatches(&ledger, sums) {
         problems.push(m.message);
+    }
+    // The reviewer's check, run on the archive as written: a release that would not verify
+    // is not released (the tables' placeholders were judged above).
+    if problems.len() == stale_count && !(opts.allow_findings && opts.allow_placeholders) {
+        let report = std::fs::File::open(written.temp.path())
+            .map(|f| {
+                super::verify::verify(io::BufReader::new(f), &super::verify::Options::default())
+            })
+            .map_err(|e| {
+                vec![format!(
+                    "cannot read back `{}`: {e}",
+                    written.temp.path().display()
+                )]
+            })?;
+        for f in report.findings {
+            let flag = if f.code == "placeholder" {
+                if opts.allow_placeholders {
+                    continue;
+                }
+                "--allow-placeholders"
+            } else {
+                if opts.allow_findings {
+                    continue;
+                }
+                "--allow-findings"
+            };
+            let subject = if f.subject.is_empty() {
+                String::new()
+            } else {
+                format!(" `{}`", f.subject)
+            };
+            problems.push(format!(
+                "`dossier verify` would report error[{}]{subject}: {}; fix it, or pass `{flag}`",
+                f.code, f.message
+            ));
+        }
     }
     if !problems.is_empty() {
         return Err(problems);
@@ -497,6 +545,27 @@ pub fn pack(
         bytes: written.bytes,
         warnings,
     })
+}
+
+/// Every stale stage, as `dossier status` judges it, with its reasons.
+fn stale_stages(root: &Path, project: &Project, c: &Campaign) -> Result<Vec<String>, String> {
+    let state = crate::executor::State::load(root);
+    let clock = std::sync::Arc::new(crate::clock::SystemClock);
+    let mut ex =
+        crate::executor::Executor::new(root, c, &project.config, clock, state).map_err(|p| p.0)?;
+    let status = ex.status(&[]).map_err(|p| p.0)?;
+    Ok(status
+        .into_iter()
+        .filter(|(_, reasons)| !reasons.is_empty())
+        .map(|(i, reasons)| {
+            let why: Vec<String> = reasons.iter().map(ToString::to_string).collect();
+            format!(
+                "stage `{}` is stale ({}); run `dossier run`, or pass `--allow-stale`",
+                c.stages[i].id,
+                why.join("; ")
+            )
+        })
+        .collect())
 }
 
 /// `NAME-VERSION.sha256` beside the archive (its name less `.tar`, `.tar.gz` or `.tgz`).
@@ -661,9 +730,16 @@ fn write(
     gzip: bool,
     dir: &Path,
 ) -> io::Result<Written> {
-    let temp = tempfile::Builder::new()
-        .prefix(".dossier-pack-")
-        .tempfile_in(dir)?;
+    // Temp files are created private (0600); the archive is an ordinary file, so it gets what
+    // `File::create` would give (0666 less the umask).
+    let mut temp = tempfile::Builder::new();
+    temp.prefix(".dossier-pack-");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        temp.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let temp = temp.tempfile_in(dir)?;
     let file = temp.reopen()?;
     let sink = if gzip {
         Out::Gz(

@@ -593,7 +593,18 @@ fn without_a_checklist_it_packs_and_verifies_with_a_warning_and_unmet_items_are_
         "archive/checklist.yaml",
         "items:\n  - id: seals\n    text: The key is sealed.\n    require: [seals, \"keys/*.json\"]\n",
     );
-    let (bytes, _, _) = pack(&p, "1700000000", None);
+    // An item that would fail is refused at pack time, unless allowed.
+    std::fs::remove_file(p.join("t-1.tar")).unwrap();
+    let refused = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(refused.code, 1, "{}", refused.stderr);
+    assert_eq!(
+        refused.stderr,
+        "error: `dossier verify` would report error[checklist-unsatisfied] `data/archive/checklist.yaml#seals`: item `seals` is not satisfied: nothing archived for `seals`, `keys/*.json`; fix it, or pass `--allow-findings`\nerror: nothing was packed: 1 problem\n"
+    );
+    assert!(!p.join("t-1.tar").exists());
+    let o = dossier(p.path(), "1700000000", &["pack", "--allow-findings"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let bytes = std::fs::read(p.join("t-1.tar")).unwrap();
     let (out, json) = verify(&bytes, &[]);
     assert_eq!(out.code, 1);
     assert!(
@@ -610,6 +621,93 @@ fn without_a_checklist_it_packs_and_verifies_with_a_warning_and_unmet_items_are_
         "{}",
         out.stderr
     );
+}
+
+/// `pack` refuses a release `verify` or `status` would object to, naming each stale stage and
+/// each finding, and writes nothing; `--allow-stale` and `--allow-findings` pack it anyway.
+#[test]
+fn pack_refuses_stale_stages_and_findings_unless_allowed() {
+    let p = campaign();
+    // A dependency edited since the runs: every stage is stale.
+    std::fs::write(p.join("scripts/train.sh"), "echo \"$(( $1 + 10 ))\"\n").unwrap();
+    let out = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    let errors: Vec<&str> = out.stderr.lines().collect();
+    assert_eq!(
+        errors,
+        [
+            "error: stage `train@seed=1` is stale (dependency `scripts/train.sh` changed); run `dossier run`, or pass `--allow-stale`",
+            "error: stage `train@seed=2` is stale (dependency `scripts/train.sh` changed); run `dossier run`, or pass `--allow-stale`",
+            "error: stage `summary` is stale (upstream `train@seed=1` is stale); run `dossier run`, or pass `--allow-stale`",
+            "error: stage `main` is stale (upstream `summary` is stale); run `dossier run`, or pass `--allow-stale`",
+            "error: nothing was packed: 4 problems",
+        ],
+        "{}",
+        out.stderr
+    );
+    assert!(!p.join("t-1.tar").exists());
+    assert!(!p.join("t-1.sha256").exists());
+    let allowed = dossier(p.path(), "1700000000", &["pack", "--allow-stale"]);
+    assert_eq!(allowed.code, 0, "{}", allowed.stderr);
+    std::fs::remove_file(p.join("t-1.tar")).unwrap();
+    ok(&p, &["run"]);
+
+    // A history the rules reject: the first execution of a confirmatory run dated before its
+    // preregistration's freeze (R1), as `dossier ledger rules` reports it.
+    let rec = p.join("records/train@seed=2.jsonl");
+    let text = std::fs::read_to_string(&rec).unwrap();
+    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let start = first["start"].as_str().unwrap().to_owned();
+    std::fs::write(&rec, text.replace(&start, "2001-01-01T00:00:00Z")).unwrap();
+    let rules = dossier(p.path(), "1700000000", &["ledger", "rules"]);
+    assert_eq!(rules.code, 1, "{}", rules.stderr);
+    let out = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert_eq!(
+        out.stderr,
+        "error: `dossier verify` would report error[rule-R1] `train@seed=2`: confirmatory run `train@seed=2` executed at 2001-01-01T00:00:00Z, before `plan` was frozen; fix it, or pass `--allow-findings`\nerror: nothing was packed: 1 problem\n"
+    );
+    assert!(!p.join("t-1.tar").exists());
+    let forced = dossier(p.path(), "1700000000", &["pack", "--allow-findings"]);
+    assert_eq!(forced.code, 0, "{}", forced.stderr);
+    let (verified, json) = verify(&std::fs::read(p.join("t-1.tar")).unwrap(), &[]);
+    assert_eq!(verified.code, 1);
+    assert!(has(&json, "rule-R1", "train@seed=2"), "{json}");
+    std::fs::remove_file(p.join("t-1.tar")).unwrap();
+    std::fs::write(&rec, &text).unwrap();
+
+    // A frozen document edited: the project does not validate, so nothing is packed.
+    std::fs::write(p.join("prereg/plan.md"), "# The plan\nThree seeds.\n").unwrap();
+    let out = dossier(
+        p.path(),
+        "1700000000",
+        &["pack", "--allow-findings", "--allow-stale"],
+    );
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("; `prereg/plan.md` changed since (R2)\n"),
+        "{}",
+        out.stderr
+    );
+    assert!(!p.join("t-1.tar").exists());
+}
+
+/// The archive is an ordinary file: the mode `File::create` gives (0644 under umask 022), not
+/// a temp file's 0600.
+#[cfg(unix)]
+#[test]
+fn the_archive_gets_the_mode_of_an_ordinary_file() {
+    use std::os::unix::fs::PermissionsExt;
+    let p = campaign();
+    let (_, _, path) = pack(&p, "1700000000", None);
+    let probe = p.join("probe.txt");
+    std::fs::File::create(&probe).unwrap();
+    let mode = |f: &Path| std::fs::metadata(f).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(&path), mode(&probe));
+    if mode(&probe) == 0o644 {
+        assert_ne!(mode(&path), 0o600, "readable by others, as any file is");
+    }
 }
 
 #[test]

@@ -295,8 +295,9 @@ fn the_reduced_example_campaign_runs_end_to_end() {
 
     // The release: packed, then verified with every audit recomputed and every table
     // re-rendered from the archived artifacts. The only findings are R7's: the reduced
-    // campaign ran fewer retrains and θ0 seeds than the preregistration plans.
-    ok(&p, &["pack", "--out", "release.tar"]);
+    // campaign ran fewer retrains and θ0 seeds than the preregistration plans, so packing it
+    // takes `--allow-findings` (pack refuses what verify would report).
+    ok(&p, &["pack", "--out", "release.tar", "--allow-findings"]);
     let verified = p.run(&["verify", "release.tar", "--recompute", "--json"]);
     let report: serde_json::Value = serde_json::from_str(&verified.stdout).unwrap();
     let codes: Vec<&str> = report["findings"]
