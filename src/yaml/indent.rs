@@ -327,7 +327,7 @@ fn dedented(
 }
 
 /// Whether `line` has a `{{ ... }}` or `{% ... %}` template unquoted inside a flow collection
-/// (`{...}` or `[...]`), where YAML reads its braces as structure.
+/// (`{...}` or `[...]`) or opening a value, where YAML reads its braces as structure.
 pub fn unquoted_template_in_flow(line: &str) -> bool {
     let b = line.as_bytes();
     let (mut depth, mut quote, mut i) = (0usize, None::<u8>, 0);
@@ -340,7 +340,10 @@ pub fn unquoted_template_in_flow(line: &str) -> bool {
                 b'"' | b'\'' => quote = Some(c),
                 b'#' if i > 0 && b[i - 1] == b' ' => return false,
                 b'{' if matches!(b.get(i + 1), Some(b'{' | b'%')) => {
-                    if depth > 0 {
+                    // Inside a flow collection, or opening a value (which YAML then reads as
+                    // a flow mapping).
+                    let before = line[..i].trim_end();
+                    if depth > 0 || before.is_empty() || before.ends_with([':', '-']) {
                         return true;
                     }
                     let close: &[u8] = if b[i + 1] == b'{' { b"}}" } else { b"%}" };
@@ -376,5 +379,7 @@ mod tests {
             "    outs: {model: \"runs/{{ seed }}/m.json\"}"
         ));
         assert!(!unquoted_template_in_flow("    cmd: echo {{ a }} {b}"));
+        assert!(unquoted_template_in_flow("    cmd: {{ tool }} --x"));
+        assert!(unquoted_template_in_flow("      - {{ out }}"));
     }
 }
