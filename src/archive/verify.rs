@@ -892,6 +892,7 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
         out.push(finding("rule-R6", "blind run", diag.message));
     }
     out.extend(seal_checks(ledger, a));
+    out.extend(template_checks(a));
     for (id, s) in &d.seals {
         if ledger.find(LedgerKind::Unseal, id).is_some() {
             continue;
@@ -908,6 +909,37 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
                     format!("still sealed by `{id}` but archived"),
                 ));
             }
+        }
+    }
+    out
+}
+
+/// Every archived built-in template against this dossier's own copy of it: a table is only as
+/// trustworthy as the template that drew it, and re-rendering with a forged copy would "match".
+fn template_checks(a: &Archived) -> Vec<Finding> {
+    let prefix = format!("data/{}", super::pack::builtin_template_path(""));
+    let prefix = prefix.trim_end_matches(".tex.j2");
+    let mut out = Vec::new();
+    for (path, f) in &a.files {
+        let Some(name) = path
+            .strip_prefix(prefix)
+            .and_then(|n| n.strip_suffix(".tex.j2"))
+        else {
+            continue;
+        };
+        let version = env!("CARGO_PKG_VERSION");
+        match (crate::latex::builtin(name), f.bytes.as_deref()) {
+            (None, _) => out.push(finding(
+                "template-mismatch",
+                path,
+                format!("dossier {version} has no built-in template `{name}`: verify with the dossier version that packed the release"),
+            )),
+            (Some(own), Some(bytes)) if own.as_bytes() == bytes => {}
+            (Some(_), _) => out.push(finding(
+                "template-mismatch",
+                path,
+                format!("differs from built-in template `{name}` of dossier {version}: the tables it drew cannot be trusted (or the release was packed by another dossier version)"),
+            )),
         }
     }
     out
@@ -1354,10 +1386,13 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
                 let mut job = crate::tabler::Job::new(
                     root, campaign, stage, &statuses, ledger, &markers, false,
                 );
-                // A built-in template is re-rendered as archived, whatever this build has.
+                // A built-in template is re-rendered with this build's own copy; the archived
+                // copy only stands in for one this build does not have (and that is a
+                // `template-mismatch` finding already).
                 let archived_builtin = stage
                     .detail
                     .as_deref()
+                    .filter(|name| crate::latex::builtin(name).is_none())
                     .map(super::pack::builtin_template_path)
                     .and_then(|p| std::fs::read_to_string(root.join(p)).ok());
                 if let Some(text) = archived_builtin {

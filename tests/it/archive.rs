@@ -120,6 +120,20 @@ fn pack(p: &Project, epoch: &str, out: Option<&str>) -> (Vec<u8>, String, PathBu
     (bytes, o.stdout.trim().to_owned(), path)
 }
 
+/// What an author who insists gets: `pack --allow-findings` (after checking that plain `pack`
+/// refuses); the archive's bytes.
+fn pack_despite_findings(p: &Project) -> Vec<u8> {
+    let o = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(
+        o.code, 1,
+        "pack refuses what verify would find:\n{}",
+        o.stderr
+    );
+    let o = dossier(p.path(), "1700000000", &["pack", "--allow-findings"]);
+    assert_eq!(o.code, 0, "pack --allow-findings failed:\n{}", o.stderr);
+    std::fs::read(p.join("t-1.tar")).expect("archive written")
+}
+
 /// `dossier verify ARCHIVE --json ARGS` in an empty directory, which must stay empty.
 fn verify(archive: &[u8], args: &[&str]) -> (Output, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
@@ -1287,7 +1301,7 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
         "{}",
         rules.stdout
     );
-    let (archive, _, _) = pack(&p, "1700000000", None);
+    let archive = pack_despite_findings(&p);
     let (out, report) = verify(&archive, &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
     assert_eq!(
@@ -1309,7 +1323,7 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
         rules.stdout,
         "R7  the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing\n"
     );
-    let (archive, _, _) = pack(&p, "1700000000", None);
+    let archive = pack_despite_findings(&p);
     let (out, report) = verify(&archive, &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
     assert_eq!(
@@ -1360,5 +1374,40 @@ fn recompute_compares_the_status_of_every_part_of_a_result() {
             .unwrap()
             .ends_with("differs at `field_status./candidates/s-theta0`"),
         "{mismatch}"
+    );
+}
+
+#[test]
+fn a_forged_archived_built_in_template_is_found_by_plain_verify() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    assert!(
+        f.iter()
+            .any(|e| e.0.ends_with("data/.dossier/templates/predictions.tex.j2")),
+        "the built-in template a table used is archived"
+    );
+    edit(&mut f, "data/.dossier/templates/predictions.tex.j2", |b| {
+        b.extend_from_slice(b"{# forged #}\n")
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(
+            &json,
+            "template-mismatch",
+            "data/.dossier/templates/predictions.tex.j2"
+        ),
+        "{:?}",
+        findings(&json)
+    );
+    // --recompute renders with the verifier's own copy, so its tables still match.
+    let (out, json) = verify(&tar_of(&f), &["--recompute"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        !findings(&json).iter().any(|(c, _)| c == "table-mismatch"),
+        "{:?}",
+        findings(&json)
     );
 }
