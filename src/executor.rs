@@ -779,6 +779,8 @@ pub struct Summary {
     pub skipped: usize,
     pub not_built: usize,
     pub problems: usize,
+    /// Up-to-date tables that `--strict` fails: they still show placeholders.
+    pub strict: usize,
     /// Ctrl-C or SIGTERM stopped the run (`--executor slurm`).
     pub interrupted: bool,
     /// Jobs of an earlier `run --executor slurm` this run waited for and recorded.
@@ -791,7 +793,7 @@ impl Summary {
             exit_code::INTERRUPTED
         } else if self.failed > 0 {
             exit_code::STAGE_FAILED
-        } else if self.problems > 0 {
+        } else if self.problems > 0 || self.strict > 0 {
             exit_code::PROBLEMS
         } else {
             exit_code::OK
@@ -830,12 +832,9 @@ impl Executor<'_> {
         self.strict = opts.strict;
         let targets = self.targets(&opts.selectors)?;
         let stages = &self.campaign.stages;
-        let mut refused = crate::rules::preflight(self.campaign, &self.ledger, &targets);
-        refused.extend(crate::rules::table_refusals(
-            self.campaign,
-            &self.statuses,
-            &targets,
-        ));
+        // R1 and R3 refuse before anything starts; a table's refused cells (R4) render as
+        // refused and fail that table alone.
+        let refused = crate::rules::preflight(self.campaign, &self.ledger, &targets);
         let (runs, others): (Vec<usize>, Vec<usize>) =
             targets.into_iter().partition(|&i| computable(&stages[i]));
         if !refused.is_empty() {
@@ -1048,7 +1047,15 @@ impl Executor<'_> {
                             && let Some(note) =
                                 crate::tabler::placeholder_note(self.root, &stages[s])
                         {
-                            summary.notes.push(note);
+                            if opts.strict {
+                                // Up to date, and still not publishable: `--strict` fails it.
+                                progress.problem(&format!(
+                                    "error: {note}, and `--strict` refuses any"
+                                ));
+                                summary.strict += 1;
+                            } else {
+                                summary.notes.push(note);
+                            }
                         }
                         settled += 1;
                         release(s, &mut ready, &mut waiting);

@@ -171,46 +171,6 @@ pub fn preflight(c: &Campaign, ledger: &Ledger, targets: &[usize]) -> Vec<String
     problems
 }
 
-/// R4 (and `require`): what each table in `targets` refuses — an input weaker than the table's
-/// `require` (default `exploratory`) that its `allow` does not list.
-pub fn table_refusals(c: &Campaign, statuses: &Statuses, targets: &[usize]) -> Vec<String> {
-    let mut problems = Vec::new();
-    for &i in targets {
-        let t = &c.stages[i];
-        if t.kind != StageKind::Table {
-            continue;
-        }
-        let require: Status = t
-            .fields
-            .get("require")
-            .and_then(|v| serde_json::from_value(v.clone()).ok())
-            .unwrap_or(Status::Exploratory);
-        let allow: Vec<Status> = t
-            .fields
-            .get("allow")
-            .and_then(|v| serde_json::from_value(v.clone()).ok())
-            .unwrap_or_default();
-        for &j in &t.after {
-            let st = statuses.stages[j];
-            if st > require && !allow.contains(&st) {
-                let hint = if st == Status::Invalidated {
-                    "an exhibit of invalidated results lists `allow: [invalidated]`"
-                } else {
-                    "lower the table's `require`, or list the status under `allow`"
-                };
-                problems.push(format!(
-                    "table `{}` refuses `{}`, which is {} (it requires {} or better) (R4)\n  = hint: {hint}",
-                    t.id,
-                    c.stages[j].id,
-                    status_str(st),
-                    status_str(require)
-                ));
-            }
-        }
-    }
-    problems
-}
-
 /// The sha256 of a committed file now (`None`: missing or unreadable).
 pub fn file_sha256(root: &Path, rel: &str) -> Option<String> {
     std::fs::read(root.join(rel))

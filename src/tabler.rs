@@ -4,8 +4,9 @@
 //! A [`Job`] is built on the scheduler's thread once the table's inputs are done: the
 //! template's text (a built-in name, or a project path), every audit result it may read with
 //! its sha256 and effective status, the predictions, the runs' statuses, the splits and the
-//! table's `context`, `require` and `allow`. A refused cell (R4) fails the table; a placeholder
-//! is reported, and fails it under `dossier run --strict`.
+//! table's `context`, `require` and `allow`. A refused cell (R4) renders `refused` and fails the
+//! table (the refused render is written, the lock keeps none of it); a placeholder is reported,
+//! and fails it under `dossier run --strict`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -148,43 +149,68 @@ impl Job {
         }
     }
 
-    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
-    pub fn run(self, root: &Path) -> Result<Vec<String>, String> {
-        let source = self.source?;
-        let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
-        input.predictions = self.predictions;
-        input.runs = self.runs;
-        input.splits = self.splits;
-        input.context = self.context;
-        input.require = self.require;
-        input.allow = &self.allow;
-        let rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
-        if !rendered.refused.is_empty() {
-            return Err(format!(
-                "table `{}` refuses {} (weaker than its `require`, and not in its `allow`) (R4)",
-                self.id,
-                rendered
-                    .refused
-                    .iter()
-                    .map(|a| format!("`{a}`"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ));
-        }
-        let n = rendered.placeholders;
-        if n > 0 && self.strict {
-            return Err(format!(
-                "{}, and `--strict` refuses any",
-                placeholders(&self.id, n)
-            ));
-        }
+    /// Writes the `.tex` and its sidecar.
+    fn write(&self, root: &Path, rendered: &crate::latex::Rendered) -> Result<(), String> {
         crate::atomic::write(&root.join(&self.tex), rendered.tex.as_bytes())
             .map_err(|e| format!("cannot write `{}`: {e}", self.tex))?;
         let mut sidecar =
             serde_json::to_string_pretty(&rendered.sidecar).map_err(|e| e.to_string())?;
         sidecar.push('\n');
         crate::atomic::write(&root.join(&self.sidecar), sidecar.as_bytes())
-            .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))?;
+            .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))
+    }
+
+    /// What a table with refused cells (R4) fails with: each refused audit and its status.
+    fn refusal(&self, refused: &[String]) -> String {
+        let what: Vec<String> = refused
+            .iter()
+            .map(|a| match self.audits.get(a) {
+                Some(x) => format!("`{a}` ({})", crate::rules::status_str(x.status)),
+                None => format!("`{a}`"),
+            })
+            .collect();
+        let hint = if refused
+            .iter()
+            .any(|a| self.audits.get(a).map(|x| x.status) == Some(Status::Invalidated))
+        {
+            "; an exhibit of invalidated results lists `allow: [invalidated]`"
+        } else {
+            ""
+        };
+        format!(
+            "table `{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
+             so those cells show `refused` (R4){hint}",
+            self.id,
+            what.join(", "),
+            crate::rules::status_str(self.require),
+        )
+    }
+
+    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
+    pub fn run(mut self, root: &Path) -> Result<Vec<String>, String> {
+        let source = std::mem::replace(&mut self.source, Ok(String::new()))?;
+        let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
+        input.predictions = std::mem::take(&mut self.predictions);
+        input.runs = std::mem::take(&mut self.runs);
+        input.splits = std::mem::take(&mut self.splits);
+        input.context = std::mem::take(&mut self.context);
+        input.require = self.require;
+        input.allow = &self.allow;
+        let rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
+        let n = rendered.placeholders;
+        if !rendered.refused.is_empty() {
+            // R4: the refused render is what is left on disk (never the old table with the
+            // refused number unmarked), and the stage fails, so the lock does not take it.
+            self.write(root, &rendered)?;
+            return Err(self.refusal(&rendered.refused));
+        }
+        if n > 0 && self.strict {
+            return Err(format!(
+                "{}, and `--strict` refuses any",
+                placeholders(&self.id, n)
+            ));
+        }
+        self.write(root, &rendered)?;
         Ok(if n > 0 {
             vec![placeholders(&self.id, n)]
         } else {

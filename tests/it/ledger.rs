@@ -267,10 +267,19 @@ fn an_invalidated_run_invalidates_its_audit_and_a_table_refuses_it() {
     let show = ok(&p, &["show", "summary", "--json"]).stdout;
     let show: serde_json::Value = serde_json::from_str(&show).unwrap();
     assert_eq!(show["status"], "invalidated");
-    let err = fails(&p, &["run", "main"], 1);
+    std::fs::write(
+        p.join("templates/t.tex.j2"),
+        "{{ audits[context.audit].mean }}\n",
+    )
+    .unwrap();
+    let err = fails(&p, &["run", "main"], 3);
+    assert!(
+        err.contains("error: `main` failed: table `main` refuses `summary` (invalidated): weaker than its `require` (exploratory) and not in its `allow`, so those cells show `refused` (R4); an exhibit of invalidated results lists `allow: [invalidated]`"),
+        "{err}"
+    );
     assert_eq!(
-        err,
-        "error: table `main` refuses `summary`, which is invalidated (it requires exploratory or better) (R4)\n  = hint: an exhibit of invalidated results lists `allow: [invalidated]`\nerror: nothing was run\n"
+        std::fs::read_to_string(p.join("tables/main.tex")).unwrap(),
+        "\\textcolor{red}{\\textbf{refused}}\n"
     );
     // An exhibit says so.
     std::fs::write(

@@ -18,6 +18,7 @@ mod schema;
 mod slurm;
 mod splits;
 mod stats;
+mod table_stages;
 mod tables;
 mod templating;
 mod validate;

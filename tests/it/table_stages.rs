@@ -1,0 +1,130 @@
+//! Table stages as `dossier run` computes them: what makes a table stale (every audit its
+//! template reads, the predictions it shows), what `--strict` and R4 refusals do to it, and
+//! what its placeholder report says.
+
+use crate::harness::{Project, lock, ok, text};
+
+/// Two exploratory runs, each summarized by an audit, and one table per audit. `dossier.yaml`
+/// lists nothing else; the templates are given by each test.
+const TWO: &str = r#"invalidations:
+  bad-a:
+    date: "2026-12-02"
+    reason: a broken GPU
+    runs: [a]
+runs:
+  a:
+    cmd: printf '1\n2\n' > {{ outs.o }}
+    outs: {o: out/a.txt}
+    status: exploratory
+  b:
+    cmd: printf '3\n5\n' > {{ outs.o }}
+    outs: {o: out/b.txt}
+    status: exploratory
+audits:
+  sum-a:
+    kind: summary
+    values: out("a", "o")
+  sum-b:
+    kind: summary
+    values: out("b", "o")
+tables:
+  ta:
+    template: templates/t.tex.j2
+    out: tables/a.tex
+    context: {audit: sum-a}
+  tb:
+    template: templates/t.tex.j2
+    out: tables/b.tex
+    context: {audit: sum-b}
+"#;
+
+const MEAN: &str = "mean {{ audits[context.audit].mean | num(1) }}\n";
+
+fn two() -> Project {
+    Project::with_manifest(TWO).file("templates/t.tex.j2", MEAN)
+}
+
+#[test]
+fn an_up_to_date_table_with_placeholders_fails_run_strict() {
+    let p = two().file(
+        "templates/t.tex.j2",
+        "mean {{ audits[context.audit].mean | num(1) }} {{ audits[context.audit].nope }}\n",
+    );
+    let first = ok(&p, &["run"]);
+    assert!(
+        first
+            .stderr
+            .contains("warning: table `ta` has 1 placeholder"),
+        "{}",
+        first.stderr
+    );
+    // Everything is up to date now, and both tables still show a placeholder.
+    let strict = p.run(&["run", "--strict"]);
+    assert_eq!(strict.code, 1, "{}", strict.stderr);
+    for t in ["ta", "tb"] {
+        assert!(
+            strict.stderr.contains(&format!(
+                "error: table `{t}` has 1 placeholder (`??`: a value that does not exist), and `--strict` refuses any"
+            )),
+            "{}",
+            strict.stderr
+        );
+    }
+    assert!(
+        strict
+            .stderr
+            .contains("0 ran, 6 up to date, 2 with placeholders (`--strict`)"),
+        "{}",
+        strict.stderr
+    );
+    // Without --strict the same state is a warning.
+    ok(&p, &["run"]);
+}
+
+#[test]
+fn a_refused_cell_renders_refused_and_fails_only_its_table() {
+    let p = two();
+    ok(&p, &["run"]);
+    assert_eq!(text(&p, "tables/a.tex"), "mean 1.5$^\\dagger$\n");
+    let key_before = lock(&p)["stages"]["ta"]["key"].clone();
+    ok(&p, &["freeze", "bad-a", "--yes"]);
+    // The invalidated audit is recomputed, its table renders the refusal and fails (exit 3);
+    // everything else runs.
+    let out = p.run(&["run", "--keep-going"]);
+    assert_eq!(out.code, 3, "{}", out.stderr);
+    assert!(
+        out.stderr.contains(
+            "error: `ta` failed: table `ta` refuses `sum-a` (invalidated): weaker than its `require` (exploratory) and not in its `allow`, so those cells show `refused` (R4); an exhibit of invalidated results lists `allow: [invalidated]`"
+        ),
+        "{}",
+        out.stderr
+    );
+    assert!(out.stderr.contains("done sum-a"), "{}", out.stderr);
+    // The number is gone from disk: the refused render replaced it.
+    assert_eq!(
+        text(&p, "tables/a.tex"),
+        "mean \\textcolor{red}{\\textbf{refused}}\n"
+    );
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&text(&p, "tables/a.tex.json")).unwrap();
+    assert_eq!(sidecar["refused"], serde_json::json!(["sum-a"]));
+    // The lock did not take the refused render as good, and `status` says it is stale.
+    assert_eq!(lock(&p)["stages"]["ta"]["key"], key_before);
+    let status = ok(&p, &["status", "--explain"]).stderr;
+    assert!(status.contains("ta"), "{status}");
+    let again = p.run(&["run"]);
+    assert_eq!(again.code, 3, "{}", again.stderr);
+    // The other table and its inputs were never in question.
+    assert_eq!(text(&p, "tables/b.tex"), "mean 4.0$^\\dagger$\n");
+    // An exhibit that allows invalidated cells renders the number, marked.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        TWO.replace(
+            "    context: {audit: sum-a}\n",
+            "    context: {audit: sum-a}\n    allow: [invalidated]\n",
+        ),
+    )
+    .unwrap();
+    ok(&p, &["run"]);
+    assert_eq!(text(&p, "tables/a.tex"), "mean 1.5$^{\\S}$\n");
+}
