@@ -1044,14 +1044,15 @@ impl Executor<'_> {
                     Ok(false) => {
                         summary.up_to_date += 1;
                         if stages[s].kind == StageKind::Table
-                            && let Some(note) =
-                                crate::tabler::placeholder_note(self.root, &stages[s])
+                            && let Some(note) = crate::tabler::placeholder_note(
+                                self.root,
+                                &stages[s],
+                                opts.strict,
+                            )
                         {
                             if opts.strict {
                                 // Up to date, and still not publishable: `--strict` fails it.
-                                progress.problem(&format!(
-                                    "error: {note}, and `--strict` refuses any"
-                                ));
+                                progress.problem(&format!("error: {note}"));
                                 summary.strict += 1;
                             } else {
                                 summary.notes.push(note);

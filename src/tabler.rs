@@ -19,7 +19,7 @@ use crate::manifest::Status;
 
 /// The revision of the renderer's output (the `.tex` and its sidecar), part of every table key:
 /// bump it whenever the renderer writes something else for the same inputs.
-pub const REVISION: u32 = 1;
+pub const REVISION: u32 = 2;
 
 /// One table to render.
 pub struct Job {
@@ -48,12 +48,59 @@ pub fn template_source(root: &Path, template: &str) -> Result<String, String> {
         .map_err(|e| format!("cannot read template `{template}`: {e}"))
 }
 
-/// `table X has N placeholders` for an up-to-date table whose sidecar counts any.
-pub fn placeholder_note(root: &Path, stage: &Stage) -> Option<String> {
+/// `table X has N placeholders (…): what is missing` for an up-to-date table whose sidecar
+/// counts any (`strict`: said as `--strict`'s refusal).
+pub fn placeholder_note(root: &Path, stage: &Stage, strict: bool) -> Option<String> {
     let sidecar = stage.outs.get("sidecar")?;
     let v: Value = serde_json::from_slice(&std::fs::read(root.join(sidecar)).ok()?).ok()?;
     let n = v.get("placeholders")?.as_u64()?;
-    (n > 0).then(|| placeholders(&stage.id, n as usize))
+    (n > 0).then(|| with_details(head(&stage.id, n as usize, strict), &v))
+}
+
+fn head(id: &str, n: usize, strict: bool) -> String {
+    if strict {
+        format!("{}, and `--strict` refuses any", placeholders(id, n))
+    } else {
+        placeholders(id, n)
+    }
+}
+
+/// `head: what each placeholder lacks (lines)`, from a sidecar: the audit and the field, the
+/// audit that has no result, or a value the template does not define.
+fn with_details(head: String, sidecar: &Value) -> String {
+    let mut what: Vec<(String, Vec<u64>)> = Vec::new();
+    let cells = sidecar.get("cells").and_then(Value::as_array);
+    for c in cells.into_iter().flatten() {
+        if c.get("shown").and_then(Value::as_str) != Some("placeholder") {
+            continue;
+        }
+        let audit = c.get("audit").and_then(Value::as_str);
+        let missing = c.get("missing").and_then(Value::as_str);
+        let has_result = c.get("hash").is_some_and(|h| !h.is_null());
+        let text = match (audit, missing) {
+            (Some(a), Some(f)) => format!("audit `{a}` has no field `{f}`"),
+            (Some(a), None) if !has_result => format!("audit `{a}` has no result"),
+            (Some(a), None) => format!("a value of audit `{a}`"),
+            (None, _) => "a value the template does not define".to_owned(),
+        };
+        let line = c.get("line").and_then(Value::as_u64).unwrap_or(0);
+        match what.iter_mut().find(|(t, _)| *t == text) {
+            Some((_, lines)) => lines.push(line),
+            None => what.push((text, vec![line])),
+        }
+    }
+    if what.is_empty() {
+        return head;
+    }
+    let parts: Vec<String> = what
+        .into_iter()
+        .map(|(t, lines)| {
+            let l: Vec<String> = lines.iter().map(ToString::to_string).collect();
+            let word = if lines.len() == 1 { "line" } else { "lines" };
+            format!("{t} ({word} {})", l.join(", "))
+        })
+        .collect();
+    format!("{head}: {}", parts.join("; "))
 }
 
 /// `table `ID` has N placeholder(s) (…)`: what is reported of a table's placeholders.
@@ -204,15 +251,13 @@ impl Job {
             self.write(root, &rendered)?;
             return Err(self.refusal(&rendered.refused));
         }
+        let sidecar = serde_json::to_value(&rendered.sidecar).unwrap_or(Value::Null);
         if n > 0 && self.strict {
-            return Err(format!(
-                "{}, and `--strict` refuses any",
-                placeholders(&self.id, n)
-            ));
+            return Err(with_details(head(&self.id, n, true), &sidecar));
         }
         self.write(root, &rendered)?;
         Ok(if n > 0 {
-            vec![placeholders(&self.id, n)]
+            vec![with_details(head(&self.id, n, false), &sidecar)]
         } else {
             Vec::new()
         })

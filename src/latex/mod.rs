@@ -404,6 +404,41 @@ pub fn check(name: &str, source: &str) -> Result<(), RenderError> {
         .map_err(|e| error(name, &e))
 }
 
+/// The field a placeholder cell lacks: of the paths it reads, the shortest absent prefix of
+/// the first that its audit's result does not have (`None`: no audit lookup, or no result).
+fn missing_field(audits: &BTreeMap<String, AuditInput>, c: &SidecarCell) -> Option<String> {
+    let result = &audits.get(c.audit.as_deref()?)?.result;
+    for field in &c.fields {
+        let path = parse_path(field);
+        for end in 1..=path.len() {
+            if cell::node(result, &path[..end]).is_none() {
+                return Some(path_string(&path[..end]));
+            }
+        }
+    }
+    None
+}
+
+/// A path as [`path_string`] writes it (`regions.BRANCH.mean`, `replica_scores[3]`).
+fn parse_path(s: &str) -> Vec<cell::Seg> {
+    let mut out = Vec::new();
+    for part in s.split('.') {
+        let (key, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
+        if !key.is_empty() {
+            out.push(cell::Seg::Key(key.to_owned()));
+        }
+        while let Some(r) = rest.strip_prefix('[') {
+            let Some(end) = r.find(']') else { break };
+            match r[..end].parse() {
+                Ok(i) => out.push(cell::Seg::Index(i)),
+                Err(_) => out.push(cell::Seg::Key(r[..end].to_owned())),
+            }
+            rest = &r[end + 1..];
+        }
+    }
+    out
+}
+
 /// Renders one table.
 pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
     let name = input.template_name;
@@ -472,7 +507,10 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
         ));
     }
     let emitted = lock(&log).clone();
-    let (mut tex, cells) = sidecar::finish(&raw, &emitted).map_err(|w| fail(None, w))?;
+    let (mut tex, mut cells) = sidecar::finish(&raw, &emitted).map_err(|w| fail(None, w))?;
+    for c in cells.iter_mut().filter(|c| c.shown == Shown::Placeholder) {
+        c.missing = missing_field(input.audits, c);
+    }
     if !tex.ends_with('\n') {
         tex.push('\n');
     }

@@ -21,7 +21,9 @@
 //!
 //! `shown` is `value`, `null` (the audit gives no value, e.g. an undefined closure; `reason`
 //! says why), `placeholder` (a value that does not exist) or `refused` (its status is weaker
-//! than the table accepts). `audit` is null for a placeholder that is not an audit lookup.
+//! than the table accepts). `audit` is null for a placeholder that is not an audit lookup; a
+//! placeholder whose audit has a result names the field that result lacks in `missing`
+//! (`"missing": "aucc"`; `"regions.BRNCH"` for the shortest absent prefix of a path).
 
 use serde::Serialize;
 
@@ -70,6 +72,11 @@ pub struct SidecarCell {
     pub hash: Option<String>,
     pub shown: Shown,
     pub reason: Option<String>,
+    /// A placeholder's missing field: the shortest path among those it reads that its audit's
+    /// result does not have (absent when the audit has no result, or the cell is no audit
+    /// lookup).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missing: Option<String>,
     /// The LaTeX inserted, marker included.
     pub text: String,
 }
@@ -128,6 +135,7 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
                 hash: e.hash.clone(),
                 shown: e.shown,
                 reason: e.reason.clone(),
+                missing: None,
                 text: e.text.clone(),
             });
             continue;

@@ -128,3 +128,47 @@ fn a_refused_cell_renders_refused_and_fails_only_its_table() {
     ok(&p, &["run"]);
     assert_eq!(text(&p, "tables/a.tex"), "mean 1.5$^{\\S}$\n");
 }
+
+#[test]
+fn the_placeholder_report_names_the_audit_and_the_missing_field() {
+    let p = two().file(
+        "templates/t.tex.j2",
+        "mean {{ audits[context.audit].meen | num(1) }}\n\
+         sd {{ audits[context.audit].sd | num(1) }} {{ audits[context.audit].by.x }}\n\
+         {{ audits[context.audit].meen }} {{ context.nothing }}\n",
+    );
+    let out = ok(&p, &["run", "ta"]);
+    let want = "warning: table `ta` has 4 placeholders (`??`: a value that does not exist): \
+                audit `sum-a` has no field `meen` (lines 1, 3); audit `sum-a` has no field `by` \
+                (line 2); a value the template does not define (line 3)";
+    assert!(out.stderr.contains(want), "{}", out.stderr);
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&text(&p, "tables/a.tex.json")).unwrap();
+    let missing: Vec<_> = sidecar["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["missing"].clone())
+        .collect();
+    assert_eq!(
+        missing,
+        [
+            serde_json::json!("meen"),
+            serde_json::Value::Null,
+            serde_json::json!("by"),
+            serde_json::json!("meen"),
+            serde_json::Value::Null
+        ]
+    );
+    // An up-to-date table says the same, and so does `--strict`.
+    let again = ok(&p, &["run", "ta"]);
+    assert!(again.stderr.contains(want), "{}", again.stderr);
+    let strict = p.run(&["run", "ta", "--strict"]);
+    assert!(
+        strict.stderr.contains(
+            "error: table `ta` has 4 placeholders (`??`: a value that does not exist), and `--strict` refuses any: audit `sum-a` has no field `meen` (lines 1, 3)"
+        ),
+        "{}",
+        strict.stderr
+    );
+}
