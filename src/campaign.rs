@@ -61,6 +61,10 @@ pub struct Stage {
     /// The seal a run is blind to.
     #[serde(default)]
     pub blind_to: Option<String>,
+    /// The template globals besides `audits` and `context` a table reads (`predictions`,
+    /// `runs`, `splits`): what they show is part of its key.
+    #[serde(default)]
+    pub globals: BTreeSet<String>,
     /// A run's `resources:` for `run --executor slurm`, rendered and checked (never part of its
     /// key: where a command runs does not change what it computes).
     #[serde(default)]

@@ -739,7 +739,7 @@ fn with_loaded(
     let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(project) if diags.is_empty() => {
-            let (mut campaign, more) = crate::validator::validate(project, &loaded.sources);
+            let (mut campaign, more) = crate::validator::validate(project, &mut loaded.sources);
             diags.extend(more);
             if let Some(c) = campaign.as_mut()
                 && diags.is_empty()

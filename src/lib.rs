@@ -35,6 +35,7 @@ pub mod matrix;
 pub mod plan_cache;
 pub mod planner;
 pub mod predictions;
+pub mod reads;
 pub mod record;
 pub mod rng;
 pub mod rules;

@@ -652,10 +652,10 @@ runs:
         std::fs::write(root.join("plan.md"), "plan\n").unwrap();
         std::fs::write(root.join("trials.csv"), "1\n").unwrap();
         std::fs::write(root.join("key.json"), "{}\n").unwrap();
-        let loaded = crate::loader::load(root);
+        let mut loaded = crate::loader::load(root);
         assert!(loaded.diagnostics.is_empty(), "{:?}", loaded.diagnostics);
         let (c, diags) =
-            crate::validator::validate(loaded.project.as_ref().unwrap(), &loaded.sources);
+            crate::validator::validate(loaded.project.as_ref().unwrap(), &mut loaded.sources);
         assert!(diags.is_empty(), "{diags:?}");
         (dir, c.unwrap())
     }

@@ -636,11 +636,11 @@ fn memory_files(a: &Archived) -> crate::loader::Files {
 /// Loads and validates the archived project from memory.
 pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
     let root = Path::new(&a.top).join("data");
-    let loaded = crate::loader::load_memory(&root, memory_files(a));
+    let mut loaded = crate::loader::load_memory(&root, memory_files(a));
     let mut diags = loaded.diagnostics;
     let campaign = match &loaded.project {
         Some(p) if diags.is_empty() => {
-            let (c, more) = crate::validator::validate(p, &loaded.sources);
+            let (c, more) = crate::validator::validate(p, &mut loaded.sources);
             diags.extend(more);
             c
         }

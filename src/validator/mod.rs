@@ -54,18 +54,27 @@ const SECTIONS: [(&str, &str); 9] = [
 
 struct Validator<'a> {
     project: &'a Project,
-    sources: &'a SourceMap,
+    /// The loaded files; project table templates are added as validation reads them, so
+    /// diagnostics can point into them.
+    sources: &'a mut SourceMap,
     diags: Vec<Diagnostic>,
     consulted: BTreeMap<String, FileState>,
+    /// Project templates already added to `sources`.
+    template_files: HashMap<String, FileId>,
 }
 
-/// Validates `project`; the campaign is returned only when no problem was found.
-pub fn validate(project: &Project, sources: &SourceMap) -> (Option<Campaign>, Vec<Diagnostic>) {
+/// Validates `project`; the campaign is returned only when no problem was found. Project table
+/// templates are added to `sources` (diagnostics may point into them).
+pub fn validate(
+    project: &Project,
+    sources: &mut SourceMap,
+) -> (Option<Campaign>, Vec<Diagnostic>) {
     let mut v = Validator {
         project,
         sources,
         diags: Vec::new(),
         consulted: BTreeMap::new(),
+        template_files: HashMap::new(),
     };
     let campaign = v.run();
     if v.diags.is_empty() {
@@ -221,7 +230,23 @@ impl<'a> Validator<'a> {
         // Audits and tables.
         let audit_range = self.expand_audits(&audits, &mut stages);
         self.resolve_audits(&audits, &audit_range, &templates, &mut stages);
-        self.expand_tables(&tables, &templates, &mut stages);
+        // Every audit a prediction rule reads: a table showing `predictions` reads them too.
+        let mut rule_audits = BTreeSet::new();
+        for e in &preregs {
+            for (_, p) in e.decl.value.predictions.iter() {
+                if let Some(r) = &p.value.rule {
+                    rule_audits.extend(audit_refs(&r.value).into_iter().map(str::to_owned));
+                }
+            }
+        }
+        for e in &amendments {
+            for (_, p) in e.decl.value.predictions.iter() {
+                if let Some(r) = &p.value.rule {
+                    rule_audits.extend(audit_refs(&r.value).into_iter().map(str::to_owned));
+                }
+            }
+        }
+        self.expand_tables(&tables, &templates, &rule_audits, &mut stages);
         internal_stages(&mut stages);
 
         self.check_prediction_rules(&preregs, &stages);
@@ -587,6 +612,7 @@ fn new_stage(
         fields: BTreeMap::new(),
         blind_to: None,
         resources: None,
+        globals: BTreeSet::new(),
     }
 }
 

@@ -137,11 +137,12 @@ fn mutated_projects_never_panic_in_validation() {
         let mutated = mutate(&mut rng, text);
         std::fs::write(dir.path().join("manifests").join(name), &mutated).unwrap();
         let r = catch_unwind(AssertUnwindSafe(|| {
-            let loaded = dossier::loader::load(dir.path());
+            let mut loaded = dossier::loader::load(dir.path());
             if let Some(project) = &loaded.project
                 && loaded.diagnostics.is_empty()
             {
-                let (campaign, diags) = dossier::validator::validate(project, &loaded.sources);
+                let (campaign, diags) =
+                    dossier::validator::validate(project, &mut loaded.sources);
                 for d in &diags {
                     let _ = d.render(&loaded.sources);
                 }

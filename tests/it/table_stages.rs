@@ -172,3 +172,54 @@ fn the_placeholder_report_names_the_audit_and_the_missing_field() {
         strict.stderr
     );
 }
+
+#[test]
+fn an_audit_a_project_template_names_literally_is_an_input_of_the_table() {
+    // `ta`'s template names `sum-b` literally; its context names only `sum-a`.
+    let p = two().file(
+        "templates/t.tex.j2",
+        "{{ audits[context.audit].mean | num(1) }} / {{ audits[\"sum-b\"].mean | num(1) }}\n",
+    );
+    let graph = ok(&p, &["graph"]).stdout;
+    assert!(graph.contains("ta (table) <- sum-a, sum-b\n"), "{graph}");
+    ok(&p, &["run", "ta"]);
+    assert_eq!(
+        text(&p, "tables/a.tex"),
+        "1.5$^\\dagger$ / 4.0$^\\dagger$\n"
+    );
+    // A changed result of `sum-b` makes `ta` stale.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        TWO.replace("printf '3\\n5\\n'", "printf '3\\n7\\n'"),
+    )
+    .unwrap();
+    let status = ok(&p, &["status", "--explain", "ta"]).stderr;
+    assert!(status.contains("ta"), "{status}");
+    ok(&p, &["run", "ta"]);
+    assert_eq!(
+        text(&p, "tables/a.tex"),
+        "1.5$^\\dagger$ / 5.0$^\\dagger$\n"
+    );
+}
+
+#[test]
+fn a_template_audit_lookup_that_cannot_be_resolved_is_a_validation_error() {
+    let p = two().file(
+        "templates/t.tex.j2",
+        "{% set n = \"sum\" %}\n{{ audits[n ~ \"-a\" ~ context.x].mean }} {{ audits[\"sum-c\"].mean }}\n",
+    );
+    let err = p.validate_err();
+    assert!(
+        err.contains(
+            "error: the template of table `ta` looks up an audit that cannot be known before it renders: the audit id is a value computed in the template, not taken from `context`\n --> templates/t.tex.j2:2:11\n"
+        ),
+        "{err}"
+    );
+    assert!(
+        err.contains(
+            "error: the template of table `ta` reads audit `sum-c`, which is not declared\n --> templates/t.tex.j2:2:51\n"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("= hint: did you mean `sum-a`?"), "{err}");
+}

@@ -5,10 +5,10 @@ use dossier::campaign::{Campaign, Stage};
 use crate::harness::Project;
 
 fn campaign(p: &Project) -> Campaign {
-    let loaded = dossier::loader::load(p.path());
+    let mut loaded = dossier::loader::load(p.path());
     assert!(loaded.diagnostics.is_empty(), "{:?}", loaded.diagnostics);
-    let project = loaded.project.expect("project");
-    let (c, diags) = dossier::validator::validate(&project, &loaded.sources);
+    let project = loaded.project.take().expect("project");
+    let (c, diags) = dossier::validator::validate(&project, &mut loaded.sources);
     let rendered: Vec<String> = diags.iter().map(|d| d.render(&loaded.sources)).collect();
     c.unwrap_or_else(|| panic!("invalid:\n{}", rendered.join("\n")))
 }
