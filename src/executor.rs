@@ -78,6 +78,10 @@ pub enum Reason {
     UpstreamStale { stage: String },
     StatusChanged { from: String, to: String },
     PreregChanged { prereg: String },
+    /// A table shows a prediction whose outcome, text, rule or reason is not what it showed.
+    PredictionChanged { prediction: String, change: String },
+    /// A table shows run statuses, splits or markers that are not what it showed.
+    ShownChanged { what: String },
     FormatChanged,
 }
 
@@ -106,6 +110,10 @@ impl std::fmt::Display for Reason {
             Reason::PreregChanged { prereg } => {
                 write!(f, "preregistration `{prereg}` was frozen since")
             }
+            Reason::PredictionChanged { prediction, change } => {
+                write!(f, "prediction `{prediction}` {change}")
+            }
+            Reason::ShownChanged { what } => write!(f, "{what} changed"),
             Reason::FormatChanged => write!(f, "recorded by another dossier format"),
         }
     }
@@ -113,6 +121,9 @@ impl std::fmt::Display for Reason {
 
 /// A stage's inputs as they are now.
 struct Inputs {
+    /// Its parameters: a run's `params`, an audit's fields, a table's fields and what it shows
+    /// besides audit results ([`crate::tabler::shown_params`]).
+    params: serde_json::Value,
     deps: BTreeMap<String, String>,
     splits: BTreeMap<String, String>,
     env: BTreeMap<String, String>,
@@ -352,7 +363,17 @@ impl<'a> Executor<'a> {
                     .map(|v| (s.clone(), v.hash.clone()))
             })
             .collect();
-        let null = serde_json::Value::Null;
+        let params = match stage.kind {
+            StageKind::Table => crate::tabler::shown_params(
+                self.root,
+                self.campaign,
+                stage,
+                &self.statuses,
+                &self.ledger,
+                &self.config.markers,
+            ),
+            _ => stage.params.clone().unwrap_or(serde_json::Value::Null),
+        };
         let prereg_digest = self.prereg_digest(stage);
         let status = (stage.kind != StageKind::Run).then(|| {
             let i = self.index_of(&stage.id);
@@ -361,7 +382,7 @@ impl<'a> Executor<'a> {
         let key_input = KeyInput {
             format: crate::lockfile::FORMAT_VERSION,
             cmd: stage.cmd.as_deref().unwrap_or(""),
-            params: stage.params.as_ref().unwrap_or(&null),
+            params: &params,
             deps: &deps,
             splits: &splits,
             env,
@@ -374,6 +395,7 @@ impl<'a> Executor<'a> {
         let _ = serde_json::to_writer(&mut hasher, &key_input);
         Ok(Inputs {
             key: hasher.finalize().to_hex().to_string(),
+            params,
             deps,
             splits,
             env: env.clone(),
@@ -392,9 +414,8 @@ impl<'a> Executor<'a> {
             if entry.cmd != stage.cmd.as_deref().unwrap_or("") {
                 reasons.push(Reason::CommandChanged);
             }
-            let params = stage.params.clone().unwrap_or(serde_json::Value::Null);
-            if entry.params != params {
-                reasons.push(Reason::ParamsChanged);
+            if entry.params != inputs.params {
+                reasons.extend(params_reasons(&entry.params, &inputs.params));
             }
             for (var, value) in &inputs.env {
                 if entry.env.get(var) != Some(value) {
@@ -596,6 +617,86 @@ impl<'a> Executor<'a> {
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(problems)
     }
+}
+
+/// Why parameters changed: for a table, each prediction, and the run statuses, splits or
+/// markers it shows, that differ from what it showed; anything else is `params changed`.
+fn params_reasons(old: &serde_json::Value, new: &serde_json::Value) -> Vec<Reason> {
+    let (Some(o), Some(n)) = (old.as_object(), new.as_object()) else {
+        return vec![Reason::ParamsChanged];
+    };
+    let null = serde_json::Value::Null;
+    let mut out = Vec::new();
+    let shown = ["predictions", "runs", "splits", "markers"];
+    let rest = |m: &serde_json::Map<String, serde_json::Value>| {
+        m.iter()
+            .filter(|(k, _)| !shown.contains(&k.as_str()))
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect::<serde_json::Map<_, _>>()
+    };
+    if rest(o) != rest(n) {
+        out.push(Reason::ParamsChanged);
+    }
+    let (po, pn) = (
+        o.get("predictions").unwrap_or(&null),
+        n.get("predictions").unwrap_or(&null),
+    );
+    if po != pn {
+        let by_id = |v: &serde_json::Value| -> BTreeMap<String, serde_json::Value> {
+            v.as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|p| Some((p.get("id")?.as_str()?.to_owned(), p.clone())))
+                .collect()
+        };
+        let (bo, bn) = (by_id(po), by_id(pn));
+        let outcome = |p: &serde_json::Value| {
+            p.get("outcome")
+                .and_then(|o| o.as_str())
+                .unwrap_or("")
+                .replace('_', " ")
+        };
+        for (id, p) in &bn {
+            let change = match bo.get(id) {
+                None => "is new".to_owned(),
+                Some(q) if outcome(q) != outcome(p) => {
+                    format!("is now {} (was {})", outcome(p), outcome(q))
+                }
+                Some(q) if q != p => "changed its text, rule or reason".to_owned(),
+                Some(_) => continue,
+            };
+            out.push(Reason::PredictionChanged {
+                prediction: id.clone(),
+                change,
+            });
+        }
+        for id in bo.keys().filter(|id| !bn.contains_key(*id)) {
+            out.push(Reason::PredictionChanged {
+                prediction: id.clone(),
+                change: "is no longer shown".to_owned(),
+            });
+        }
+        if bo == bn {
+            out.push(Reason::ShownChanged {
+                what: "the order of the predictions".to_owned(),
+            });
+        }
+    }
+    for (key, what) in [
+        ("runs", "the statuses of `runs`"),
+        ("splits", "`splits`"),
+        ("markers", "the `markers` of `dossier.yaml`"),
+    ] {
+        if o.get(key) != n.get(key) {
+            out.push(Reason::ShownChanged {
+                what: what.to_owned(),
+            });
+        }
+    }
+    if out.is_empty() {
+        out.push(Reason::ParamsChanged);
+    }
+    out
 }
 
 /// Inode, size and mtime of `dossier.lock`: it is only ever replaced by a rename, so a new
@@ -1384,7 +1485,7 @@ impl Executor<'_> {
             status: self.statuses.stages[s],
             prereg: stage.prereg.clone(),
             prereg_digest: self.prereg_digest(stage),
-            params: stage.params.clone().unwrap_or(serde_json::Value::Null),
+            params: inputs.params,
             deps: inputs.deps,
             splits: inputs.splits,
             env: env.clone(),

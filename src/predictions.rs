@@ -16,19 +16,6 @@ use crate::ledger::Ledger;
 
 pub use crate::campaign::audit_result_path;
 
-/// The results of every audit that has one.
-pub fn audit_results(root: &Path, c: &Campaign) -> BTreeMap<String, serde_json::Value> {
-    c.stages
-        .iter()
-        .filter(|s| s.kind == crate::campaign::StageKind::Audit)
-        .filter_map(|s| {
-            let bytes = std::fs::read(root.join(audit_result_path(&s.id))).ok()?;
-            let v = serde_json::from_slice(&bytes).ok()?;
-            Some((s.id.clone(), v))
-        })
-        .collect()
-}
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
@@ -54,7 +41,29 @@ pub struct Prediction {
 
 /// Every prediction of every preregistration, in declaration order of preregistrations.
 pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Prediction> {
-    let audits = audit_results(root, c);
+    // Only the results the rules name are read (a table's key evaluates every prediction).
+    let mut audits: BTreeMap<String, serde_json::Value> = BTreeMap::new();
+    let mut tried: std::collections::BTreeSet<String> = Default::default();
+    let mut load = |rule: &str, audits: &mut BTreeMap<String, serde_json::Value>| {
+        for name in crate::validator::audit_refs(rule) {
+            if !tried.insert(name.to_owned()) {
+                continue;
+            }
+            let is_audit = c
+                .stages
+                .iter()
+                .any(|s| s.kind == crate::campaign::StageKind::Audit && s.id == name);
+            if !is_audit {
+                continue;
+            }
+            let v = std::fs::read(root.join(audit_result_path(name)))
+                .ok()
+                .and_then(|b| serde_json::from_slice(&b).ok());
+            if let Some(v) = v {
+                audits.insert(name.to_owned(), v);
+            }
+        }
+    };
     let mut out = Vec::new();
     for (pid, p) in &c.decisions.preregs {
         let frozen = ledger.frozen(pid);
@@ -117,7 +126,10 @@ pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Predictio
             } else {
                 match &rule {
                     None => (Outcome::NotEvaluated, Some("no machine rule".to_owned())),
-                    Some(r) => judge(r, &audits),
+                    Some(r) => {
+                        load(r, &mut audits);
+                        judge(r, &audits)
+                    }
                 }
             };
             out.push(Prediction {

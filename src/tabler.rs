@@ -111,6 +111,68 @@ fn placeholders(id: &str, n: usize) -> String {
     )
 }
 
+/// The `predictions` global: every prediction with its outcome now.
+pub fn predictions_value(root: &Path, c: &Campaign, ledger: &crate::ledger::Ledger) -> Value {
+    serde_json::to_value(crate::predictions::evaluate_all(root, c, ledger)).unwrap_or(Value::Null)
+}
+
+/// The `runs` global: run id → `{status}`.
+pub fn runs_value(c: &Campaign, statuses: &crate::rules::Statuses) -> Value {
+    let runs: serde_json::Map<String, Value> = c
+        .stages
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.kind == StageKind::Run)
+        .map(|(i, s)| {
+            (
+                s.id.clone(),
+                json!({ "status": crate::rules::status_str(statuses.stages[i]) }),
+            )
+        })
+        .collect();
+    Value::Object(runs)
+}
+
+/// The `splits` global: split name → `{size, hash}`.
+pub fn splits_value(c: &Campaign) -> Value {
+    let splits: serde_json::Map<String, Value> = c
+        .splits
+        .iter()
+        .map(|(k, v)| (k.clone(), json!({ "size": v.ids.len(), "hash": v.hash })))
+        .collect();
+    Value::Object(splits)
+}
+
+/// What a table shows besides its audit results, as part of its key (its parameters in the
+/// lock): the globals its template reads (`predictions` with their outcomes, `runs` with their
+/// statuses, `splits`) and the `markers` of `dossier.yaml`.
+pub fn shown_params(
+    root: &Path,
+    c: &Campaign,
+    stage: &Stage,
+    statuses: &crate::rules::Statuses,
+    ledger: &crate::ledger::Ledger,
+    markers: &BTreeMap<Status, String>,
+) -> Value {
+    let base = stage.params.clone().unwrap_or(Value::Null);
+    let Value::Object(mut m) = base else {
+        return base;
+    };
+    if stage.globals.contains("predictions") {
+        m.insert("predictions".to_owned(), predictions_value(root, c, ledger));
+    }
+    if stage.globals.contains("runs") {
+        m.insert("runs".to_owned(), runs_value(c, statuses));
+    }
+    if stage.globals.contains("splits") {
+        m.insert("splits".to_owned(), splits_value(c));
+    }
+    if !markers.is_empty() {
+        m.insert("markers".to_owned(), json!(markers));
+    }
+    Value::Object(m)
+}
+
 impl Job {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
@@ -154,25 +216,7 @@ impl Job {
             }
             audits.insert(a.id.clone(), input());
         }
-        let runs: serde_json::Map<String, Value> = c
-            .stages
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.kind == StageKind::Run)
-            .map(|(i, s)| {
-                (
-                    s.id.clone(),
-                    json!({ "status": crate::rules::status_str(statuses.stages[i]) }),
-                )
-            })
-            .collect();
-        let splits: serde_json::Map<String, Value> = c
-            .splits
-            .iter()
-            .map(|(k, v)| (k.clone(), json!({ "size": v.ids.len(), "hash": v.hash })))
-            .collect();
-        let predictions = serde_json::to_value(crate::predictions::evaluate_all(root, c, ledger))
-            .unwrap_or(Value::Null);
+        let predictions = predictions_value(root, c, ledger);
         let field = |name: &str| stage.fields.get(name).cloned();
         Job {
             id: stage.id.clone(),
@@ -180,8 +224,8 @@ impl Job {
             template,
             audits,
             predictions,
-            runs: Value::Object(runs),
-            splits: Value::Object(splits),
+            runs: runs_value(c, statuses),
+            splits: splits_value(c),
             context: field("context").unwrap_or(Value::Null),
             markers: markers.clone(),
             require: field("require")

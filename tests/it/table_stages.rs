@@ -223,3 +223,91 @@ fn a_template_audit_lookup_that_cannot_be_resolved_is_a_validation_error() {
     );
     assert!(err.contains("= hint: did you mean `sum-a`?"), "{err}");
 }
+
+/// A preregistration whose prediction reads `sum-b`, and a table of the predictions.
+const PREDICTIONS: &str = r#"preregistrations:
+  plan:
+    title: The plan
+    text: plan.md
+    predictions:
+      p1:
+        text: b is large
+        rule: audits["sum-b"].mean > 4.5
+amendments:
+  drop-p1:
+    amends: plan
+    date: "2026-12-03"
+    reason: the threshold was wrong
+    affects: []
+    predictions:
+      p1: {status: not_applicable, reason: the threshold was wrong}
+tables:
+  preds:
+    template: predictions
+    out: tables/preds.tex
+"#;
+
+fn predictions() -> Project {
+    two()
+        .file("manifests/preds.yaml", PREDICTIONS)
+        .file("plan.md", "plan\n")
+}
+
+#[test]
+fn a_table_of_predictions_follows_their_outcomes() {
+    let p = predictions();
+    ok(&p, &["freeze", "plan", "--yes"]);
+    // The table reads the audit the rule reads, so it renders after it.
+    let graph = ok(&p, &["graph"]).stdout;
+    assert!(graph.contains("preds (table) <- sum-b\n"), "{graph}");
+    ok(&p, &["run"]);
+    assert!(text(&p, "tables/preds.tex").contains("Refuted"));
+    // The audit's result changes and the outcome flips: the table follows.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        TWO.replace("printf '3\\n5\\n'", "printf '3\\n7\\n'"),
+    )
+    .unwrap();
+    ok(&p, &["run"]);
+    let pred = ok(&p, &["show", "prediction", "p1"]).stdout;
+    assert!(pred.contains("confirmed"), "{pred}");
+    assert!(
+        text(&p, "tables/preds.tex").contains("Confirmed"),
+        "{}",
+        text(&p, "tables/preds.tex")
+    );
+    // An amendment makes it not applicable: nothing the table reads from disk changed, yet
+    // it is stale, and `status --explain` says why.
+    ok(&p, &["freeze", "drop-p1", "--yes"]);
+    let status = ok(&p, &["status", "--explain"]).stdout;
+    assert!(
+        status.contains("stale preds\n  - prediction `p1` is now not applicable (was confirmed)\n"),
+        "{status}"
+    );
+    ok(&p, &["run"]);
+    let tex = text(&p, "tables/preds.tex");
+    assert!(tex.contains("Not applicable"), "{tex}");
+    let again = ok(&p, &["status", "--explain"]);
+    assert!(again.stderr.contains("0 of"), "{}", again.stderr);
+}
+
+#[test]
+fn a_table_key_changes_with_the_markers_it_writes() {
+    let p = two();
+    ok(&p, &["run"]);
+    std::fs::write(
+        p.join("dossier.yaml"),
+        format!(
+            "{}markers: {{exploratory: \"$^{{e}}$\"}}\n",
+            crate::harness::ROOT
+        ),
+    )
+    .unwrap();
+    let status = ok(&p, &["status", "--explain", "ta"]).stdout;
+    assert!(
+        status.contains("stale ta\n  - the `markers` of `dossier.yaml` changed\n"),
+        "{status}"
+    );
+    ok(&p, &["run"]);
+    assert_eq!(text(&p, "tables/a.tex"), "mean 1.5$^{e}$\n");
+}
