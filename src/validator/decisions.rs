@@ -55,9 +55,32 @@ impl Validator<'_> {
             .filter(|s| s.kind == StageKind::Audit)
             .flat_map(|s| [s.id.as_str(), s.decl.as_str()])
             .collect();
+        let kinds = audit_kinds(stages);
         for e in preregs {
             for (pid, p) in e.decl.value.predictions.iter() {
                 let Some(rule) = &p.value.rule else { continue };
+                // Each field it reads must be one its audit's kind writes: the rule is frozen
+                // before any result exists, and a typo could not be fixed afterwards.
+                let reads = crate::reads::expression(&rule.value).unwrap_or_default();
+                let mut told = BTreeSet::new();
+                for read in &reads.fields {
+                    let Some(u) = unknown_field(&kinds, read) else {
+                        continue;
+                    };
+                    if !told.insert(u.at.offset) {
+                        continue;
+                    }
+                    let loc =
+                        loc_in_value(self.sources, e.file, rule.loc, &rule.value, u.at, &u.name);
+                    self.push(
+                        Diagnostic::at(
+                            format!("rule of prediction `{}` reads {}", pid.value, u.message),
+                            e.file,
+                            loc,
+                        )
+                        .with_hint(u.hint),
+                    );
+                }
                 for name in audit_refs(&rule.value) {
                     if !audit_names.contains(name) {
                         let loc = locate(self.sources, e.file, rule.loc, name);

@@ -771,6 +771,109 @@ fn locate(sources: &SourceMap, file: FileId, loc: Loc, needle: &str) -> Loc {
     }
 }
 
+/// Audit name (expanded id, or declaration) → its kind.
+fn audit_kinds(stages: &[Stage]) -> HashMap<&str, &str> {
+    let mut out = HashMap::new();
+    for s in stages.iter().filter(|s| s.kind == StageKind::Audit) {
+        let kind = s.detail.as_deref().unwrap_or("");
+        out.insert(s.id.as_str(), kind);
+        out.insert(s.decl.as_str(), kind);
+    }
+    out
+}
+
+/// A field read from a literal audit that its kind's result does not have.
+struct UnknownField {
+    name: String,
+    at: crate::reads::At,
+    message: String,
+    hint: String,
+}
+
+/// Checks `read` against the result fields of its audit's kind (`None`: fine, or nothing to
+/// check: an undeclared audit is reported elsewhere).
+fn unknown_field(
+    kinds: &HashMap<&str, &str>,
+    read: &crate::reads::FieldRead,
+) -> Option<UnknownField> {
+    let spec = audit_kind::kind(kinds.get(read.audit.as_str())?)?;
+    let path: Vec<Option<&str>> = read
+        .path
+        .iter()
+        .map(|s| match s {
+            crate::reads::Step::Name(n, _) => Some(n.as_str()),
+            crate::reads::Step::Dynamic => None,
+        })
+        .collect();
+    let err = audit_kind::check_result_path(spec, &path).err()?;
+    let crate::reads::Step::Name(name, at) = &read.path[err.at] else {
+        return None;
+    };
+    let shown: Vec<String> = read.path[..=err.at]
+        .iter()
+        .map(|s| match s {
+            crate::reads::Step::Name(n, _) => n.clone(),
+            crate::reads::Step::Dynamic => "*".to_owned(),
+        })
+        .collect();
+    let hint = did_you_mean(name, err.expected.iter().copied()).unwrap_or_else(|| {
+        format!(
+            "a `{}` result has {}",
+            spec.name,
+            name_list(err.expected.iter().copied(), 12)
+        )
+    });
+    Some(UnknownField {
+        name: name.clone(),
+        at: *at,
+        message: format!(
+            "`{}` of audit `{}`, which a `{}` result does not have",
+            shown.join("."),
+            read.audit,
+            spec.name
+        ),
+        hint,
+    })
+}
+
+/// The position in `file` of byte range `at` of the string `value` that starts at `loc` (a
+/// YAML scalar, plain or quoted); found by searching for `needle` when escapes make the
+/// offsets differ.
+fn loc_in_value(
+    sources: &SourceMap,
+    file: FileId,
+    loc: Loc,
+    value: &str,
+    at: crate::reads::At,
+    needle: &str,
+) -> Loc {
+    let text = &sources.get(file).text;
+    let start = (loc.offset as usize).min(text.len());
+    let rest = &text[start..];
+    let base = if rest.starts_with(value) {
+        Some(start)
+    } else if (rest.starts_with('"') || rest.starts_with('\''))
+        && rest[1..].starts_with(value)
+    {
+        Some(start + 1)
+    } else {
+        None
+    };
+    let Some(abs) = base.map(|b| b + at.offset).filter(|&a| {
+        text.get(a..a + needle.len()) == Some(needle)
+    }) else {
+        return locate(sources, file, loc, needle);
+    };
+    let before = &text[..abs];
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    Loc {
+        line: before.matches('\n').count() as u32 + 1,
+        col: text[line_start..abs].chars().count() as u32 + 1,
+        offset: abs as u32,
+        len: needle.len() as u32,
+    }
+}
+
 /// The first occurrence of `needle` in `hay` not inside a longer identifier.
 fn find_word(hay: &str, needle: &str) -> Option<usize> {
     let is_ident = |c: char| c.is_alphanumeric() || c == '_';

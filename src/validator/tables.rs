@@ -224,6 +224,25 @@ impl Validator<'_> {
                 );
             }
         }
+        let kinds = audit_kinds(stages);
+        let mut told = BTreeSet::new();
+        for read in reads.fields.iter().filter(|_| report) {
+            let Some(u) = unknown_field(&kinds, read) else {
+                continue;
+            };
+            if !told.insert(u.at.offset) {
+                continue;
+            }
+            let (f, loc) = place(u.at);
+            self.push(
+                Diagnostic::at(
+                    format!("the template of {what} reads {}", u.message),
+                    f,
+                    loc,
+                )
+                .with_hint(u.hint),
+            );
+        }
         for (at, why) in reads.unresolved.iter().filter(|_| report) {
             let (f, loc) = place(*at);
             self.push(

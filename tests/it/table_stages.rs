@@ -311,3 +311,39 @@ fn a_table_key_changes_with_the_markers_it_writes() {
     ok(&p, &["run"]);
     assert_eq!(text(&p, "tables/a.tex"), "mean 1.5$^{e}$\n");
 }
+
+#[test]
+fn a_rule_or_template_field_its_audit_kind_does_not_write_is_a_validation_error() {
+    let p = predictions()
+        .file(
+            "manifests/preds.yaml",
+            &PREDICTIONS.replace(
+                "rule: audits[\"sum-b\"].mean > 4.5",
+                "rule: audits[\"sum-b\"].meen > 4.5",
+            ),
+        )
+        .file(
+            "templates/t.tex.j2",
+            "{{ audits[context.audit].mean }} {{ audits[\"sum-b\"].sd }} {{ audits[\"sum-b\"].median2 }} {{ audits[\"sum-b\"].params.values }}\n",
+        );
+    let err = p.validate_err();
+    assert!(
+        err.contains(
+            "error: rule of prediction `p1` reads `meen` of audit `sum-b`, which a `summary` result does not have\n --> manifests/preds.yaml:8:31\n"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("= hint: did you mean `mean`?"), "{err}");
+    assert!(
+        err.contains(
+            "error: the template of table `ta` reads `median2` of audit `sum-b`, which a `summary` result does not have\n --> templates/t.tex.j2:1:78\n"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("= hint: did you mean `median`?"), "{err}");
+    assert!(err.ends_with("error: validation found 2 problems\n"), "{err}");
+    // Nothing with the typo can be frozen.
+    let freeze = p.run(&["freeze", "plan", "--yes"]);
+    assert_eq!(freeze.code, 1, "{}", freeze.stderr);
+    assert!(!p.join("dossier.ledger").exists());
+}
