@@ -248,7 +248,9 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "welch",
         doc: "Welch's two-sample t test",
-        result: &["mean_a", "mean_b", "sd_a", "sd_b", "t", "df", "p", "n_a", "n_b"],
+        result: &[
+            "mean_a", "mean_b", "sd_a", "sd_b", "t", "df", "p", "n_a", "n_b",
+        ],
         fields: &[
             req("a", Sources, "first sample"),
             req("b", Sources, "second sample"),
@@ -267,7 +269,17 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "auc",
         doc: "rank AUC of member versus non-member scores",
-        result: &["auc", "lo", "hi", "n_members", "n_nonmembers", "lower_is_member", "level", "resamples", "seed"],
+        result: &[
+            "auc",
+            "lo",
+            "hi",
+            "n_members",
+            "n_nonmembers",
+            "lower_is_member",
+            "level",
+            "resamples",
+            "seed",
+        ],
         fields: &[
             req("scores", Source, "per-episode scores"),
             req("members", Split, "member episodes"),
@@ -283,7 +295,31 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "mia",
         doc: "membership AUC against a retrain null",
-        result: &["auc", "auc_lo", "auc_hi", "null_auc_mean", "null_auc_sd", "null_readings", "margin", "vs_null", "mem_level", "null_mem_level", "mem_over_null", "mem_over_null_lo", "mem_over_null_hi", "n_members", "n_nonmembers", "draws", "bootstrap.resamples", "bootstrap.seed", "bootstrap.level", "by_region.*.mem_level", "by_region.*.null_mem_level", "by_region.*.mem_over_null", "by_region.*.frames"],
+        result: &[
+            "auc",
+            "auc_lo",
+            "auc_hi",
+            "null_auc_mean",
+            "null_auc_sd",
+            "null_readings",
+            "margin",
+            "vs_null",
+            "mem_level",
+            "null_mem_level",
+            "mem_over_null",
+            "mem_over_null_lo",
+            "mem_over_null_hi",
+            "n_members",
+            "n_nonmembers",
+            "draws",
+            "bootstrap.resamples",
+            "bootstrap.seed",
+            "bootstrap.level",
+            "by_region.*.mem_level",
+            "by_region.*.null_mem_level",
+            "by_region.*.mem_over_null",
+            "by_region.*.frames",
+        ],
         fields: &[
             req(
                 "model",
@@ -310,7 +346,15 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "lira",
         doc: "per-example likelihood-ratio z scores against reference retrains",
-        result: &["mean_z", "share_member_side", "share_nonmember_side", "null_mean_z_min", "null_mean_z_max", "n", "references"],
+        result: &[
+            "mean_z",
+            "share_member_side",
+            "share_nonmember_side",
+            "null_mean_z_min",
+            "null_mean_z_max",
+            "n",
+            "references",
+        ],
         fields: &[
             req("model", Source, "per-episode losses of the audited model"),
             req("references", Sources, "losses of the reference retrains"),
@@ -320,7 +364,18 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "permutation",
         doc: "permutation test of the membership AUC",
-        result: &["auc", "p", "band_lo", "band_hi", "band_level", "permutations", "seed", "n_members", "n_nonmembers", "lower_is_member"],
+        result: &[
+            "auc",
+            "p",
+            "band_lo",
+            "band_hi",
+            "band_level",
+            "permutations",
+            "seed",
+            "n_members",
+            "n_nonmembers",
+            "lower_is_member",
+        ],
         fields: &[
             req("scores", Source, "per-episode scores"),
             req("members", Split, "member episodes"),
@@ -337,7 +392,19 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "divergence",
         doc: "action-bank divergence of a model from references, per region",
-        result: &["regions.*.mean", "regions.*.lo", "regions.*.hi", "regions.*.obs", "profile.*.**", "per_obs.*.**", "horizon.**", "references", "bootstrap.resamples", "bootstrap.seed", "bootstrap.level"],
+        result: &[
+            "regions.*.mean",
+            "regions.*.lo",
+            "regions.*.hi",
+            "regions.*.obs",
+            "profile.*.**",
+            "per_obs.*.**",
+            "horizon.**",
+            "references",
+            "bootstrap.resamples",
+            "bootstrap.seed",
+            "bootstrap.level",
+        ],
         fields: &[
             req("bank", Source, "the model's action bank (.npy)"),
             req("references", Sources, "the references' action banks"),
@@ -349,7 +416,15 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "floor",
         doc: "divergence between independent retrains, per region",
-        result: &["regions.*.mean", "regions.*.sd", "regions.*.pairs", "profile.*.**", "per_obs.*.**", "horizon.**", "banks"],
+        result: &[
+            "regions.*.mean",
+            "regions.*.sd",
+            "regions.*.pairs",
+            "profile.*.**",
+            "per_obs.*.**",
+            "horizon.**",
+            "banks",
+        ],
         fields: &[
             req("banks", Sources, "at least two retrains' action banks"),
             req("regions", Source, "region label per observation"),
@@ -359,7 +434,15 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "closure",
         doc: "percentage of the gap to the floor that an edit closes",
-        result: &["regions.*.closure_pct", "regions.*.lo", "regions.*.hi", "regions.*.reason", "bootstrap.resamples", "bootstrap.seed", "bootstrap.level"],
+        result: &[
+            "regions.*.closure_pct",
+            "regions.*.lo",
+            "regions.*.hi",
+            "regions.*.reason",
+            "bootstrap.resamples",
+            "bootstrap.seed",
+            "bootstrap.level",
+        ],
         fields: &[
             req("model", Audit, "divergence audit of the edited model"),
             req("base", Audit, "divergence audit of the unedited model"),
@@ -370,7 +453,17 @@ pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "conformal",
         doc: "conformal joint test of candidates against replicas",
-        result: &["K", "replica_scores.**", "candidates.*.score", "candidates.*.p", "candidates.*.reject", "candidates.*.K", "candidates.*.alpha", "candidates.*.reason", "alpha"],
+        result: &[
+            "K",
+            "replica_scores.**",
+            "candidates.*.score",
+            "candidates.*.p",
+            "candidates.*.reject",
+            "candidates.*.K",
+            "candidates.*.alpha",
+            "candidates.*.reason",
+            "alpha",
+        ],
         fields: &[
             req("replicas", Audits, "the K >= 3 replica audits"),
             req("candidates", Audits, "the candidate audits"),
@@ -487,8 +580,10 @@ mod tests {
 
     fn job(id: &str, kind: &str, fields: Value) -> Job {
         let fields: BTreeMap<String, Value> = serde_json::from_value(fields).unwrap();
-        let splits: BTreeMap<String, Vec<u64>> =
-            BTreeMap::from([("m".to_owned(), vec![1, 2, 3]), ("n".to_owned(), vec![4, 5, 6])]);
+        let splits: BTreeMap<String, Vec<u64>> = BTreeMap::from([
+            ("m".to_owned(), vec![1, 2, 3]),
+            ("n".to_owned(), vec![4, 5, 6]),
+        ]);
         let named: Vec<&str> = ["members", "nonmembers"]
             .iter()
             .filter_map(|f| fields.get(*f).and_then(Value::as_str))
@@ -501,7 +596,10 @@ mod tests {
                 .filter(|(k, _)| named.contains(&k.as_str()))
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
-            split_hashes: named.iter().map(|n| (n.to_string(), "h".to_owned())).collect(),
+            split_hashes: named
+                .iter()
+                .map(|n| (n.to_string(), "h".to_owned()))
+                .collect(),
             fields,
             status: Status::Exploratory,
             result: crate::campaign::audit_result_path(id),
@@ -552,7 +650,10 @@ mod tests {
             let mut t = "episode,frame,region,loss\n".to_owned();
             for e in 1..=6 {
                 for (f, r) in [(0, "PRE"), (1, "BRANCH")] {
-                    t.push_str(&format!("{e},{f},{r},{}\n", e as f64 * 0.1 + f as f64 + off));
+                    t.push_str(&format!(
+                        "{e},{f},{r},{}\n",
+                        e as f64 * 0.1 + f as f64 + off
+                    ));
                 }
             }
             t
@@ -570,7 +671,10 @@ mod tests {
         w("r1.npy", &bank(1.0));
         w("r2.npy", &bank(1.1));
         w("r3.npy", &bank(0.9));
-        w("regions.json", b"[\"PRE\", \"BRANCH\", \"PRE\", \"BRANCH\"]");
+        w(
+            "regions.json",
+            b"[\"PRE\", \"BRANCH\", \"PRE\", \"BRANCH\"]",
+        );
         w("t.csv", b"trial,mode\n0,slip\n1,\n2,grasp\n3,grasp\n");
     }
 
@@ -588,30 +692,66 @@ mod tests {
         // In dependency order: closure, conformal and derive read earlier results.
         let jobs = [
             job("wilson", "wilson", json!({"outcomes": "o.txt"})),
-            job("mcnemar", "mcnemar", json!({"condition": "o.txt", "reference": "r.txt"})),
+            job(
+                "mcnemar",
+                "mcnemar",
+                json!({"condition": "o.txt", "reference": "r.txt"}),
+            ),
             job("welch", "welch", json!({"a": ["a.txt"], "b": ["b.txt"]})),
             job("stouffer", "stouffer", json!({"p": ["p.txt"]})),
             job("summary", "summary", json!({"values": ["a.txt"]})),
             job("s2", "summary", json!({"values": ["b.txt"]})),
             job("s3", "summary", json!({"values": ["a.txt", "b.txt"]})),
             job("s4", "summary", json!({"values": ["p.txt"]})),
-            job("auc", "auc", json!({"scores": "s.json", "members": "m", "nonmembers": "n",
-                                     "lower_is_member": true, "bootstrap": boot})),
-            job("permutation", "permutation", json!({"scores": "s.json", "members": "m",
-                 "nonmembers": "n", "permutations": 9, "seed": 1})),
-            job("mia", "mia", json!({"model": "f.csv", "null_models": ["f1.csv", "f2.csv"],
-                 "members": "m", "nonmembers": "n", "bootstrap": boot})),
-            job("lira", "lira", json!({"model": "s.json", "references": ["s1.json", "s2.json", "s3.json"],
-                 "members": "m"})),
+            job(
+                "auc",
+                "auc",
+                json!({"scores": "s.json", "members": "m", "nonmembers": "n",
+                                     "lower_is_member": true, "bootstrap": boot}),
+            ),
+            job(
+                "permutation",
+                "permutation",
+                json!({"scores": "s.json", "members": "m",
+                 "nonmembers": "n", "permutations": 9, "seed": 1}),
+            ),
+            job(
+                "mia",
+                "mia",
+                json!({"model": "f.csv", "null_models": ["f1.csv", "f2.csv"],
+                 "members": "m", "nonmembers": "n", "bootstrap": boot}),
+            ),
+            job(
+                "lira",
+                "lira",
+                json!({"model": "s.json", "references": ["s1.json", "s2.json", "s3.json"],
+                 "members": "m"}),
+            ),
             job("divergence", "divergence", div("m.npy")),
             job("div-base", "divergence", div("base.npy")),
-            job("floor", "floor", json!({"banks": ["r1.npy", "r2.npy", "r3.npy"],
-                 "regions": "regions.json", "horizon": [0, 2]})),
-            job("closure", "closure", json!({"model": "divergence", "base": "div-base",
-                 "floor": "floor", "bootstrap": boot})),
-            job("conformal", "conformal", json!({"replicas": ["summary", "s2", "s3"],
-                 "candidates": ["s4"], "coordinates": ["this.mean", "this.sd"]})),
-            job("derive", "derive", json!({"expr": "audits[\"summary\"].mean + 1"})),
+            job(
+                "floor",
+                "floor",
+                json!({"banks": ["r1.npy", "r2.npy", "r3.npy"],
+                 "regions": "regions.json", "horizon": [0, 2]}),
+            ),
+            job(
+                "closure",
+                "closure",
+                json!({"model": "divergence", "base": "div-base",
+                 "floor": "floor", "bootstrap": boot}),
+            ),
+            job(
+                "conformal",
+                "conformal",
+                json!({"replicas": ["summary", "s2", "s3"],
+                 "candidates": ["s4"], "coordinates": ["this.mean", "this.sd"]}),
+            ),
+            job(
+                "derive",
+                "derive",
+                json!({"expr": "audits[\"summary\"].mean + 1"}),
+            ),
             job("tally", "tally", json!({"source": "t.csv", "by": "mode"})),
         ];
         let mut seen = std::collections::BTreeSet::new();
@@ -653,14 +793,16 @@ mod tests {
     fn a_path_is_checked_against_the_declared_shapes() {
         let mia = kind("mia").unwrap();
         assert!(check_result_path(mia, &[Some("vs_null")]).is_ok());
-        assert!(check_result_path(mia, &[Some("by_region"), Some("BRANCH"), Some("frames")]).is_ok());
+        assert!(
+            check_result_path(mia, &[Some("by_region"), Some("BRANCH"), Some("frames")]).is_ok()
+        );
         assert!(check_result_path(mia, &[Some("by_region"), None, Some("frames")]).is_ok());
         assert!(check_result_path(mia, &[Some("params"), Some("bootstrap"), Some("seed")]).is_ok());
         let e = check_result_path(mia, &[Some("vs_nul")]).unwrap_err();
         assert_eq!(e.at, 0);
         assert!(e.expected.contains(&"vs_null"));
-        let e = check_result_path(mia, &[Some("by_region"), Some("B"), Some("framez")])
-            .unwrap_err();
+        let e =
+            check_result_path(mia, &[Some("by_region"), Some("B"), Some("framez")]).unwrap_err();
         assert_eq!(e.at, 2);
         assert!(e.expected.contains(&"frames"), "{:?}", e.expected);
         let div = kind("divergence").unwrap();

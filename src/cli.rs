@@ -429,10 +429,7 @@ fn run(args: Args) -> i32 {
                     parts.push(format!("{} could not start", summary.problems));
                 }
                 if summary.strict > 0 {
-                    parts.push(format!(
-                        "{} with placeholders (`--strict`)",
-                        summary.strict
-                    ));
+                    parts.push(format!("{} with placeholders (`--strict`)", summary.strict));
                 }
                 if !quiet || summary.exit_code() != exit_code::OK {
                     eprintln!("{}", parts.join(", "));

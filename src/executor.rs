@@ -67,21 +67,49 @@ pub enum Reason {
     NeverRun,
     CommandChanged,
     ParamsChanged,
-    EnvChanged { var: String },
-    SplitChanged { split: String },
-    DependencyChanged { path: String },
-    DependencyAdded { path: String },
-    DependencyRemoved { path: String },
+    EnvChanged {
+        var: String,
+    },
+    SplitChanged {
+        split: String,
+    },
+    DependencyChanged {
+        path: String,
+    },
+    DependencyAdded {
+        path: String,
+    },
+    DependencyRemoved {
+        path: String,
+    },
     OutputsRedeclared,
-    OutputMissing { name: String, path: String },
-    OutputModified { name: String, path: String },
-    UpstreamStale { stage: String },
-    StatusChanged { from: String, to: String },
-    PreregChanged { prereg: String },
+    OutputMissing {
+        name: String,
+        path: String,
+    },
+    OutputModified {
+        name: String,
+        path: String,
+    },
+    UpstreamStale {
+        stage: String,
+    },
+    StatusChanged {
+        from: String,
+        to: String,
+    },
+    PreregChanged {
+        prereg: String,
+    },
     /// A table shows a prediction whose outcome, text, rule or reason is not what it showed.
-    PredictionChanged { prediction: String, change: String },
+    PredictionChanged {
+        prediction: String,
+        change: String,
+    },
     /// A table shows run statuses, splits or markers that are not what it showed.
-    ShownChanged { what: String },
+    ShownChanged {
+        what: String,
+    },
     FormatChanged,
 }
 
@@ -1145,11 +1173,8 @@ impl Executor<'_> {
                     Ok(false) => {
                         summary.up_to_date += 1;
                         if stages[s].kind == StageKind::Table
-                            && let Some(note) = crate::tabler::placeholder_note(
-                                self.root,
-                                &stages[s],
-                                opts.strict,
-                            )
+                            && let Some(note) =
+                                crate::tabler::placeholder_note(self.root, &stages[s], opts.strict)
                         {
                             if opts.strict {
                                 // Up to date, and still not publishable: `--strict` fails it.

@@ -428,9 +428,11 @@ impl Walker {
                 let l = self.expr(&b.left);
                 let r = self.expr(&b.right);
                 match (b.op, l, r) {
-                    (ast::BinOpKind::Concat | ast::BinOpKind::Add, Prov::Strings(a), Prov::Strings(c))
-                        if a.len() == 1 && c.len() == 1 =>
-                    {
+                    (
+                        ast::BinOpKind::Concat | ast::BinOpKind::Add,
+                        Prov::Strings(a),
+                        Prov::Strings(c),
+                    ) if a.len() == 1 && c.len() == 1 => {
                         Prov::Strings(vec![format!("{}{}", a[0], c[0])])
                     }
                     _ => Prov::Unknown,
@@ -490,8 +492,8 @@ impl Walker {
                     (
                         Prov::Context,
                         "list" | "selectattr" | "rejectattr" | "sort" | "reverse" | "first"
-                        | "last" | "unique" | "batch" | "slice" | "dictsort" | "items"
-                        | "default" | "d",
+                        | "last" | "unique" | "batch" | "slice" | "dictsort" | "items" | "default"
+                        | "d",
                     ) => Prov::Context,
                     (Prov::List(l), "list" | "sort" | "reverse" | "unique") => Prov::List(l),
                     _ => Prov::Unknown,
@@ -588,8 +590,14 @@ mod tests {
             })
             .collect();
         assert!(paths.contains(&"train-loss:mean".to_owned()), "{paths:?}");
-        assert!(paths.contains(&"x:regions.BRANCH.mean".to_owned()), "{paths:?}");
-        assert!(paths.contains(&"x:by_region.B.frames".to_owned()), "{paths:?}");
+        assert!(
+            paths.contains(&"x:regions.BRANCH.mean".to_owned()),
+            "{paths:?}"
+        );
+        assert!(
+            paths.contains(&"x:by_region.B.frames".to_owned()),
+            "{paths:?}"
+        );
         let f = &r.fields[0];
         let Step::Name(_, at) = &f.path[0] else {
             panic!()

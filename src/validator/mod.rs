@@ -65,10 +65,7 @@ struct Validator<'a> {
 
 /// Validates `project`; the campaign is returned only when no problem was found. Project table
 /// templates are added to `sources` (diagnostics may point into them).
-pub fn validate(
-    project: &Project,
-    sources: &mut SourceMap,
-) -> (Option<Campaign>, Vec<Diagnostic>) {
+pub fn validate(project: &Project, sources: &mut SourceMap) -> (Option<Campaign>, Vec<Diagnostic>) {
     let mut v = Validator {
         project,
         sources,
@@ -852,16 +849,15 @@ fn loc_in_value(
     let rest = &text[start..];
     let base = if rest.starts_with(value) {
         Some(start)
-    } else if (rest.starts_with('"') || rest.starts_with('\''))
-        && rest[1..].starts_with(value)
-    {
+    } else if (rest.starts_with('"') || rest.starts_with('\'')) && rest[1..].starts_with(value) {
         Some(start + 1)
     } else {
         None
     };
-    let Some(abs) = base.map(|b| b + at.offset).filter(|&a| {
-        text.get(a..a + needle.len()) == Some(needle)
-    }) else {
+    let Some(abs) = base
+        .map(|b| b + at.offset)
+        .filter(|&a| text.get(a..a + needle.len()) == Some(needle))
+    else {
         return locate(sources, file, loc, needle);
     };
     let before = &text[..abs];

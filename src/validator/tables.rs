@@ -170,7 +170,11 @@ impl Validator<'_> {
         let (text, file) = match crate::latex::builtin(t) {
             Some(src) => (src.to_owned(), None),
             None => {
-                let text = self.project.files.read_to_string(&self.project.root, t).ok()?;
+                let text = self
+                    .project
+                    .files
+                    .read_to_string(&self.project.root, t)
+                    .ok()?;
                 self.consulted.insert(
                     t.clone(),
                     FileState::Content(blake3::hash(text.as_bytes()).to_hex().to_string()),
@@ -181,11 +185,9 @@ impl Validator<'_> {
                         id
                     }
                     None => {
-                        let id = self.sources.add(
-                            t.clone(),
-                            self.project.root.join(t),
-                            text.clone(),
-                        );
+                        let id =
+                            self.sources
+                                .add(t.clone(), self.project.root.join(t), text.clone());
                         self.template_files.insert(t.clone(), id);
                         id
                     }
@@ -216,7 +218,9 @@ impl Validator<'_> {
                 let all = names();
                 self.push(
                     Diagnostic::at(
-                        format!("the template of {what} reads audit `{name}`, which is not declared"),
+                        format!(
+                            "the template of {what} reads audit `{name}`, which is not declared"
+                        ),
                         f,
                         loc,
                     )

@@ -141,8 +141,7 @@ fn mutated_projects_never_panic_in_validation() {
             if let Some(project) = &loaded.project
                 && loaded.diagnostics.is_empty()
             {
-                let (campaign, diags) =
-                    dossier::validator::validate(project, &mut loaded.sources);
+                let (campaign, diags) = dossier::validator::validate(project, &mut loaded.sources);
                 for d in &diags {
                     let _ = d.render(&loaded.sources);
                 }

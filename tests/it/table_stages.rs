@@ -105,8 +105,7 @@ fn a_refused_cell_renders_refused_and_fails_only_its_table() {
         text(&p, "tables/a.tex"),
         "mean \\textcolor{red}{\\textbf{refused}}\n"
     );
-    let sidecar: serde_json::Value =
-        serde_json::from_str(&text(&p, "tables/a.tex.json")).unwrap();
+    let sidecar: serde_json::Value = serde_json::from_str(&text(&p, "tables/a.tex.json")).unwrap();
     assert_eq!(sidecar["refused"], serde_json::json!(["sum-a"]));
     // The lock did not take the refused render as good, and `status` says it is stale.
     assert_eq!(lock(&p)["stages"]["ta"]["key"], key_before);
@@ -142,8 +141,7 @@ fn the_placeholder_report_names_the_audit_and_the_missing_field() {
                 audit `sum-a` has no field `meen` (lines 1, 3); audit `sum-a` has no field `by` \
                 (line 2); a value the template does not define (line 3)";
     assert!(out.stderr.contains(want), "{}", out.stderr);
-    let sidecar: serde_json::Value =
-        serde_json::from_str(&text(&p, "tables/a.tex.json")).unwrap();
+    let sidecar: serde_json::Value = serde_json::from_str(&text(&p, "tables/a.tex.json")).unwrap();
     let missing: Vec<_> = sidecar["cells"]
         .as_array()
         .unwrap()
@@ -341,7 +339,10 @@ fn a_rule_or_template_field_its_audit_kind_does_not_write_is_a_validation_error(
         "{err}"
     );
     assert!(err.contains("= hint: did you mean `median`?"), "{err}");
-    assert!(err.ends_with("error: validation found 2 problems\n"), "{err}");
+    assert!(
+        err.ends_with("error: validation found 2 problems\n"),
+        "{err}"
+    );
     // Nothing with the typo can be frozen.
     let freeze = p.run(&["freeze", "plan", "--yes"]);
     assert_eq!(freeze.code, 1, "{}", freeze.stderr);
