@@ -434,6 +434,9 @@ fn run(args: Args) -> i32 {
                 if summary.problems > 0 {
                     parts.push(format!("{} could not start", summary.problems));
                 }
+                if summary.strict > 0 {
+                    parts.push(format!("{} with placeholders (`--strict`)", summary.strict));
+                }
                 if !quiet || summary.exit_code() != exit_code::OK {
                     eprintln!("{}", parts.join(", "));
                 }
@@ -765,7 +768,7 @@ fn with_loaded(
     let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(project) if diags.is_empty() => {
-            let (mut campaign, more) = crate::validator::validate(project, &loaded.sources);
+            let (mut campaign, more) = crate::validator::validate(project, &mut loaded.sources);
             diags.extend(more);
             if let Some(c) = campaign.as_mut()
                 && diags.is_empty()

@@ -4,8 +4,9 @@
 //! A [`Job`] is built on the scheduler's thread once the table's inputs are done: the
 //! template's text (a built-in name, or a project path), every audit result it may read with
 //! its sha256 and effective status, the predictions, the runs' statuses, the splits and the
-//! table's `context`, `require` and `allow`. A refused cell (R4) fails the table; a placeholder
-//! is reported, and fails it under `dossier run --strict`.
+//! table's `context`, `require` and `allow`. A refused cell (R4) renders `refused` and fails the
+//! table (the refused render is written, the lock keeps none of it); a placeholder is reported,
+//! and fails it under `dossier run --strict`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -17,8 +18,9 @@ use crate::latex::{AuditInput, TableInput};
 use crate::manifest::Status;
 
 /// The revision of the renderer's output (the `.tex` and its sidecar), part of every table key:
-/// bump it whenever the renderer writes something else for the same inputs (2: cells take
-/// the status of the field they show, and a cell group carries one marker).
+/// bump it whenever the renderer writes something else for the same inputs (2: a cell takes
+/// the status of the field it shows, a cell group carries one marker, and a placeholder names
+/// the field its result lacks).
 pub const REVISION: u32 = 2;
 
 /// One table to render.
@@ -48,12 +50,59 @@ pub fn template_source(root: &Path, template: &str) -> Result<String, String> {
         .map_err(|e| format!("cannot read template `{template}`: {e}"))
 }
 
-/// `table X has N placeholders` for an up-to-date table whose sidecar counts any.
-pub fn placeholder_note(root: &Path, stage: &Stage) -> Option<String> {
+/// `table X has N placeholders (…): what is missing` for an up-to-date table whose sidecar
+/// counts any (`strict`: said as `--strict`'s refusal).
+pub fn placeholder_note(root: &Path, stage: &Stage, strict: bool) -> Option<String> {
     let sidecar = stage.outs.get("sidecar")?;
     let v: Value = serde_json::from_slice(&std::fs::read(root.join(sidecar)).ok()?).ok()?;
     let n = v.get("placeholders")?.as_u64()?;
-    (n > 0).then(|| placeholders(&stage.id, n as usize))
+    (n > 0).then(|| with_details(head(&stage.id, n as usize, strict), &v))
+}
+
+fn head(id: &str, n: usize, strict: bool) -> String {
+    if strict {
+        format!("{}, and `--strict` refuses any", placeholders(id, n))
+    } else {
+        placeholders(id, n)
+    }
+}
+
+/// `head: what each placeholder lacks (lines)`, from a sidecar: the audit and the field, the
+/// audit that has no result, or a value the template does not define.
+fn with_details(head: String, sidecar: &Value) -> String {
+    let mut what: Vec<(String, Vec<u64>)> = Vec::new();
+    let cells = sidecar.get("cells").and_then(Value::as_array);
+    for c in cells.into_iter().flatten() {
+        if c.get("shown").and_then(Value::as_str) != Some("placeholder") {
+            continue;
+        }
+        let audit = c.get("audit").and_then(Value::as_str);
+        let missing = c.get("missing").and_then(Value::as_str);
+        let has_result = c.get("hash").is_some_and(|h| !h.is_null());
+        let text = match (audit, missing) {
+            (Some(a), Some(f)) => format!("audit `{a}` has no field `{f}`"),
+            (Some(a), None) if !has_result => format!("audit `{a}` has no result"),
+            (Some(a), None) => format!("a value of audit `{a}`"),
+            (None, _) => "a value the template does not define".to_owned(),
+        };
+        let line = c.get("line").and_then(Value::as_u64).unwrap_or(0);
+        match what.iter_mut().find(|(t, _)| *t == text) {
+            Some((_, lines)) => lines.push(line),
+            None => what.push((text, vec![line])),
+        }
+    }
+    if what.is_empty() {
+        return head;
+    }
+    let parts: Vec<String> = what
+        .into_iter()
+        .map(|(t, lines)| {
+            let l: Vec<String> = lines.iter().map(ToString::to_string).collect();
+            let word = if lines.len() == 1 { "line" } else { "lines" };
+            format!("{t} ({word} {})", l.join(", "))
+        })
+        .collect();
+    format!("{head}: {}", parts.join("; "))
 }
 
 /// `table `ID` has N placeholder(s) (…)`: what is reported of a table's placeholders.
@@ -62,6 +111,68 @@ fn placeholders(id: &str, n: usize) -> String {
         "table `{id}` has {n} placeholder{} (`??`: a value that does not exist)",
         if n == 1 { "" } else { "s" }
     )
+}
+
+/// The `predictions` global: every prediction with its outcome now.
+pub fn predictions_value(root: &Path, c: &Campaign, ledger: &crate::ledger::Ledger) -> Value {
+    serde_json::to_value(crate::predictions::evaluate_all(root, c, ledger)).unwrap_or(Value::Null)
+}
+
+/// The `runs` global: run id → `{status}`.
+pub fn runs_value(c: &Campaign, statuses: &crate::rules::Statuses) -> Value {
+    let runs: serde_json::Map<String, Value> = c
+        .stages
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.kind == StageKind::Run)
+        .map(|(i, s)| {
+            (
+                s.id.clone(),
+                json!({ "status": crate::rules::status_str(statuses.stages[i]) }),
+            )
+        })
+        .collect();
+    Value::Object(runs)
+}
+
+/// The `splits` global: split name → `{size, hash}`.
+pub fn splits_value(c: &Campaign) -> Value {
+    let splits: serde_json::Map<String, Value> = c
+        .splits
+        .iter()
+        .map(|(k, v)| (k.clone(), json!({ "size": v.ids.len(), "hash": v.hash })))
+        .collect();
+    Value::Object(splits)
+}
+
+/// What a table shows besides its audit results, as part of its key (its parameters in the
+/// lock): the globals its template reads (`predictions` with their outcomes, `runs` with their
+/// statuses, `splits`) and the `markers` of `dossier.yaml`.
+pub fn shown_params(
+    root: &Path,
+    c: &Campaign,
+    stage: &Stage,
+    statuses: &crate::rules::Statuses,
+    ledger: &crate::ledger::Ledger,
+    markers: &BTreeMap<Status, String>,
+) -> Value {
+    let base = stage.params.clone().unwrap_or(Value::Null);
+    let Value::Object(mut m) = base else {
+        return base;
+    };
+    if stage.globals.contains("predictions") {
+        m.insert("predictions".to_owned(), predictions_value(root, c, ledger));
+    }
+    if stage.globals.contains("runs") {
+        m.insert("runs".to_owned(), runs_value(c, statuses));
+    }
+    if stage.globals.contains("splits") {
+        m.insert("splits".to_owned(), splits_value(c));
+    }
+    if !markers.is_empty() {
+        m.insert("markers".to_owned(), json!(markers));
+    }
+    Value::Object(m)
 }
 
 impl Job {
@@ -107,25 +218,7 @@ impl Job {
             }
             audits.insert(a.id.clone(), input());
         }
-        let runs: serde_json::Map<String, Value> = c
-            .stages
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.kind == StageKind::Run)
-            .map(|(i, s)| {
-                (
-                    s.id.clone(),
-                    json!({ "status": crate::rules::status_str(statuses.stages[i]) }),
-                )
-            })
-            .collect();
-        let splits: serde_json::Map<String, Value> = c
-            .splits
-            .iter()
-            .map(|(k, v)| (k.clone(), json!({ "size": v.ids.len(), "hash": v.hash })))
-            .collect();
-        let predictions = serde_json::to_value(crate::predictions::evaluate_all(root, c, ledger))
-            .unwrap_or(Value::Null);
+        let predictions = predictions_value(root, c, ledger);
         let field = |name: &str| stage.fields.get(name).cloned();
         Job {
             id: stage.id.clone(),
@@ -133,8 +226,8 @@ impl Job {
             template,
             audits,
             predictions,
-            runs: Value::Object(runs),
-            splits: Value::Object(splits),
+            runs: runs_value(c, statuses),
+            splits: splits_value(c),
             context: field("context").unwrap_or(Value::Null),
             markers: markers.clone(),
             require: field("require")
@@ -149,45 +242,68 @@ impl Job {
         }
     }
 
-    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
-    pub fn run(self, root: &Path) -> Result<Vec<String>, String> {
-        let source = self.source?;
-        let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
-        input.predictions = self.predictions;
-        input.runs = self.runs;
-        input.splits = self.splits;
-        input.context = self.context;
-        input.require = self.require;
-        input.allow = &self.allow;
-        let rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
-        if !rendered.refused.is_empty() {
-            return Err(format!(
-                "table `{}` refuses {} (weaker than its `require`, and not in its `allow`) (R4)",
-                self.id,
-                rendered
-                    .refused
-                    .iter()
-                    .map(|a| format!("`{a}`"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ));
-        }
-        let n = rendered.placeholders;
-        if n > 0 && self.strict {
-            return Err(format!(
-                "{}, and `--strict` refuses any",
-                placeholders(&self.id, n)
-            ));
-        }
+    /// Writes the `.tex` and its sidecar.
+    fn write(&self, root: &Path, rendered: &crate::latex::Rendered) -> Result<(), String> {
         crate::atomic::write(&root.join(&self.tex), rendered.tex.as_bytes())
             .map_err(|e| format!("cannot write `{}`: {e}", self.tex))?;
         let mut sidecar =
             serde_json::to_string_pretty(&rendered.sidecar).map_err(|e| e.to_string())?;
         sidecar.push('\n');
         crate::atomic::write(&root.join(&self.sidecar), sidecar.as_bytes())
-            .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))?;
+            .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))
+    }
+
+    /// What a table with refused cells (R4) fails with: each refused audit and its status.
+    fn refusal(&self, refused: &[String]) -> String {
+        let what: Vec<String> = refused
+            .iter()
+            .map(|a| match self.audits.get(a) {
+                Some(x) => format!("`{a}` ({})", crate::rules::status_str(x.status)),
+                None => format!("`{a}`"),
+            })
+            .collect();
+        let hint = if refused
+            .iter()
+            .any(|a| self.audits.get(a).map(|x| x.status) == Some(Status::Invalidated))
+        {
+            "; an exhibit of invalidated results lists `allow: [invalidated]`"
+        } else {
+            ""
+        };
+        format!(
+            "table `{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
+             so those cells show `refused` (R4){hint}",
+            self.id,
+            what.join(", "),
+            crate::rules::status_str(self.require),
+        )
+    }
+
+    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
+    pub fn run(mut self, root: &Path) -> Result<Vec<String>, String> {
+        let source = std::mem::replace(&mut self.source, Ok(String::new()))?;
+        let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
+        input.predictions = std::mem::take(&mut self.predictions);
+        input.runs = std::mem::take(&mut self.runs);
+        input.splits = std::mem::take(&mut self.splits);
+        input.context = std::mem::take(&mut self.context);
+        input.require = self.require;
+        input.allow = &self.allow;
+        let rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
+        let n = rendered.placeholders;
+        if !rendered.refused.is_empty() {
+            // R4: the refused render is what is left on disk (never the old table with the
+            // refused number unmarked), and the stage fails, so the lock does not take it.
+            self.write(root, &rendered)?;
+            return Err(self.refusal(&rendered.refused));
+        }
+        let sidecar = serde_json::to_value(&rendered.sidecar).unwrap_or(Value::Null);
+        if n > 0 && self.strict {
+            return Err(with_details(head(&self.id, n, true), &sidecar));
+        }
+        self.write(root, &rendered)?;
         Ok(if n > 0 {
-            vec![placeholders(&self.id, n)]
+            vec![with_details(head(&self.id, n, false), &sidecar)]
         } else {
             Vec::new()
         })

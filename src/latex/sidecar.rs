@@ -21,7 +21,9 @@
 //!
 //! `shown` is `value`, `null` (the audit gives no value, e.g. an undefined closure; `reason`
 //! says why), `placeholder` (a value that does not exist) or `refused` (its status is weaker
-//! than the table accepts). `audit` is null for a placeholder that is not an audit lookup.
+//! than the table accepts). `audit` is null for a placeholder that is not an audit lookup; a
+//! placeholder whose audit has a result names the field that result lacks in `missing`
+//! (`"missing": "aucc"`; `"regions.BRNCH"` for the shortest absent prefix of a path).
 //! `status` is the status of the fields the cell shows (a part of a result may have one of its
 //! own), and `text` carries the marker only where it was printed: once per cell group.
 
@@ -75,6 +77,11 @@ pub struct SidecarCell {
     pub hash: Option<String>,
     pub shown: Shown,
     pub reason: Option<String>,
+    /// A placeholder's missing field: the shortest path among those it reads that its audit's
+    /// result does not have (absent when the audit has no result, or the cell is no audit
+    /// lookup).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missing: Option<String>,
     /// The LaTeX inserted, marker included.
     pub text: String,
 }
@@ -198,6 +205,7 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
                 hash: e.hash.clone(),
                 shown: e.shown,
                 reason: e.reason.clone(),
+                missing: None,
                 text: e.text.clone(),
             });
             continue;

@@ -55,18 +55,24 @@ const SECTIONS: [(&str, &str); 9] = [
 
 struct Validator<'a> {
     project: &'a Project,
-    sources: &'a SourceMap,
+    /// The loaded files; project table templates are added as validation reads them, so
+    /// diagnostics can point into them.
+    sources: &'a mut SourceMap,
     diags: Vec<Diagnostic>,
     consulted: BTreeMap<String, FileState>,
+    /// Project templates already added to `sources`.
+    template_files: HashMap<String, FileId>,
 }
 
-/// Validates `project`; the campaign is returned only when no problem was found.
-pub fn validate(project: &Project, sources: &SourceMap) -> (Option<Campaign>, Vec<Diagnostic>) {
+/// Validates `project`; the campaign is returned only when no problem was found. Project table
+/// templates are added to `sources` (diagnostics may point into them).
+pub fn validate(project: &Project, sources: &mut SourceMap) -> (Option<Campaign>, Vec<Diagnostic>) {
     let mut v = Validator {
         project,
         sources,
         diags: Vec::new(),
         consulted: BTreeMap::new(),
+        template_files: HashMap::new(),
     };
     let campaign = v.run();
     if v.diags.is_empty() {
@@ -222,7 +228,23 @@ impl<'a> Validator<'a> {
         // Audits and tables.
         let audit_range = self.expand_audits(&audits, &mut stages);
         self.resolve_audits(&audits, &audit_range, &templates, &mut stages);
-        self.expand_tables(&tables, &templates, &mut stages);
+        // Every audit a prediction rule reads: a table showing `predictions` reads them too.
+        let mut rule_audits = BTreeSet::new();
+        for e in &preregs {
+            for (_, p) in e.decl.value.predictions.iter() {
+                if let Some(r) = &p.value.rule {
+                    rule_audits.extend(audit_refs(&r.value).into_iter().map(str::to_owned));
+                }
+            }
+        }
+        for e in &amendments {
+            for (_, p) in e.decl.value.predictions.iter() {
+                if let Some(r) = &p.value.rule {
+                    rule_audits.extend(audit_refs(&r.value).into_iter().map(str::to_owned));
+                }
+            }
+        }
+        self.expand_tables(&tables, &templates, &rule_audits, &mut stages);
         internal_stages(&mut stages);
 
         for e in &preregs {
@@ -600,6 +622,7 @@ fn new_stage(
         fields: BTreeMap::new(),
         blind_to: None,
         resources: None,
+        globals: BTreeSet::new(),
     }
 }
 
@@ -753,6 +776,108 @@ fn locate(sources: &SourceMap, file: FileId, loc: Loc, needle: &str) -> Loc {
     Loc {
         line,
         col,
+        offset: abs as u32,
+        len: needle.len() as u32,
+    }
+}
+
+/// Audit name (expanded id, or declaration) → its kind.
+fn audit_kinds(stages: &[Stage]) -> HashMap<&str, &str> {
+    let mut out = HashMap::new();
+    for s in stages.iter().filter(|s| s.kind == StageKind::Audit) {
+        let kind = s.detail.as_deref().unwrap_or("");
+        out.insert(s.id.as_str(), kind);
+        out.insert(s.decl.as_str(), kind);
+    }
+    out
+}
+
+/// A field read from a literal audit that its kind's result does not have.
+struct UnknownField {
+    name: String,
+    at: crate::reads::At,
+    message: String,
+    hint: String,
+}
+
+/// Checks `read` against the result fields of its audit's kind (`None`: fine, or nothing to
+/// check: an undeclared audit is reported elsewhere).
+fn unknown_field(
+    kinds: &HashMap<&str, &str>,
+    read: &crate::reads::FieldRead,
+) -> Option<UnknownField> {
+    let spec = audit_kind::kind(kinds.get(read.audit.as_str())?)?;
+    let path: Vec<Option<&str>> = read
+        .path
+        .iter()
+        .map(|s| match s {
+            crate::reads::Step::Name(n, _) => Some(n.as_str()),
+            crate::reads::Step::Dynamic => None,
+        })
+        .collect();
+    let err = audit_kind::check_result_path(spec, &path).err()?;
+    let crate::reads::Step::Name(name, at) = &read.path[err.at] else {
+        return None;
+    };
+    let shown: Vec<String> = read.path[..=err.at]
+        .iter()
+        .map(|s| match s {
+            crate::reads::Step::Name(n, _) => n.clone(),
+            crate::reads::Step::Dynamic => "*".to_owned(),
+        })
+        .collect();
+    let hint = did_you_mean(name, err.expected.iter().copied()).unwrap_or_else(|| {
+        format!(
+            "a `{}` result has {}",
+            spec.name,
+            name_list(err.expected.iter().copied(), 12)
+        )
+    });
+    Some(UnknownField {
+        name: name.clone(),
+        at: *at,
+        message: format!(
+            "`{}` of audit `{}`, which a `{}` result does not have",
+            shown.join("."),
+            read.audit,
+            spec.name
+        ),
+        hint,
+    })
+}
+
+/// The position in `file` of byte range `at` of the string `value` that starts at `loc` (a
+/// YAML scalar, plain or quoted); found by searching for `needle` when escapes make the
+/// offsets differ.
+fn loc_in_value(
+    sources: &SourceMap,
+    file: FileId,
+    loc: Loc,
+    value: &str,
+    at: crate::reads::At,
+    needle: &str,
+) -> Loc {
+    let text = &sources.get(file).text;
+    let start = (loc.offset as usize).min(text.len());
+    let rest = &text[start..];
+    let base = if rest.starts_with(value) {
+        Some(start)
+    } else if (rest.starts_with('"') || rest.starts_with('\'')) && rest[1..].starts_with(value) {
+        Some(start + 1)
+    } else {
+        None
+    };
+    let Some(abs) = base
+        .map(|b| b + at.offset)
+        .filter(|&a| text.get(a..a + needle.len()) == Some(needle))
+    else {
+        return locate(sources, file, loc, needle);
+    };
+    let before = &text[..abs];
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    Loc {
+        line: before.matches('\n').count() as u32 + 1,
+        col: text[line_start..abs].chars().count() as u32 + 1,
         offset: abs as u32,
         len: needle.len() as u32,
     }
