@@ -49,14 +49,21 @@ pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Predictio
             if !tried.insert(name.to_owned()) {
                 continue;
             }
-            let is_audit = c
+            // An expanded id, or a declaration that has exactly one expansion.
+            let audits_named: Vec<&crate::campaign::Stage> = c
                 .stages
                 .iter()
-                .any(|s| s.kind == crate::campaign::StageKind::Audit && s.id == name);
-            if !is_audit {
-                continue;
-            }
-            let v = std::fs::read(root.join(audit_result_path(name)))
+                .filter(|s| s.kind == crate::campaign::StageKind::Audit)
+                .filter(|s| s.id == name || s.decl == name)
+                .collect();
+            let stage = match audits_named.as_slice() {
+                [one] => *one,
+                many => match many.iter().find(|s| s.id == name) {
+                    Some(s) => *s,
+                    None => continue,
+                },
+            };
+            let v = std::fs::read(root.join(audit_result_path(&stage.id)))
                 .ok()
                 .and_then(|b| serde_json::from_slice(&b).ok());
             if let Some(v) = v {

@@ -110,6 +110,7 @@ impl Validator<'_> {
     pub(super) fn check_prediction_rules(
         &mut self,
         preregs: &[Entry<'_, PreregDecl>],
+        amendments: &[Entry<'_, AmendmentDecl>],
         stages: &[Stage],
     ) {
         let audit_names: BTreeSet<&str> = stages
@@ -121,44 +122,105 @@ impl Validator<'_> {
         for e in preregs {
             for (pid, p) in e.decl.value.predictions.iter() {
                 let Some(rule) = &p.value.rule else { continue };
-                // Each field it reads must be one its audit's kind writes: the rule is frozen
-                // before any result exists, and a typo could not be fixed afterwards.
-                let reads = crate::reads::expression(&rule.value).unwrap_or_default();
-                let mut told = BTreeSet::new();
-                for read in &reads.fields {
-                    let Some(u) = unknown_field(&kinds, read) else {
-                        continue;
-                    };
-                    if !told.insert(u.at.offset) {
-                        continue;
-                    }
-                    let loc =
-                        loc_in_value(self.sources, e.file, rule.loc, &rule.value, u.at, &u.name);
+                self.check_rule(&pid.value, rule, e.file, &audit_names, &kinds);
+            }
+        }
+        // An amendment's replacement rules are frozen with it: the same checks.
+        let env_for_rules = minijinja::Environment::new();
+        for e in amendments {
+            for (pid, p) in e.decl.value.predictions.iter() {
+                let Some(rule) = &p.value.rule else { continue };
+                if let Err(err) = env_for_rules.compile_expression(&rule.value) {
                     self.push(
                         Diagnostic::at(
-                            format!("rule of prediction `{}` reads {}", pid.value, u.message),
+                            format!(
+                                "rule of prediction `{}` in amendment `{}` does not parse: {}",
+                                pid.value,
+                                e.id.value,
+                                err.detail().unwrap_or("syntax error")
+                            ),
                             e.file,
+                            rule.loc,
+                        )
+                        .with_hint(
+                            "a rule is a minijinja expression, e.g. `audits[\"gate\"].p < 0.05`",
+                        ),
+                    );
+                    continue;
+                }
+                self.check_rule(&pid.value, rule, e.file, &audit_names, &kinds);
+            }
+        }
+    }
+
+    /// A rule reads declared audits, and of each only fields its kind writes: the rule is
+    /// frozen before any result exists, and a typo could not be fixed afterwards.
+    fn check_rule(
+        &mut self,
+        pid: &str,
+        rule: &Sp<String>,
+        file: FileId,
+        audit_names: &BTreeSet<&str>,
+        kinds: &HashMap<&str, &str>,
+    ) {
+        let reads = crate::reads::expression(&rule.value).unwrap_or_default();
+        let mut told = BTreeSet::new();
+        for read in &reads.fields {
+            let Some(u) = unknown_field(kinds, read) else {
+                continue;
+            };
+            if !told.insert(u.at.offset) {
+                continue;
+            }
+            let loc = loc_in_value(self.sources, file, rule.loc, &rule.value, u.at, &u.name);
+            self.push(
+                Diagnostic::at(
+                    format!("rule of prediction `{pid}` reads {}", u.message),
+                    file,
+                    loc,
+                )
+                .with_hint(u.hint),
+            );
+        }
+        for name in audit_refs(&rule.value) {
+            // A declaration's name stands for its one expansion; `name@…` ids are expansions.
+            if audit_names.contains(name) && !name.contains('@') {
+                let ids: Vec<&str> = audit_names
+                    .iter()
+                    .copied()
+                    .filter(|n| n.starts_with(&format!("{name}@")))
+                    .collect();
+                if ids.len() > 1 {
+                    let loc = locate(self.sources, file, rule.loc, name);
+                    self.push(
+                        Diagnostic::at(
+                            format!(
+                                "rule of prediction `{pid}` reads audit `{name}`, a declaration with {} expansions",
+                                ids.len()
+                            ),
+                            file,
                             loc,
                         )
-                        .with_hint(u.hint),
+                        .with_hint(format!(
+                            "name one of them, e.g. `{}`",
+                            ids.first().copied().unwrap_or_default()
+                        )),
                     );
                 }
-                for name in audit_refs(&rule.value) {
-                    if !audit_names.contains(name) {
-                        let loc = locate(self.sources, e.file, rule.loc, name);
-                        self.push(
-                            Diagnostic::at(
-                                format!(
-                                    "rule of prediction `{}` reads audit `{name}`, which is not declared",
-                                    pid.value
-                                ),
-                                e.file,
-                                loc,
-                            )
-                            .with_hint_opt(did_you_mean(name, audit_names.iter().copied())),
-                        );
-                    }
-                }
+                continue;
+            }
+            if !audit_names.contains(name) {
+                let loc = locate(self.sources, file, rule.loc, name);
+                self.push(
+                    Diagnostic::at(
+                        format!(
+                            "rule of prediction `{pid}` reads audit `{name}`, which is not declared"
+                        ),
+                        file,
+                        loc,
+                    )
+                    .with_hint_opt(did_you_mean(name, audit_names.iter().copied())),
+                );
             }
         }
     }

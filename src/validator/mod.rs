@@ -257,7 +257,7 @@ impl<'a> Validator<'a> {
                 );
             }
         }
-        self.check_prediction_rules(&preregs, &stages);
+        self.check_prediction_rules(&preregs, &amendments, &stages);
 
         self.check_amendments(&amendments, &invalidations, &prereg_ids, &stages);
 

@@ -411,3 +411,32 @@ fn an_amendment_changes_the_plan() {
     let out = ok(&p, &["ledger", "rules"]);
     assert!(!out.stdout.contains("plans"), "{}", out.stdout);
 }
+
+#[test]
+fn an_amendments_replacement_rule_is_checked_like_a_preregistrations() {
+    let p = project();
+    std::fs::write(
+        p.join("manifests/more.yaml"),
+        "amendments:\n  new-gate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the gate moved\n    affects: [\"train@seed=2\"]\n    predictions:\n      gate:\n        text: the mean passes two\n        rule: audits[\"summary\"].meen > 2\n",
+    )
+    .unwrap();
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.contains("rule of prediction `gate` reads") && err.contains("meen"),
+        "{err}"
+    );
+    // A declaration with several expansions is not one audit.
+    let p = Project::with_manifest(&MANIFEST.replace(
+        "  summary:\n    kind: summary\n    values: out(\"train@seed=1\", \"o\")\n",
+        "  summary:\n    kind: summary\n    matrix: {s: [1, 2]}\n    values: out(\"train@seed={{ s }}\", \"o\")\n",
+    ))
+    .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+    .file("scripts/train.sh", "echo $1\n");
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.contains(
+            "rule of prediction `gate` reads audit `summary`, a declaration with 2 expansions"
+        ) && err.contains("= hint: name one of them, e.g. `summary@s=1`"),
+        "{err}"
+    );
+}
