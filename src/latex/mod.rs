@@ -344,9 +344,37 @@ fn plain(value: &Value) -> String {
     }
 }
 
+/// The most steps one rendering may take (minijinja's fuel): a table of any real size takes
+/// far fewer; a template looping for ever ends in an error naming it.
+pub const FUEL: u64 = 50_000_000;
+
+/// The most bytes one rendering may write.
+pub const MAX_OUTPUT: usize = 16 << 20;
+
+/// Collects a rendering's output, refusing past [`MAX_OUTPUT`].
+struct Capped {
+    buf: Vec<u8>,
+    full: bool,
+}
+
+impl std::io::Write for Capped {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        if self.buf.len() + b.len() > MAX_OUTPUT {
+            self.full = true;
+            return Err(std::io::Error::other("the output cap was reached"));
+        }
+        self.buf.extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 /// The environment of one rendering: filters, and the formatter that records cells.
 fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'static> {
     let mut env = Environment::new();
+    env.set_fuel(Some(FUEL));
     env.set_undefined_behavior(UndefinedBehavior::Chainable);
     // A custom auto-escape mode: every insertion goes through the formatter below, and
     // captured blocks and macro output come back as safe strings (they are LaTeX already).
@@ -505,7 +533,33 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
         splits => Value::from(minijinja::value::Serde(&input.splits)),
         context => Value::from(minijinja::value::Serde(&input.context)),
     };
-    let raw = template.render(ctx).map_err(|e| error(name, &e))?;
+    let mut out = Capped {
+        buf: Vec::new(),
+        full: false,
+    };
+    let rendered = template.render_captured_to(ctx, &mut out).map(|_| ());
+    if let Err(e) = rendered {
+        return Err(match e.kind() {
+            _ if out.full => fail(
+                e.line(),
+                format!(
+                    "the template wrote more than {} MiB: a loop that never ends?",
+                    MAX_OUTPUT >> 20
+                ),
+            ),
+            minijinja::ErrorKind::OutOfFuel => fail(
+                e.line(),
+                format!("the template took more than {FUEL} steps: a loop that never ends?"),
+            ),
+            _ => error(name, &e),
+        });
+    }
+    let raw = String::from_utf8(out.buf).map_err(|_| {
+        fail(
+            None,
+            "the template wrote bytes that are not UTF-8".to_owned(),
+        )
+    })?;
     let n = *lock(&strays);
     if n > 0 {
         return Err(fail(

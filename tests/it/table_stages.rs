@@ -348,3 +348,28 @@ fn a_rule_or_template_field_its_audit_kind_does_not_write_is_a_validation_error(
     assert_eq!(freeze.code, 1, "{}", freeze.stderr);
     assert!(!p.join("dossier.ledger").exists());
 }
+
+#[test]
+fn a_template_that_loops_for_ever_or_writes_without_end_fails_its_table_only() {
+    for (template, why) in [
+        (
+            "{% for i in range(100000) %}{% for j in range(100000) %}{% endfor %}{% endfor %}\n",
+            "steps: a loop that never ends?",
+        ),
+        (
+            "{% for i in range(100000) %}{% for j in range(1000) %}a long line of text{% endfor %}{% endfor %}\n",
+            "MiB: a loop that never ends?",
+        ),
+    ] {
+        let p = two().file("templates/t.tex.j2", template);
+        let out = p.run(&["run", "--keep-going"]);
+        assert_eq!(out.code, 3, "{}", out.stderr);
+        assert!(
+            out.stderr.contains("templates/t.tex.j2") && out.stderr.contains(why),
+            "{}",
+            out.stderr
+        );
+        // The audits ran all the same.
+        assert!(p.join("results/audits/sum-a.json").is_file());
+    }
+}
