@@ -4,13 +4,13 @@
 //! When a whole-campaign `status` or `run` finds every run up to date, it writes what that
 //! verdict rested on: the plan digest (manifest bytes and the dossier executable, as in
 //! [`crate::plan_cache`]), the files validation consulted, the stat identity (device, inode,
-//! size, mtime in nanoseconds) of `dossier.lock`, of the ledger and of every file and directory
+//! size, mtime and ctime in nanoseconds) of `dossier.lock`, of the ledger and of every file and directory
 //! it hashed, and the `env:` values. A later `status` or `run` that finds all of these unchanged
 //! (and no lock journal) reports "up to date" without reading the lock, the stat cache or the
 //! plan. Anything else — a missing, corrupt or older snapshot, one changed identity — takes the
 //! full path, which judges from content hashes as always; the snapshot can only save work.
 //!
-//! Racily clean files (git's term): an identity is only trusted if its mtime is older than the
+//! Racily clean files (git's term): an identity is only trusted if its mtime and ctime are older than the
 //! snapshot by more than [`RACY_MARGIN`], so a file rewritten within the file system's timestamp
 //! granularity right after it was hashed cannot hide behind an unchanged identity. A snapshot
 //! with a younger file is not written. Format: MessagePack of [`Snapshot`], version 1.
@@ -27,16 +27,19 @@ use crate::campaign::FileState;
 pub const FRESH: &str = ".dossier/fresh.msgpack";
 /// The ledger's path (its identity is part of what a verdict rests on).
 pub const LEDGER: &str = "dossier.ledger";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 /// Identities younger than this when a snapshot is written are not trusted.
 pub const RACY_MARGIN: Duration = Duration::from_millis(100);
 
-/// (device, inode, size, mtime ns).
-pub type Identity = (u64, u64, u64, i128);
+/// (device, inode, size, mtime ns, ctime ns). The change time is there because a content
+/// change can keep the modification time (`touch -r`, `cp -p`, a restore), but not the change
+/// time, which only the kernel sets.
+pub type Identity = (u64, u64, u64, i128, i128);
 
 pub fn identity(meta: &Metadata) -> Identity {
     let mtime = i128::from(meta.mtime()) * 1_000_000_000 + i128::from(meta.mtime_nsec());
-    (meta.dev(), meta.ino(), meta.size(), mtime)
+    let ctime = i128::from(meta.ctime()) * 1_000_000_000 + i128::from(meta.ctime_nsec());
+    (meta.dev(), meta.ino(), meta.size(), mtime, ctime)
 }
 
 fn identity_of(path: &Path) -> Option<Identity> {
@@ -97,7 +100,7 @@ pub fn store(root: &Path, verdict: &Verdict<'_>) {
         let Some(rel) = path.strip_prefix(&prefix) else {
             return;
         };
-        if id.3 >= limit {
+        if id.3.max(id.4) >= limit {
             return;
         }
         files.push((rel, *id));

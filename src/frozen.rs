@@ -42,6 +42,23 @@ pub fn commits(c: &Campaign, kind: Kind, id: &str, d: &Decision) -> Commits {
             .filter_map(|n| c.decisions.audits.get(n).map(|v| (n.clone(), v.clone())))
             .collect()
     };
+    // The splits the committed runs and audits use, by hash.
+    let splits = |stages: &[String], audits: &BTreeMap<String, serde_json::Value>| {
+        let ids: BTreeSet<&str> = stages.iter().map(String::as_str).collect();
+        c.stages
+            .iter()
+            .filter(|s| {
+                ids.contains(s.id.as_str())
+                    || (s.kind == StageKind::Audit && audits.contains_key(&s.decl))
+            })
+            .flat_map(|s| s.splits.iter())
+            .filter_map(|name| c.splits.get(name).map(|sp| (name.clone(), sp.hash.clone())))
+            .collect::<BTreeMap<String, String>>()
+    };
+    let with_splits = |mut commits: Commits| {
+        commits.splits = splits(&commits.stages, &commits.audits);
+        commits
+    };
     match kind {
         Kind::Freeze => {
             let stages = ids(&mut c
@@ -50,11 +67,12 @@ pub fn commits(c: &Campaign, kind: Kind, id: &str, d: &Decision) -> Commits {
                 .enumerate()
                 .filter(|(_, s)| s.kind == StageKind::Run && s.prereg.as_deref() == Some(id))
                 .map(|(i, _)| i));
-            Commits {
+            with_splits(Commits {
                 runs: decls(&stages),
                 stages,
                 audits: audits(&mut d.rule_audits.iter()),
-            }
+                ..Commits::default()
+            })
         }
         Kind::Amend => {
             let stages = ids(&mut d.selects.iter().copied());
@@ -64,11 +82,12 @@ pub fn commits(c: &Campaign, kind: Kind, id: &str, d: &Decision) -> Commits {
                 .and_then(|p| c.decisions.preregs.get(p))
                 .map(|p| p.rule_audits.clone())
                 .unwrap_or_default();
-            Commits {
+            with_splits(Commits {
                 runs: decls(&stages),
                 stages,
                 audits: audits(&mut prereg_rules.iter().chain(d.rule_audits.iter())),
-            }
+                ..Commits::default()
+            })
         }
         _ => Commits {
             stages: ids(&mut d.selects.iter().copied()),
@@ -117,6 +136,8 @@ pub struct Governed<'a> {
     pub runs: BTreeMap<String, (serde_json::Value, By)>,
     pub stages: BTreeSet<String>,
     pub audits: BTreeMap<String, (serde_json::Value, By)>,
+    /// Split name → (hash, by).
+    pub splits: BTreeMap<String, (String, By)>,
     /// Path → (sha256, by).
     pub files: BTreeMap<String, (String, By)>,
     /// The plan in force: entry name → (count, by).
@@ -161,6 +182,7 @@ pub fn governed<'a>(
             runs: BTreeMap::new(),
             stages: BTreeSet::new(),
             audits: BTreeMap::new(),
+            splits: BTreeMap::new(),
             files: BTreeMap::new(),
             plan: BTreeMap::new(),
             amendments: Vec::new(),
@@ -172,6 +194,9 @@ pub fn governed<'a>(
         g.stages.extend(commits.stages);
         for (k, v) in commits.audits {
             g.audits.insert(k, (v, by.clone()));
+        }
+        for (k, v) in commits.splits {
+            g.splits.insert(k, (v, by.clone()));
         }
         for (k, v) in freeze.files() {
             g.files.insert(k, (v, by.clone()));
@@ -264,6 +289,19 @@ fn apply(
     for (k, v) in commits.audits {
         let changed = original.audits.get(&k) != Some(&v);
         g.audits.insert(
+            k,
+            (
+                v,
+                By {
+                    changed,
+                    ..by.clone()
+                },
+            ),
+        );
+    }
+    for (k, v) in commits.splits {
+        let changed = original.splits.get(&k) != Some(&v);
+        g.splits.insert(
             k,
             (
                 v,

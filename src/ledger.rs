@@ -116,6 +116,10 @@ pub struct Commits {
     /// Audit declaration name → declaration.
     #[serde(default)]
     pub audits: BTreeMap<String, serde_json::Value>,
+    /// Split name → its hash, for every split those runs and audits use: a split is a
+    /// definition by value (a range, a file, a sample's seed), and changing it changes them.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub splits: BTreeMap<String, String>,
 }
 
 /// The digest a decision entry commits to (`commits` is absent from entries of the first

@@ -106,7 +106,13 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
     let governed = crate::frozen::governed(c, ledger, None);
     let mut frozen_files: BTreeMap<String, Status> = BTreeMap::new();
     let mut amended_audits: BTreeSet<&str> = BTreeSet::new();
+    let mut amended_splits: BTreeSet<&str> = BTreeSet::new();
     for g in governed.values() {
+        for (name, (_, by)) in &g.splits {
+            if by.changed {
+                amended_splits.insert(name);
+            }
+        }
         for (path, (_, by)) in &g.files {
             let st = if by.changed {
                 Status::Amended
@@ -139,6 +145,9 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
             Status::Confirmatory
         };
         let mut eff = own;
+        if s.splits.iter().any(|n| amended_splits.contains(n.as_str())) {
+            eff = eff.max(Status::Amended);
+        }
         for &j in &inputs[i] {
             eff = eff.max(st[j]);
         }
@@ -368,6 +377,30 @@ pub fn check_committed(
                         carrier,
                         &format!("a confirmatory run is frozen with its preregistration: restore it, declare an amendment of `{pid}` that affects it and freeze that (its freeze commits the new declaration), or declare the run `status: exploratory`"),
                     )),
+                );
+            }
+        }
+        for (name, (hash, by)) in &g.splits {
+            let now = c.splits.get(name).map(|sp| sp.hash.as_str());
+            if now != Some(hash.as_str()) {
+                let d = &c.decisions.preregs[pid];
+                let how = if now.is_none() {
+                    "is no longer declared"
+                } else {
+                    "changed (its ids are not the ones frozen)"
+                };
+                let carrier = unfrozen_carrier(c, ledger, pid, |_| true);
+                diags.push(
+                    Diagnostic::at(
+                        format!(
+                            "split `{name}`, which what `{pid}` governs uses, {how} since {} (R2)",
+                            by.describe(pid)
+                        ),
+                        d.file,
+                        d.loc,
+                    )
+                    .with_note(format!("frozen split hash {hash}"))
+                    .with_hint(carrier_hint(carrier, &format!("a split is frozen with the runs and audits that use it: restore it, or declare an amendment of `{pid}` and freeze that (its freeze commits the split as it is then)"))),
                 );
             }
         }

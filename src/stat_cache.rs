@@ -1,11 +1,12 @@
 //! The stat cache: `.dossier/stat-cache.msgpack`, so an unchanged file is never read twice.
 //!
-//! A file's digest is reused while its (device, inode, size, mtime in nanoseconds) are those
-//! recorded with it; any change of those re-reads the file, and a change of the mtime alone
-//! re-reads it but changes no key (keys use content hashes only). Format, version 1:
-//! MessagePack of `{"version": 1, "entries": {PATH: [dev, ino, size, mtime_ns, blake3, sha256 | null]}}`
+//! A file's digest is reused while its (device, inode, size, mtime and ctime in nanoseconds)
+//! are those recorded with it; any change of those re-reads the file, and a change of the times
+//! alone re-reads it but changes no key (keys use content hashes only). The change time is
+//! there because an edit can keep the mtime (`touch -r`), never the ctime. Format, version 2:
+//! MessagePack of `{"version": 2, "entries": {PATH: [dev, ino, size, mtime_ns, ctime_ns, blake3, sha256 | null]}}`
 //! (binary: it is read on every `status`, and only dossier reads it).
-//! A file whose mtime is less than [`crate::fresh::RACY_MARGIN`] old when it is hashed is not
+//! A file whose mtime or ctime is less than [`crate::fresh::RACY_MARGIN`] old when it is hashed is not
 //! remembered (it is "racily clean": rewritten within the timestamp granularity, it could keep
 //! its identity), so it is hashed again next time.
 //! A missing, unreadable or newer-version file is an empty cache: the cache only ever saves
@@ -21,9 +22,9 @@ use serde::{Deserialize, Serialize};
 use crate::fresh::{Identity, identity};
 use crate::hashing::{self, Digest};
 
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
-type Row = (u64, u64, u64, i128, String, Option<String>);
+type Row = (u64, u64, u64, i128, i128, String, Option<String>);
 
 #[derive(Serialize, Deserialize)]
 struct OnDisk {
@@ -126,13 +127,13 @@ impl StatCache {
     /// The digest of regular file `path` with metadata `meta`, from the cache when its stat
     /// identity is unchanged.
     pub fn file(&mut self, path: &Path, meta: &Metadata, with_sha256: bool) -> io::Result<Digest> {
-        let (dev, ino, size, mtime) = identity(meta);
+        let (dev, ino, size, mtime, ctime) = identity(meta);
         let key = path.to_string_lossy();
         if let Some(w) = &mut self.witnessed {
-            w.push((key.to_string(), (dev, ino, size, mtime)));
+            w.push((key.to_string(), (dev, ino, size, mtime, ctime)));
         }
-        if let Some((d, i, s, m, b3, sha)) = self.entries.get(key.as_ref())
-            && (*d, *i, *s, *m) == (dev, ino, size, mtime)
+        if let Some((d, i, s, m, c, b3, sha)) = self.entries.get(key.as_ref())
+            && (*d, *i, *s, *m, *c) == (dev, ino, size, mtime, ctime)
             && (sha.is_some() || !with_sha256)
         {
             return Ok(Digest {
@@ -146,7 +147,7 @@ impl StatCache {
         } else {
             hashing::blake3_file(path)?
         };
-        if mtime >= self.young_after {
+        if mtime.max(ctime) >= self.young_after {
             return Ok(digest);
         }
         self.entries.insert(
@@ -156,6 +157,7 @@ impl StatCache {
                 ino,
                 size,
                 mtime,
+                ctime,
                 digest.blake3.clone(),
                 digest.sha256.clone(),
             ),

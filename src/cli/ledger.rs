@@ -202,8 +202,9 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
                 return exit_code::PROBLEMS;
             }
         };
+        // Every finding is a problem (a planned sample not met included); a disclosure is not.
         let mut findings = crate::rules::audit(&project.root, c, &ledger);
-        let violation = findings.iter().any(|f| f.rule != "R7");
+        let violation = !findings.is_empty();
         // The newest execution of a stage may still be running: under a `dossier run` that
         // holds the project lock, or as a Slurm job the next `run --executor slurm` adopts.
         let running = crate::executor::RunLock::held(&project.root);

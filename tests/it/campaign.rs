@@ -281,9 +281,10 @@ fn the_reduced_example_campaign_runs_end_to_end() {
     let predictions = std::fs::read_to_string(p.join("paper/tables/predictions.tex")).unwrap();
     assert!(!predictions.contains("Not evaluated"), "{predictions}");
 
-    // The rules find nothing but the smaller sample than the preregistration planned (R7
-    // findings alone exit 0).
-    let rules = ok(&p, &["ledger", "rules", "--json"]);
+    // The rules find nothing but the smaller sample than the preregistration planned: a
+    // finding (exit 1).
+    let rules = p.run(&["ledger", "rules", "--json"]);
+    assert_eq!(rules.code, 1, "{}", rules.stderr);
     let rules: serde_json::Value = serde_json::from_str(&rules.stdout).unwrap();
     let findings = rules["findings"].as_array().unwrap();
     assert!(findings.iter().all(|f| f["rule"] == "R7"), "{findings:#?}");

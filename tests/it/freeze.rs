@@ -440,3 +440,39 @@ fn an_amendments_replacement_rule_is_checked_like_a_preregistrations() {
         "{err}"
     );
 }
+
+const WITH_SPLIT: &str = r#"splits:
+  episodes: {range: [0, 10]}
+  forget: {sample: {from: episodes, n: 3, seed: 7}}
+preregistrations:
+  plan:
+    title: The plan
+    text: prereg/plan.md
+runs:
+  train:
+    cmd: wc -l < {{ split("forget") }} > {{ outs.o }}
+    outs: {o: out/train.txt}
+    status: confirmatory
+    prereg: plan
+"#;
+
+#[test]
+fn a_split_a_frozen_run_uses_is_frozen_with_it() {
+    let p = Project::with_manifest(WITH_SPLIT).file("prereg/plan.md", "plan\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    assert!(entries(&p)[0]["commits"]["splits"]["forget"].is_string());
+    ok(&p, &["run"]);
+    // The same declaration of the run, another sample: R2.
+    edit(&p, "seed: 7", "seed: 8");
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.starts_with("error: split `forget`, which what `plan` governs uses, changed (its ids are not the ones frozen) since preregistration `plan` was frozen at "),
+        "{err}"
+    );
+    // A change of `episodes` reaches `forget` too.
+    edit(&p, "seed: 8", "seed: 7");
+    ok(&p, &["validate"]);
+    edit(&p, "range: [0, 10]", "range: [100, 110]");
+    let err = fails(&p, &["validate"]);
+    assert!(err.contains("split `forget`"), "{err}");
+}

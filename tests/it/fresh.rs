@@ -80,8 +80,16 @@ fn a_noop_answers_from_the_snapshot_with_the_same_words() {
     let run = ok(&p, &["run"]);
     assert_eq!(run.stderr, "0 ran, 3 up to date\n");
     assert_eq!(ok(&p, &["run", "-q"]).stderr, "");
-    // The snapshot is what answered: the lock's bytes replaced in place, with its size and
-    // mtime kept, go unnoticed by the no-op (as by any stat-based tool) ...
+    // The snapshot is what answered: the plan cache, deleted, is not written again (the full
+    // path validates and stores it).
+    std::fs::remove_file(p.join(".dossier/plan.msgpack")).unwrap();
+    assert_eq!(ok(&p, &["status"]).stderr, "0 of 3 stages stale\n");
+    assert!(
+        !p.join(".dossier/plan.msgpack").exists(),
+        "answered from the snapshot"
+    );
+    // The lock's bytes replaced in place with its size and mtime kept are seen all the same:
+    // the change time is part of a file's identity.
     let lock = p.join("dossier.lock");
     let mtime = std::fs::metadata(&lock).unwrap().modified().unwrap();
     let size = std::fs::metadata(&lock).unwrap().len() as usize;
@@ -90,15 +98,26 @@ fn a_noop_answers_from_the_snapshot_with_the_same_words() {
     let f = std::fs::File::options().write(true).open(&lock).unwrap();
     f.set_modified(mtime).unwrap();
     drop(f);
-    assert_eq!(ok(&p, &["status"]).stderr, "0 of 3 stages stale\n");
-    // ... while the full path reads the lock.
-    let full = p.run(&["status", "--json"]);
-    assert_eq!(full.code, 1, "{}", full.stderr);
+    let st = p.run(&["status"]);
+    assert_eq!(st.code, 1, "{}", st.stderr);
     std::fs::write(&lock, saved).unwrap();
     // --json and selectors take the full path and agree.
     let json = ok(&p, &["status", "--json"]).stdout;
     assert_eq!(json.matches("up-to-date").count(), 3, "{json}");
     assert_eq!(ok(&p, &["status", "join"]).stderr, "0 of 2 stages stale\n");
+}
+
+#[test]
+fn a_dependency_rewritten_with_its_size_and_mtime_kept_is_seen() {
+    let p = settled();
+    let out = after(&p, |p| {
+        let path = p.join("input.txt");
+        let mtime = std::fs::metadata(&path).unwrap().modified().unwrap();
+        std::fs::write(&path, "INPUX\n").unwrap();
+        let f = std::fs::File::options().write(true).open(&path).unwrap();
+        f.set_modified(mtime).unwrap();
+    });
+    assert_eq!(out, "stale join\n  - dependency `input.txt` changed\n");
 }
 
 #[test]
