@@ -241,7 +241,7 @@ mod tests {
     fn a_path_outside_the_root_prevents_the_snapshot() {
         let dir = tempfile::tempdir().unwrap();
         let consulted = Default::default();
-        let witnessed = vec![("/elsewhere/x".to_owned(), (1, 2, 3, 4))];
+        let witnessed = vec![("/elsewhere/x".to_owned(), (1, 2, 3, 4, 5))];
         store(dir.path(), &verdict(&consulted, witnessed));
         assert!(!dir.path().join(FRESH).exists());
     }
