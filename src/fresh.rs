@@ -217,14 +217,9 @@ mod tests {
         store(root, &verdict(&consulted, witnessed(&file)));
         assert!(!root.join(FRESH).exists());
 
-        // Older than the margin: snapshotted, and it holds until the file changes.
-        let old = SystemTime::now() - Duration::from_secs(10);
-        std::fs::File::options()
-            .write(true)
-            .open(&file)
-            .unwrap()
-            .set_modified(old)
-            .unwrap();
+        // Older than the margin (its change time too, which no one can set back): snapshotted,
+        // and it holds until the file changes.
+        std::thread::sleep(RACY_MARGIN + Duration::from_millis(50));
         store(root, &verdict(&consulted, witnessed(&file)));
         let counts = UpToDate {
             runs: 1,
