@@ -1387,7 +1387,10 @@ impl Executor<'_> {
                         stage.id
                     ));
                     skip_downstream(s, &mut summary, &mut settled, &mut skipped);
-                    stop |= !opts.keep_going;
+                    // A table's R4 refusal fails that table alone: everything else runs.
+                    let refusal = stage.kind == StageKind::Table
+                        && f.message.as_deref().is_some_and(crate::tabler::is_refusal);
+                    stop |= !opts.keep_going && !refusal;
                 }
             }
             progress.running(settled, &running.values().cloned().collect());

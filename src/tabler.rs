@@ -23,6 +23,14 @@ use crate::manifest::Status;
 /// the field its result lacks).
 pub const REVISION: u32 = 2;
 
+/// How a table's R4 refusal message begins.
+pub const REFUSED: &str = "table ";
+
+/// Whether a table stage's failure `message` is an R4 refusal.
+pub fn is_refusal(message: &str) -> bool {
+    message.starts_with(REFUSED) && message.contains("so those cells show `refused` (R4)")
+}
+
 /// One table to render.
 pub struct Job {
     pub id: String,
@@ -254,6 +262,8 @@ impl Job {
     }
 
     /// What a table with refused cells (R4) fails with: each refused audit and its status.
+    /// It starts with [`REFUSED`], which is how the scheduler tells a refusal (that table alone
+    /// fails; everything else runs) from a failure.
     fn refusal(&self, refused: &[String]) -> String {
         let what: Vec<String> = refused
             .iter()
@@ -271,7 +281,7 @@ impl Job {
             ""
         };
         format!(
-            "table `{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
+            "{REFUSED}`{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
              so those cells show `refused` (R4){hint}",
             self.id,
             what.join(", "),

@@ -88,10 +88,18 @@ fn a_refused_cell_renders_refused_and_fails_only_its_table() {
     assert_eq!(text(&p, "tables/a.tex"), "mean 1.5$^\\dagger$\n");
     let key_before = lock(&p)["stages"]["ta"]["key"].clone();
     ok(&p, &["freeze", "bad-a", "--yes"]);
+    // `b` changes too, so there is other work to do.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        TWO.replace("printf '3\\n5\\n'", "printf '3\\n6\\n'"),
+    )
+    .unwrap();
     // The invalidated audit is recomputed, its table renders the refusal and fails (exit 3);
-    // everything else runs.
-    let out = p.run(&["run", "--keep-going"]);
+    // everything else runs, without `--keep-going` too.
+    let out = p.run(&["run"]);
     assert_eq!(out.code, 3, "{}", out.stderr);
+    assert_eq!(text(&p, "tables/b.tex"), "mean 4.5$^\\dagger$\n", "{}", out.stderr);
+    std::fs::write(p.join("manifests/main.yaml"), TWO).unwrap();
     assert!(
         out.stderr.contains(
             "error: `ta` failed: table `ta` refuses `sum-a` (invalidated): weaker than its `require` (exploratory) and not in its `allow`, so those cells show `refused` (R4); an exhibit of invalidated results lists `allow: [invalidated]`"
