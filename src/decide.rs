@@ -270,11 +270,104 @@ impl Context<'_> {
                 "amendment `{id}` amends `{prereg}`, which is not frozen\n  = hint: freeze the preregistration first: `dossier freeze {prereg}`"
             )));
         }
-        let mut started = Vec::new();
+        let c = self.campaign;
+        let governed = crate::frozen::governed(c, &self.ledger, None);
+        let g = governed.get(prereg);
+        let commits = crate::frozen::commits(c, Kind::Amend, id, d);
+        // A run's declaration is shared by all its expansions: an amendment that changes it
+        // affects every one of them.
+        for (decl, form) in &commits.runs {
+            if g.and_then(|g| g.runs.get(decl))
+                .is_some_and(|(f, _)| f == form)
+            {
+                continue;
+            }
+            let left: Vec<&str> = c
+                .stages
+                .iter()
+                .enumerate()
+                .filter(|(i, s)| &s.decl == decl && !d.selects.contains(i))
+                .map(|(_, s)| s.id.as_str())
+                .collect();
+            if !left.is_empty() {
+                return Err(Refusal::Problem(format!(
+                    "amendment `{id}` changes run `{decl}`, whose declaration all its expansions share, but does not affect {}\n  = hint: let it affect `{decl}@*` (or declare the changed expansions as a run of their own)",
+                    crate::diagnostic::name_list(left.iter().copied(), 5)
+                )));
+            }
+        }
+        // Files frozen by another preregistration are not this amendment's to replace.
+        for f in &d.files {
+            let theirs = governed.iter().find(|(p, o)| {
+                p.as_str() != prereg
+                    && o.files.contains_key(f)
+                    && !g.is_some_and(|g| g.files.contains_key(f))
+            });
+            if let Some((other, _)) = theirs {
+                return Err(Refusal::Problem(format!(
+                    "amendment `{id}` amends `{prereg}` but lists `{f}`, which `{other}` froze\n  = hint: a new version of `{other}`'s file is an amendment of `{other}`"
+                )));
+            }
+        }
+        // What it affects: the runs it selects, and everything that reads what it changes (a
+        // new version of a file, an audit or a split its rules or runs use).
+        let mut affected: BTreeMap<usize, String> = BTreeMap::new();
         for &i in &d.selects {
-            let stage = &self.campaign.stages[i];
+            affected.insert(i, String::new());
+        }
+        let changed_files: Vec<String> = d
+            .files
+            .iter()
+            .filter(|f| {
+                let now = crate::rules::file_sha256(self.root, f);
+                g.and_then(|g| g.files.get(*f))
+                    .map(|(sha, _)| Some(sha.clone()))
+                    != Some(now)
+            })
+            .map(|f| crate::validator::normalize(f))
+            .collect();
+        for (i, s) in c.stages.iter().enumerate() {
+            let reads_file = s
+                .deps
+                .iter()
+                .map(|p| crate::validator::normalize(p))
+                .find(|p| changed_files.contains(p));
+            if let Some(p) = reads_file {
+                affected.entry(i).or_insert(format!("it reads `{p}`"));
+            }
+            let changed_audit = s.kind == crate::campaign::StageKind::Audit
+                && commits.audits.get(&s.decl).is_some_and(|form| {
+                    g.and_then(|g| g.audits.get(&s.decl))
+                        .is_none_or(|(f, _)| f != form)
+                });
+            if changed_audit {
+                affected
+                    .entry(i)
+                    .or_insert("its declaration changes".to_owned());
+            }
+            let changed_split = s.splits.iter().find(|n| {
+                commits
+                    .splits
+                    .get(*n)
+                    .is_some_and(|h| g.and_then(|g| g.splits.get(*n)).is_none_or(|(f, _)| f != h))
+            });
+            if let Some(n) = changed_split {
+                affected.entry(i).or_insert(format!("it uses split `{n}`"));
+            }
+        }
+        let mut started = Vec::new();
+        for (&i, why) in &affected {
+            let stage = &c.stages[i];
             if let Some(first) = crate::rules::executions(self.root, &stage.id).first() {
-                started.push(format!("`{}` first started at {}", stage.id, first.start));
+                let why = if why.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({why})")
+                };
+                started.push(format!(
+                    "`{}`{why} first started at {}",
+                    stage.id, first.start
+                ));
             }
         }
         if !started.is_empty() {

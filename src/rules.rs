@@ -272,14 +272,16 @@ pub fn check_frozen(
     let mut consulted = Vec::new();
     // Frozen files: each path against the last form committed of it (an amendment's new
     // version replaces the preregistration's).
-    let mut checked: BTreeSet<String> = BTreeSet::new();
+    // (preregistration, path): a path two preregistrations froze is checked for each.
+    let mut checked: BTreeSet<(String, String)> = BTreeSet::new();
     let mut check_file = |diags: &mut Vec<Diagnostic>,
+                          family: &str,
                           path: &str,
                           sha: &str,
                           said: String,
                           d: &crate::campaign::Decision,
                           carrier: Option<&str>| {
-        if !checked.insert(path.to_owned()) {
+        if !checked.insert((family.to_owned(), path.to_owned())) {
             return;
         }
         let now = file_sha256(root, path);
@@ -305,7 +307,7 @@ pub fn check_frozen(
         let d = &c.decisions.preregs[pid];
         for (path, (sha, by)) in &g.files {
             let carrier = unfrozen_carrier(c, ledger, pid, |a| a.files.contains(path));
-            check_file(&mut diags, path, sha, by.describe(pid), d, carrier);
+            check_file(&mut diags, pid, path, sha, by.describe(pid), d, carrier);
         }
     }
     for (what, decls) in sections {
@@ -318,12 +320,52 @@ pub fn check_frozen(
                     "{what} `{id}` was frozen at {} (ledger entry {})",
                     entry.at, entry.seq
                 );
-                check_file(&mut diags, &path, &sha, said, d, None);
+                let family = d
+                    .prereg
+                    .as_deref()
+                    .filter(|_| what == "amendment")
+                    .unwrap_or(id);
+                check_file(&mut diags, family, &path, &sha, said, d, None);
             }
         }
     }
+    // A recorded measurement is never replaced: the file must still be what was recorded.
+    for (id, a) in &c.decisions.artifacts {
+        let (Some(e), Some(path)) = (ledger.find(Kind::Record, id), a.files.first()) else {
+            continue;
+        };
+        if std::fs::symlink_metadata(root.join(path)).is_ok_and(|m| m.is_dir()) {
+            continue; // a directory's digest is its listing's; `record` and `verify` check it
+        }
+        let now = file_sha256(root, path);
+        let state = match std::fs::read(root.join(path)) {
+            Ok(b) => FileState::Content(blake3::hash(&b).to_hex().to_string()),
+            Err(_) => FileState::Missing,
+        };
+        consulted.push((path.clone(), state));
+        if now.as_deref() != Some(e.digest.as_str()) {
+            let how = if now.is_none() {
+                "is missing"
+            } else {
+                "changed since"
+            };
+            diags.push(
+                Diagnostic::at(
+                    format!(
+                        "artifact `{id}` was recorded at {} (ledger entry {}); `{path}` {how} (R2)",
+                        e.at, e.seq
+                    ),
+                    a.file,
+                    a.loc,
+                )
+                .with_note(format!("recorded sha256 {}", e.digest))
+                .with_hint("a recorded measurement is never replaced: restore it, or declare a new artifact (and invalidate what used the old one)"),
+            );
+        }
+    }
     c.consulted.extend(consulted);
-    diags.extend(check_committed(c, ledger, &governed));
+    let started = |id: &str| !executions(root, id).is_empty();
+    diags.extend(check_committed(c, ledger, &governed, &started));
     diags
 }
 
@@ -334,51 +376,123 @@ pub fn check_committed(
     c: &Campaign,
     ledger: &Ledger,
     governed: &BTreeMap<String, crate::frozen::Governed<'_>>,
+    started: &dyn Fn(&str) -> bool,
 ) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
+    // Runs set aside by a frozen invalidation may change (they stay marked invalidated).
+    let invalidated: BTreeSet<usize> = c
+        .decisions
+        .invalidations
+        .iter()
+        .filter(|(id, _)| ledger.frozen(id).is_some())
+        .flat_map(|(id, d)| crate::frozen::selected(c, ledger, id, d))
+        .collect();
     for (pid, g) in governed {
         if g.legacy {
             continue;
         }
+        let prereg = &c.decisions.preregs[pid];
+        // Every run committed keeps the form last committed of it, whatever it declares now
+        // (its `prereg` and `status` are part of the form: moved or demoted is changed).
+        for (decl, (form, by)) in &g.runs {
+            let stages: Vec<usize> = c
+                .stages
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.kind == StageKind::Run && &s.decl == decl)
+                .map(|(i, _)| i)
+                .collect();
+            let was = form
+                .get("status")
+                .and_then(|v| v.as_str())
+                .unwrap_or("frozen");
+            let Some(now) = c.decisions.runs.get(decl) else {
+                diags.push(
+                    Diagnostic::at(
+                        format!(
+                            "{was} run `{decl}` is no longer declared, but {} with it (R2)",
+                            by.describe(pid)
+                        ),
+                        prereg.file,
+                        prereg.loc,
+                    )
+                    .with_hint("a frozen run stays declared, with its records: restore it; to set it aside, declare an invalidation of it and freeze that"),
+                );
+                continue;
+            };
+            if now == form || (!stages.is_empty() && stages.iter().all(|i| invalidated.contains(i)))
+            {
+                continue;
+            }
+            let carrier = unfrozen_carrier(c, ledger, pid, |a| {
+                stages.iter().all(|i| a.selects.contains(i))
+            });
+            let ran: Vec<&str> = stages
+                .iter()
+                .map(|&i| c.stages[i].id.as_str())
+                .filter(|id| started(id))
+                .collect();
+            let hint = if ran.is_empty() {
+                format!(
+                    "a run is frozen with its preregistration: restore it, or declare an amendment of `{pid}` that affects every expansion of it and freeze that before it runs (its freeze commits the new declaration)"
+                )
+            } else {
+                format!(
+                    "it has run already ({}), and an amendment must come before a run's first execution (R3): restore it, or declare a new run and an invalidation of this one",
+                    crate::diagnostic::name_list(ran.iter().copied(), 3)
+                )
+            };
+            let (file, loc) = stages.first().map_or((prereg.file, prereg.loc), |&i| {
+                (c.stages[i].file, c.stages[i].loc)
+            });
+            diags.push(
+                Diagnostic::at(
+                    format!(
+                        "{was} run `{decl}` changed since {}{} (R2)",
+                        by.describe(pid),
+                        changed_fields(Some(form), now)
+                    ),
+                    file,
+                    loc,
+                )
+                .with_hint(carrier_hint(carrier, &hint)),
+            );
+        }
+        // A confirmatory run that names it, declared after the freeze.
         let mut reported: BTreeSet<&str> = BTreeSet::new();
         for (i, s) in c.stages.iter().enumerate() {
             if s.kind != StageKind::Run
                 || s.status != Some(DeclaredStatus::Confirmatory)
                 || s.prereg.as_deref() != Some(pid.as_str())
-                || reported.contains(s.decl.as_str())
+                || g.runs.contains_key(&s.decl)
+                || !reported.insert(s.decl.as_str())
             {
                 continue;
             }
-            let now = c.decisions.runs.get(&s.decl);
-            let carrier = unfrozen_carrier(c, ledger, pid, |a| a.selects.contains(&i));
-            let problem = match g.runs.get(&s.decl) {
-                None => Some(format!(
-                    "confirmatory run `{}` was declared after `{pid}` was frozen at {} (ledger entry {}) (R2)",
-                    s.decl, g.freeze.at, g.freeze.seq
+            let stages: Vec<usize> = c
+                .stages
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.kind == StageKind::Run && t.decl == s.decl)
+                .map(|(j, _)| j)
+                .collect();
+            let carrier = unfrozen_carrier(c, ledger, pid, |a| {
+                a.selects.contains(&i) && stages.iter().all(|j| a.selects.contains(j))
+            });
+            diags.push(
+                Diagnostic::at(
+                    format!(
+                        "confirmatory run `{}` was declared after `{pid}` was frozen at {} (ledger entry {}) (R2)",
+                        s.decl, g.freeze.at, g.freeze.seq
+                    ),
+                    s.file,
+                    s.loc,
+                )
+                .with_hint(carrier_hint(
+                    carrier,
+                    &format!("a confirmatory run is frozen with its preregistration: declare an amendment of `{pid}` that affects it and freeze that before it runs, or declare the run `status: exploratory`"),
                 )),
-                Some((form, by)) if Some(form) != now => Some(format!(
-                    "confirmatory run `{}` changed since {}{} (R2)",
-                    s.decl,
-                    by.describe(pid),
-                    now.map(|n| changed_fields(Some(form), n))
-                        .unwrap_or_default()
-                )),
-                Some((_, by)) if !g.stages.contains(&s.id) => Some(format!(
-                    "confirmatory run `{}` was added after {} (R2)",
-                    s.id,
-                    by.describe(pid)
-                )),
-                _ => None,
-            };
-            if let Some(message) = problem {
-                reported.insert(&s.decl);
-                diags.push(
-                    Diagnostic::at(message, s.file, s.loc).with_hint(carrier_hint(
-                        carrier,
-                        &format!("a confirmatory run is frozen with its preregistration: restore it, declare an amendment of `{pid}` that affects it and freeze that (its freeze commits the new declaration), or declare the run `status: exploratory`"),
-                    )),
-                );
-            }
+            );
         }
         for (name, (hash, by)) in &g.splits {
             let now = c.splits.get(name).map(|sp| sp.hash.as_str());

@@ -885,7 +885,7 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
         }
     }
     let governed = crate::frozen::governed(c, ledger, None);
-    for diag in crate::rules::check_committed(c, ledger, &governed) {
+    for diag in crate::rules::check_committed(c, ledger, &governed, &|_| false) {
         out.push(finding("frozen-edited", "declaration", diag.message));
     }
     for diag in crate::rules::check_blind(c) {

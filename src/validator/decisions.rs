@@ -401,11 +401,33 @@ pub(super) fn decisions(
             ]
         })
         .collect();
+    // The audits a rule reads, and every audit those read in turn (a `derive` or `conformal`
+    // over others): a rule is only as frozen as everything its value is computed from.
     let rule_audits = |rules: &mut dyn Iterator<Item = &str>| -> BTreeSet<String> {
-        rules
+        let direct: BTreeSet<&str> = rules
             .flat_map(audit_refs)
-            .filter_map(|name| audit_decl.get(name).map(|d| (*d).to_owned()))
-            .collect()
+            .filter_map(|name| audit_decl.get(name).copied())
+            .collect();
+        let mut seen: BTreeSet<usize> = BTreeSet::new();
+        let mut stack: Vec<usize> = stages
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.kind == StageKind::Audit && direct.contains(s.decl.as_str()))
+            .map(|(i, _)| i)
+            .collect();
+        while let Some(i) = stack.pop() {
+            if !seen.insert(i) {
+                continue;
+            }
+            stack.extend(
+                stages[i]
+                    .after
+                    .iter()
+                    .copied()
+                    .filter(|&j| stages[j].kind == StageKind::Audit),
+            );
+        }
+        seen.into_iter().map(|i| stages[i].decl.clone()).collect()
     };
     let mut out = crate::campaign::Decisions::default();
     for e in runs {

@@ -142,7 +142,7 @@ fn a_confirmatory_runs_params_changed_after_the_freeze_is_refused_as_r2() {
         "{err}"
     );
     assert!(
-        err.contains("declare an amendment of `plan` that affects it"),
+        err.contains("declare an amendment of `plan` that affects every expansion of it"),
         "{err}"
     );
     // Nothing runs, and the rules say so too.
@@ -217,9 +217,8 @@ fn an_audit_the_rules_read_changed_after_the_freeze_is_refused_as_r2() {
 fn an_amendment_carries_the_new_version_of_a_frozen_file_and_marks_what_reads_it_amended() {
     let p = project();
     ok(&p, &["freeze", "plan", "--yes"]);
-    ok(&p, &["run", "train@seed=1"]);
     assert_eq!(status_of(&p, "train@seed=2"), "confirmatory");
-    std::fs::write(p.join("scripts/train.sh"), "echo fixed $1\n").unwrap();
+    std::fs::write(p.join("scripts/train.sh"), "echo $1 # fixed\n").unwrap();
     let err = fails(&p, &["validate"]);
     assert!(
         err.starts_with("error: preregistration `plan` was frozen at ")
@@ -248,6 +247,7 @@ fn an_amendment_carries_the_new_version_of_a_frozen_file_and_marks_what_reads_it
     assert_eq!(e["commits"]["stages"], serde_json::json!(["train@seed=2"]));
     ok(&p, &["validate"]);
     // What reads the new version is amended, downstream too.
+    ok(&p, &["run"]);
     assert_eq!(status_of(&p, "train@seed=1"), "amended");
     assert_eq!(status_of(&p, "train@seed=2"), "amended");
     assert_eq!(status_of(&p, "summary"), "amended");
@@ -475,4 +475,178 @@ fn a_split_a_frozen_run_uses_is_frozen_with_it() {
     edit(&p, "range: [0, 10]", "range: [100, 110]");
     let err = fails(&p, &["validate"]);
     assert!(err.contains("split `forget`"), "{err}");
+}
+
+#[test]
+fn an_amendment_is_too_late_for_what_reads_its_files_once_that_ran() {
+    let p = project();
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["run", "train@seed=1"]);
+    std::fs::write(p.join("scripts/train.sh"), "echo $1 # fixed\n").unwrap();
+    add(
+        &p,
+        "amendments:\n  fix-script:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the script printed the wrong line\n    affects: []\n    files: [scripts/train.sh]\n",
+    );
+    let err = fails(&p, &["freeze", "fix-script", "--yes"]);
+    assert!(
+        err.starts_with("error: amendment `fix-script` comes too late: `train@seed=1` (it reads `scripts/train.sh`) first started at "),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_amendment_that_changes_a_run_affects_all_its_expansions() {
+    let p = project();
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["run", "train@seed=2"]);
+    edit(&p, "lr: \"0.1\"", "lr: \"0.5\"");
+    add(
+        &p,
+        "amendments:\n  tweak:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: a new rate\n    affects: [\"train@seed=1\"]\n",
+    );
+    let err = fails(&p, &["freeze", "tweak", "--yes"]);
+    assert!(
+        err.starts_with("error: amendment `tweak` changes run `train`, whose declaration all its expansions share, but does not affect `train@seed=2`"),
+        "{err}"
+    );
+    // And the R2 error, since seed 2 ran, says an amendment cannot help.
+    let err = fails(&p, &["validate"]);
+    assert!(err.contains("it has run already (`train@seed=2`)"), "{err}");
+}
+
+#[test]
+fn a_frozen_run_moved_demoted_or_removed_is_r2() {
+    let p = project();
+    ok(&p, &["freeze", "plan", "--yes"]);
+    // Moved to another preregistration.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        MANIFEST
+            .replace("    prereg: plan\n", "    prereg: second\n")
+            .replace(
+                "runs:\n",
+                "  second:\n    title: Another\n    text: prereg/plan.md\nruns:\n",
+            ),
+    )
+    .unwrap();
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.contains(
+            "confirmatory run `train` changed since preregistration `plan` was frozen at "
+        ) && err.contains("(field `prereg`) (R2)"),
+        "{err}"
+    );
+    // Demoted.
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        MANIFEST.replace(
+            "    status: confirmatory\n    prereg: plan\n",
+            "    status: exploratory\n",
+        ),
+    )
+    .unwrap();
+    let err = fails(&p, &["validate"]);
+    assert!(err.contains("(field `prereg`, `status`) (R2)"), "{err}");
+    // Removed.
+    let text = MANIFEST;
+    let start = text.find("  train:\n").unwrap();
+    let end = text.find("  explore:\n").unwrap();
+    let removed = format!("{}{}", &text[..start], &text[end..])
+        .replace(
+            "values: out(\"train@seed=1\", \"o\")",
+            "values: out(\"explore@k=1\", \"o\")",
+        )
+        .replace(
+            "values: out(\"train@seed=2\", \"o\")",
+            "values: out(\"explore@k=1\", \"o\")",
+        );
+    std::fs::write(p.join("manifests/main.yaml"), removed).unwrap();
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.contains("confirmatory run `train` is no longer declared, but preregistration `plan` was frozen at "),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_amendment_cannot_carry_another_preregistrations_files() {
+    let p = project()
+        .file("scripts/other.sh", "echo other\n")
+        .file(
+            "manifests/second.yaml",
+            "preregistrations:\n  second:\n    title: Another\n    text: prereg/plan.md\n    files: [scripts/other.sh]\n",
+        );
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["freeze", "second", "--yes"]);
+    std::fs::write(p.join("scripts/other.sh"), "echo sneaky\n").unwrap();
+    std::fs::write(
+        p.join("manifests/more.yaml"),
+        "amendments:\n  sneaky:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: nothing\n    affects: []\n    files: [scripts/other.sh]\n",
+    )
+    .unwrap();
+    // Every command reports the edited file as `second`'s, whatever `plan`'s amendment says;
+    // and freezing that amendment is refused.
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.contains("preregistration `second` was frozen at ")
+            && err.contains("`scripts/other.sh` changed since (R2)"),
+        "{err}"
+    );
+    let err = fails(&p, &["freeze", "sneaky", "--yes"]);
+    assert!(
+        err.contains("`scripts/other.sh` changed since (R2)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_audits_a_rules_audit_reads_are_frozen_too() {
+    let p = Project::with_manifest(
+        &MANIFEST
+            .replace(
+                "rule: audits[\"summary\"].mean > 1",
+                "rule: audits[\"gapd\"].value > 1",
+            )
+            .replace(
+                "audits:\n",
+                "audits:\n  gapd:\n    kind: derive\n    expr: audits[\"summary\"].mean\n",
+            ),
+    )
+    .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+    .file("scripts/train.sh", "echo $1\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    let commits = &entries(&p)[0]["commits"]["audits"];
+    assert!(
+        commits["gapd"].is_object() && commits["summary"].is_object(),
+        "{commits}"
+    );
+    edit(
+        &p,
+        "values: out(\"train@seed=1\", \"o\")",
+        "values: out(\"train@seed=2\", \"o\")",
+    );
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.starts_with("error: audit `summary`, which the rules of `plan` read, changed since"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_recorded_artifact_edited_afterwards_is_r2() {
+    let p = project().file("data/trials.csv", "trial,ok\n1,1\n");
+    add(
+        &p,
+        "artifacts:\n  trials:\n    path: data/trials.csv\n    status: confirmatory\n    prereg: plan\n",
+    );
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["record", "trials"]);
+    ok(&p, &["validate"]);
+    std::fs::write(p.join("data/trials.csv"), "trial,ok\n1,0\n").unwrap();
+    let err = fails(&p, &["validate"]);
+    assert!(
+        err.starts_with("error: artifact `trials` was recorded at ")
+            && err.contains("`data/trials.csv` changed since (R2)"),
+        "{err}"
+    );
 }

@@ -344,7 +344,10 @@ fn a_confirmatory_artifact_recorded_before_its_prereg_is_refused() {
     ok(&p, &["record", "trials"]);
     std::fs::write(p.join("data/trials.csv"), "trial,ok\n1,0\n").unwrap();
     let err = fails(&p, &["record", "trials"], 1);
-    assert!(err.contains("has changed since"), "{err}");
+    assert!(
+        err.contains("`data/trials.csv` changed since (R2)"),
+        "{err}"
+    );
     assert_eq!(entries(&p).len(), 2);
 }
 

@@ -58,7 +58,15 @@ fn an_edited_manifest_is_validated_again() {
 fn a_changed_split_source_is_read_again() {
     let p = project();
     std::fs::write(p.join("ids.txt"), "1\n2\n3\n").unwrap();
-    assert_eq!(status(&p).stdout, "stale a\n  - split `ids` changed\n");
+    // The split is frozen with the confirmatory run that uses it: read again, it is R2.
+    let out = status(&p);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("split `ids`, which what `p` governs uses, changed"),
+        "{}",
+        out.stderr
+    );
 }
 
 #[test]

@@ -98,7 +98,12 @@ fn a_refused_cell_renders_refused_and_fails_only_its_table() {
     // everything else runs, without `--keep-going` too.
     let out = p.run(&["run"]);
     assert_eq!(out.code, 3, "{}", out.stderr);
-    assert_eq!(text(&p, "tables/b.tex"), "mean 4.5$^\\dagger$\n", "{}", out.stderr);
+    assert_eq!(
+        text(&p, "tables/b.tex"),
+        "mean 4.5$^\\dagger$\n",
+        "{}",
+        out.stderr
+    );
     std::fs::write(p.join("manifests/main.yaml"), TWO).unwrap();
     assert!(
         out.stderr.contains(
