@@ -37,6 +37,9 @@ pub struct Prediction {
     pub reason: Option<String>,
     /// The amendment that changed it.
     pub amended_by: Option<String>,
+    /// The weakest status of the results its rule read (amended when an amendment changed
+    /// it): what a table shows of it carries this status, as a cell does its result's.
+    pub status: crate::manifest::Status,
 }
 
 /// Every prediction of every preregistration, in declaration order of preregistrations.
@@ -139,6 +142,24 @@ pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Predictio
                     }
                 }
             };
+            let mut status = if amended_by.is_some() {
+                crate::manifest::Status::Amended
+            } else {
+                crate::manifest::Status::Confirmatory
+            };
+            for name in rule
+                .as_deref()
+                .map(crate::validator::audit_refs)
+                .unwrap_or_default()
+            {
+                let read = audits
+                    .get(name)
+                    .and_then(|r| r.get("status"))
+                    .and_then(|s| serde_json::from_value(s.clone()).ok());
+                if let Some(st) = read {
+                    status = status.max(st);
+                }
+            }
             out.push(Prediction {
                 id: id.clone(),
                 prereg: pid.clone(),
@@ -147,6 +168,7 @@ pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Predictio
                 outcome,
                 reason,
                 amended_by,
+                status,
             });
         }
     }

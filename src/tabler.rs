@@ -113,6 +113,42 @@ fn with_details(head: String, sidecar: &Value) -> String {
     format!("{head}: {}", parts.join("; "))
 }
 
+/// Gives each prediction of the `predictions` global the marker of its status (`marker`, empty
+/// for confirmatory) and marks those weaker than `require` and not in `allow` as `refused`
+/// (R4, as for a cell); returns how each refused one is named in the table's failure.
+fn shown_predictions(
+    predictions: &mut Value,
+    markers: &BTreeMap<Status, String>,
+    require: Status,
+    allow: &[Status],
+) -> Vec<String> {
+    let mut refused = Vec::new();
+    let Value::Array(items) = predictions else {
+        return refused;
+    };
+    for p in items.iter_mut() {
+        let status: Status = p
+            .get("status")
+            .and_then(|s| serde_json::from_value(s.clone()).ok())
+            .unwrap_or(Status::Confirmatory);
+        let Value::Object(m) = p else { continue };
+        let no = status > require && !allow.contains(&status);
+        if no {
+            let id = m.get("id").and_then(|i| i.as_str()).unwrap_or("");
+            refused.push(format!(
+                "prediction `{id}` ({})",
+                crate::rules::status_str(status)
+            ));
+        }
+        m.insert("refused".to_owned(), json!(no));
+        m.insert(
+            "marker".to_owned(),
+            json!(crate::latex::marker(markers, status).unwrap_or_default()),
+        );
+    }
+    refused
+}
+
 /// `table `ID` has N placeholder(s) (…)`: what is reported of a table's placeholders.
 fn placeholders(id: &str, n: usize) -> String {
     format!(
@@ -261,7 +297,8 @@ impl Job {
             .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))
     }
 
-    /// What a table with refused cells (R4) fails with: each refused audit and its status.
+    /// What a table with refused cells (R4) fails with: each refused audit (or prediction)
+    /// and its status.
     /// It starts with [`REFUSED`], which is how the scheduler tells a refusal (that table alone
     /// fails; everything else runs) from a failure.
     fn refusal(&self, refused: &[String]) -> String {
@@ -269,7 +306,7 @@ impl Job {
             .iter()
             .map(|a| match self.audits.get(a) {
                 Some(x) => format!("`{a}` ({})", crate::rules::status_str(x.status)),
-                None => format!("`{a}`"),
+                None => a.clone(),
             })
             .collect();
         let hint = if refused
@@ -299,7 +336,14 @@ impl Job {
         input.context = std::mem::take(&mut self.context);
         input.require = self.require;
         input.allow = &self.allow;
-        let rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
+        let refused_predictions = shown_predictions(
+            &mut input.predictions,
+            &self.markers,
+            self.require,
+            &self.allow,
+        );
+        let mut rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
+        rendered.refused.extend(refused_predictions);
         let n = rendered.placeholders;
         if !rendered.refused.is_empty() {
             // R4: the refused render is what is left on disk (never the old table with the

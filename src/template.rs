@@ -108,6 +108,9 @@ impl Templates {
         let shared = Arc::new(Mutex::new(shared));
         let mut env = Environment::new();
         env.set_undefined_behavior(UndefinedBehavior::Strict);
+        // A manifest template renders a path or a command: a loop that never ends is an error
+        // naming the field, not a hang.
+        env.set_fuel(Some(crate::latex::FUEL / 10));
         env.set_formatter(|out, state, value| {
             if value.kind() == minijinja::value::ValueKind::Seq {
                 let mut first = true;

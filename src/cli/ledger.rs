@@ -300,6 +300,10 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                             if let Some(a) = &p.amended_by {
                                 text.push_str(&format!("  amended by: {a}\n"));
                             }
+                            text.push_str(&format!(
+                                "  status: {} (the weakest of the results its rule reads)\n",
+                                crate::rules::status_str(p.status)
+                            ));
                             printer.out(&text);
                         }
                         exit_code::OK

@@ -375,6 +375,9 @@ impl std::io::Write for Capped {
 fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'static> {
     let mut env = Environment::new();
     env.set_fuel(Some(FUEL));
+    // `debug()` would print every global (runs, splits, predictions) past the table's key,
+    // which holds only what the template is seen to read: a table has no use for it.
+    env.remove_global("debug");
     env.set_undefined_behavior(UndefinedBehavior::Chainable);
     // A custom auto-escape mode: every insertion goes through the formatter below, and
     // captured blocks and macro output come back as safe strings (they are LaTeX already).

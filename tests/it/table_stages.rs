@@ -386,3 +386,35 @@ fn a_template_that_loops_for_ever_or_writes_without_end_fails_its_table_only() {
         assert!(p.join("results/audits/sum-a.json").is_file());
     }
 }
+
+#[test]
+fn a_prediction_shown_in_a_table_carries_the_status_of_what_its_rule_read() {
+    let manifest = format!(
+        "{TWO}  preds:\n    template: predictions\n    out: tables/preds.tex\npreregistrations:\n  plan:\n    title: The plan\n    text: plan.md\n    predictions:\n      p1:\n        text: the mean of a passes one\n        rule: audits[\"sum-a\"].mean > 1\n"
+    );
+    let p = Project::with_manifest(&manifest)
+        .file("templates/t.tex.j2", MEAN)
+        .file("plan.md", "plan\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["run"]);
+    // `a` is exploratory: the outcome carries its marker.
+    let tex = text(&p, "tables/preds.tex");
+    assert!(tex.contains("{\\bfseries Confirmed}$^\\dagger$"), "{tex}");
+    let shown = ok(&p, &["show", "prediction", "p1"]).stdout;
+    assert!(shown.contains("  status: exploratory"), "{shown}");
+    // Invalidated, it is refused like a cell, and that table fails.
+    ok(&p, &["freeze", "bad-a", "--yes"]);
+    let out = p.run(&["run"]);
+    assert_eq!(out.code, 3, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("table `preds` refuses prediction `p1` (invalidated)"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        text(&p, "tables/preds.tex").contains("\\textcolor{red}{\\textbf{refused}}"),
+        "{}",
+        text(&p, "tables/preds.tex")
+    );
+}

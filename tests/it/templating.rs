@@ -112,3 +112,24 @@ fn out_without_glob_must_name_one_stage() {
     .file("notes.txt", "");
     insta::assert_snapshot!(p.validate_err());
 }
+
+#[test]
+fn a_command_template_that_loops_for_ever_is_a_validation_error() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    cmd: \"{% for i in range(100000) %}{% for j in range(100000) %}x{% endfor %}{% endfor %}\"\n    status: exploratory\n",
+    );
+    let err = p.validate_err();
+    assert!(err.contains("fuel"), "{err}");
+    assert!(err.contains("manifests/main.yaml:3:"), "{err}");
+}
+
+#[test]
+fn a_table_template_cannot_print_every_global_with_debug() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    cmd: echo 1 > {{ outs.o }}\n    outs: {o: o.txt}\n    status: exploratory\ntables:\n  t:\n    template: t.tex.j2\n    out: t.tex\n",
+    )
+    .file("t.tex.j2", "{{ debug() }}\n");
+    let out = p.run(&["run", "--keep-going"]);
+    assert_eq!(out.code, 3, "{}", out.stderr);
+    assert!(out.stderr.contains("debug"), "{}", out.stderr);
+}
