@@ -458,6 +458,21 @@ pub fn bag_checks(a: &Archived) -> Vec<Finding> {
     if let Some(t) = text(bagit::BAG_INFO, &mut out) {
         match bagit::parse_bag_info(&t) {
             Ok(fields) => {
+                // A field dossier reads (or BagIt's own Payload-Oxum) stated twice could say
+                // two things: one reader would take the first, another the last.
+                let mut seen = BTreeSet::new();
+                for (k, _) in &fields {
+                    let single = k.eq_ignore_ascii_case("Payload-Oxum")
+                        || k.eq_ignore_ascii_case("Bagging-Date")
+                        || k.to_ascii_lowercase().starts_with("dossier-");
+                    if single && !seen.insert(k.to_ascii_lowercase()) {
+                        out.push(finding(
+                            "bad-bag-info",
+                            bagit::BAG_INFO,
+                            format!("`{k}` is stated more than once"),
+                        ));
+                    }
+                }
                 let oxum = fields
                     .iter()
                     .find(|(k, _)| k.eq_ignore_ascii_case("Payload-Oxum"))

@@ -1411,3 +1411,21 @@ fn a_forged_archived_built_in_template_is_found_by_plain_verify() {
         findings(&json)
     );
 }
+
+#[test]
+fn a_bag_info_field_stated_twice_is_a_finding() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    edit(&mut f, "/bag-info.txt", |b| {
+        b.extend_from_slice(b"Dossier-Disclosed-Executions: 0\n")
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "bad-bag-info", "bag-info.txt"),
+        "{:?}",
+        findings(&json)
+    );
+}
