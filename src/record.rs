@@ -164,4 +164,46 @@ pub fn parse(text: &str) -> Vec<Line> {
         .collect()
 }
 
+/// What is wrong with a records file's text, line by line (1-based): a line that is not a
+/// record (a torn last line, one an append cut short, excepted), a time that is not an RFC 3339
+/// UTC time, or a record of another stage than `stage` (the file's own). A record that cannot
+/// be read must not be skipped by the rules it would fail.
+pub fn problems(text: &str, stage: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    let lines: Vec<&str> = text.split('\n').collect();
+    let last = lines.len().saturating_sub(1);
+    for (i, l) in lines.iter().enumerate() {
+        if l.is_empty() && i == last {
+            continue;
+        }
+        let line: Line = match serde_json::from_str(l) {
+            Ok(line) => line,
+            Err(_) if i == last => continue, // torn: the last append was cut short
+            Err(e) => {
+                out.push((i + 1, format!("not a record line ({e})")));
+                continue;
+            }
+        };
+        let (of, times) = match &line {
+            Line::Started(s) => (&s.stage, vec![("start", &s.start)]),
+            Line::Ended(e) => (&e.stage, vec![("start", &e.start), ("end", &e.end)]),
+        };
+        if of != stage {
+            out.push((
+                i + 1,
+                format!("a record of stage `{of}` in the file of `{stage}`"),
+            ));
+        }
+        for (name, t) in times {
+            if !t.ends_with('Z') || humantime::parse_rfc3339(t).is_err() {
+                out.push((
+                    i + 1,
+                    format!("`{name}` is `{t}`, not an RFC 3339 UTC time"),
+                ));
+            }
+        }
+    }
+    out
+}
+
 pub const FORMAT_VERSION: u32 = VERSION;

@@ -747,6 +747,46 @@ fn time(s: &str) -> Option<std::time::SystemTime> {
     humantime::parse_rfc3339(s).ok()
 }
 
+/// What is wrong with records files (`records/…jsonl` path relative to the project, and its
+/// text or why it cannot be read): each line must be a record of the file's own stage with
+/// readable times, and each file the record of a declared stage — a record kept of a stage
+/// removed from the manifests would be judged and disclosed by nothing. `(subject, message)`,
+/// the subject `records/X.jsonl` or `records/X.jsonl:LINE`.
+pub fn record_findings(
+    c: &Campaign,
+    files: impl Iterator<Item = (String, Result<String, String>)>,
+) -> Vec<(String, String)> {
+    let by_file: BTreeMap<String, &str> = c
+        .stages
+        .iter()
+        .map(|s| {
+            let rel = crate::record::path(Path::new(""), &s.id)
+                .to_string_lossy()
+                .replace('\\', "/");
+            (rel, s.id.as_str())
+        })
+        .collect();
+    let mut out = Vec::new();
+    for (path, text) in files {
+        let Some(stage) = by_file.get(&path) else {
+            out.push((
+                path,
+                "the record of a stage the manifests do not declare: its executions would be judged and disclosed by nothing".to_owned(),
+            ));
+            continue;
+        };
+        match text {
+            Ok(text) => {
+                for (line, why) in crate::record::problems(&text, stage) {
+                    out.push((format!("{path}:{line}"), why));
+                }
+            }
+            Err(why) => out.push((path, why)),
+        }
+    }
+    out
+}
+
 /// One finding of [`audit`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Finding {

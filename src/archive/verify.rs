@@ -1059,11 +1059,33 @@ fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
             _ => Vec::new(),
         }
     };
-    crate::rules::audit_records(c, ledger, &records)
+    let mut out: Vec<Finding> = crate::rules::audit_records(c, ledger, &records)
         .into_iter()
         // The chain is judged once, above.
         .filter(|f| f.rule != "ledger")
         .map(|f| finding(&format!("rule-{}", f.rule), &f.subject, f.message))
+        .collect();
+    out.extend(record_checks(c, a));
+    out
+}
+
+/// Every archived records file reads ([`crate::rules::record_findings`]).
+fn record_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
+    let files = a
+        .files
+        .keys()
+        .filter_map(|p| p.strip_prefix("data/"))
+        .filter(|p| p.starts_with("records/") && p.ends_with(".jsonl"))
+        .map(|rel| {
+            let text = match a.text(rel) {
+                Ok(t) => Ok(t.unwrap_or_default()),
+                Err(f) => Err(f.message),
+            };
+            (rel.to_owned(), text)
+        });
+    crate::rules::record_findings(c, files)
+        .into_iter()
+        .map(|(subject, why)| finding("bad-record", &format!("data/{subject}"), why))
         .collect()
 }
 

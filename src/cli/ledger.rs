@@ -204,7 +204,6 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
         };
         // Every finding is a problem (a planned sample not met included); a disclosure is not.
         let mut findings = crate::rules::audit(&project.root, c, &ledger);
-        let violation = !findings.is_empty();
         // The newest execution of a stage may still be running: under a `dossier run` that
         // holds the project lock, or as a Slurm job the next `run --executor slurm` adopts.
         let running = crate::executor::RunLock::held(&project.root);
@@ -220,7 +219,30 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
                 .then(|| crate::record::read(&project.root, stage).unwrap_or_default())
         };
         let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &in_progress);
-        let missing = !drawer.errors.is_empty();
+        // Every records file reads, and belongs to a declared stage.
+        let dir = project.root.join("records");
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".jsonl"))
+            .collect();
+        names.sort();
+        let files = names.into_iter().map(|n| {
+            let text = match std::fs::read(dir.join(&n)) {
+                Ok(b) => String::from_utf8(b).map_err(|_| "not UTF-8 text".to_owned()),
+                Err(e) => Err(e.to_string()),
+            };
+            (format!("records/{n}"), text)
+        });
+        for (subject, message) in crate::rules::record_findings(c, files) {
+            findings.push(crate::rules::Finding {
+                rule: "record",
+                subject: subject.clone(),
+                message: format!("`{subject}`: {message}"),
+            });
+        }
         findings.extend(drawer.errors);
         if json {
             let v = serde_json::json!({"findings": findings, "disclosed": drawer.disclosed});
@@ -250,7 +272,7 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
                 if d == 1 { "" } else { "s" }
             );
         }
-        if violation || missing {
+        if !findings.is_empty() {
             exit_code::PROBLEMS
         } else {
             exit_code::OK

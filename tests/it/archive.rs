@@ -1429,3 +1429,74 @@ fn a_bag_info_field_stated_twice_is_a_finding() {
         findings(&json)
     );
 }
+
+#[test]
+fn records_that_do_not_read_are_findings_not_skipped() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let files = files_of(&bytes);
+    let forged = |f: &mut Vec<(String, Vec<u8>, u32)>| {
+        rebag(f);
+        let (out, json) = verify(&tar_of(f), &[]);
+        assert_eq!(out.code, 1, "{}", out.stderr);
+        findings(&json)
+    };
+    let bad = |found: &[(String, String)], subject: &str| {
+        found
+            .iter()
+            .any(|(c, s)| c == "bad-record" && s.starts_with(subject))
+    };
+    // A line that is no record.
+    let mut f = files.clone();
+    edit(&mut f, "data/records/train@seed=1.jsonl", |b| {
+        b.extend_from_slice(b"hello world\n")
+    });
+    let found = forged(&mut f);
+    assert!(
+        bad(&found, "data/records/train@seed=1.jsonl:3"),
+        "{found:?}"
+    );
+    // A start time nobody can compare (R1 must not be skipped silently).
+    let mut f = files.clone();
+    edit(&mut f, "data/records/train@seed=1.jsonl", |b| {
+        let t = String::from_utf8(b.clone()).unwrap();
+        let start = t
+            .split("\"start\":\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap()
+            .to_owned();
+        *b = t.replace(&start, "yesterday").into_bytes();
+    });
+    let found = forged(&mut f);
+    assert!(
+        bad(&found, "data/records/train@seed=1.jsonl:1"),
+        "{found:?}"
+    );
+    // Another stage's lines moved into a file of their own.
+    let mut f = files.clone();
+    let lines = f
+        .iter()
+        .find(|e| e.0.ends_with("data/records/train@seed=1.jsonl"))
+        .unwrap()
+        .1
+        .clone();
+    let top = f[0].0.split('/').next().unwrap().to_owned();
+    f.push((format!("{top}/data/records/zz-old.jsonl"), lines, 0o644));
+    let found = forged(&mut f);
+    assert!(bad(&found, "data/records/zz-old.jsonl"), "{found:?}");
+    // And `ledger rules` says the same of the project.
+    let mut text = std::fs::read_to_string(p.join("records/train@seed=1.jsonl")).unwrap();
+    text.push_str("hello world\n");
+    std::fs::write(p.join("records/train@seed=1.jsonl"), text).unwrap();
+    let out = p.run(&["ledger", "rules"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stdout
+            .contains("record  `records/train@seed=1.jsonl:3`: not a record line"),
+        "{}",
+        out.stdout
+    );
+}
