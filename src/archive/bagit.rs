@@ -16,6 +16,9 @@ pub const BAGIT_TXT: &str = "BagIt-Version: 1.0\nTag-File-Character-Encoding: UT
 pub const BAG_INFO: &str = "bag-info.txt";
 /// The `bag-info.txt` field stating how many failed or killed executions the records disclose.
 pub const DISCLOSED: &str = "Dossier-Disclosed-Executions";
+/// The bag-info field naming the `dossier pack --allow-…` flags a release was packed with:
+/// what its author let through (stale stages, findings, placeholders), for the reviewer to see.
+pub const ALLOWED: &str = "Dossier-Packed-Allowing";
 pub const BAGIT: &str = "bagit.txt";
 pub const MANIFEST_SHA256: &str = "manifest-sha256.txt";
 pub const MANIFEST_SHA512: &str = "manifest-sha512.txt";

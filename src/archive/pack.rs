@@ -475,7 +475,21 @@ pub fn pack(
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     let head = ledger.head();
-    let written = write(root, &base, &files, &head, disclosed, opts.epoch, gzip, dir)
+    // What the author told pack to let through is said in the release itself.
+    let allowed: Vec<&str> = [
+        (opts.allow_stale, "--allow-stale"),
+        (opts.allow_findings, "--allow-findings"),
+        (opts.allow_placeholders, "--allow-placeholders"),
+    ]
+    .into_iter()
+    .filter_map(|(on, flag)| on.then_some(flag))
+    .collect();
+    let stated = Stated {
+        head: &head,
+        disclosed,
+        allowed: allowed.join(" "),
+    };
+    let written = write(root, &base, &files, &stated, opts.epoch, gzip, dir)
         .map_err(|e| vec![format!("cannot write `{}`: {e}", out.display())])?;
     // The packed bytes must be what the lock and the ledger recorded.
     let sums = &written.sums;
@@ -738,14 +752,20 @@ fn header(size: u64, mode: u32, epoch: u64, kind: tar::EntryType) -> tar::Header
     h
 }
 
+/// What `bag-info.txt` states besides BagIt's own fields.
+struct Stated<'a> {
+    head: &'a str,
+    disclosed: usize,
+    /// `pack`'s `--allow-…` flags given (`Dossier-Packed-Allowing`), space-separated.
+    allowed: String,
+}
+
 /// Writes the tar (gzipped or not) to a temp file in `dir`.
-#[allow(clippy::too_many_arguments)]
 fn write(
     root: &Path,
     base: &str,
     files: &BTreeMap<String, Source>,
-    head: &str,
-    disclosed: usize,
+    stated: &Stated<'_>,
     epoch: u64,
     gzip: bool,
     dir: &Path,
@@ -797,20 +817,24 @@ fn write(
     let date =
         humantime::format_rfc3339(std::time::UNIX_EPOCH + std::time::Duration::from_secs(epoch))
             .to_string();
-    let info = bagit::bag_info(&[
+    let mut fields = vec![
         (
             "Bag-Software-Agent",
             format!("dossier {}", env!("CARGO_PKG_VERSION")),
         ),
         ("Bagging-Date", date.get(..10).unwrap_or("").to_owned()),
         ("External-Identifier", base.to_owned()),
-        ("Dossier-Ledger-Head", head.to_owned()),
-        (bagit::DISCLOSED, disclosed.to_string()),
-        (
-            "Payload-Oxum",
-            bagit::payload_oxum(octets, files.len() as u64),
-        ),
-    ]);
+        ("Dossier-Ledger-Head", stated.head.to_owned()),
+        (bagit::DISCLOSED, stated.disclosed.to_string()),
+    ];
+    if !stated.allowed.is_empty() {
+        fields.push((bagit::ALLOWED, stated.allowed.clone()));
+    }
+    fields.push((
+        "Payload-Oxum",
+        bagit::payload_oxum(octets, files.len() as u64),
+    ));
+    let info = bagit::bag_info(&fields);
     dir_entry(&mut builder, base)?;
     file_entry(
         &mut builder,

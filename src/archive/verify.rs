@@ -740,6 +740,20 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
             ));
         }
     }
+    // What the author told pack to let through, said in the release.
+    let allowed = a
+        .files
+        .get(bagit::BAG_INFO)
+        .and_then(|f| f.bytes.as_deref())
+        .and_then(|b| std::str::from_utf8(b).ok())
+        .and_then(|t| bagit::parse_bag_info(t).ok())
+        .and_then(|fields| fields.into_iter().find(|(k, _)| k == bagit::ALLOWED))
+        .map(|(_, v)| v);
+    if let Some(flags) = allowed {
+        report.warnings.push(format!(
+            "the release was packed with `{flags}`: its author let through what `dossier pack` refuses (stale stages, findings or placeholders)"
+        ));
+    }
     // The head bag-info states is the ledger's (a bag re-made around another ledger is not).
     let stated = a
         .files

@@ -1500,3 +1500,35 @@ fn records_that_do_not_read_are_findings_not_skipped() {
         out.stdout
     );
 }
+
+#[test]
+fn a_release_packed_with_allow_flags_says_so_to_its_reviewer() {
+    let p = campaign();
+    std::fs::write(p.join("scripts/train.sh"), "echo \"$1\" changed\n").unwrap();
+    let o = dossier(p.path(), "1700000000", &["pack"]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    let o = dossier(
+        p.path(),
+        "1700000000",
+        &["pack", "--allow-stale", "--allow-findings"],
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let bytes = std::fs::read(p.join("t-1.tar")).unwrap();
+    let info = files_of(&bytes)
+        .into_iter()
+        .find(|f| f.0.ends_with("/bag-info.txt"))
+        .unwrap()
+        .1;
+    let info = String::from_utf8(info).unwrap();
+    assert!(
+        info.contains("Dossier-Packed-Allowing: --allow-stale --allow-findings\n"),
+        "{info}"
+    );
+    let (out, _) = verify(&bytes, &[]);
+    assert!(
+        out.stderr
+            .contains("the release was packed with `--allow-stale --allow-findings`"),
+        "{}",
+        out.stderr
+    );
+}
