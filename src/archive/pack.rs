@@ -568,6 +568,10 @@ pub fn pack(
         format!("{}  {tar_name}\n", written.identity).as_bytes(),
     )
     .map_err(|e| vec![format!("cannot write `{}`: {e}", identity_file.display())])?;
+    // The identity file is as ordinary a file as the archive: the same mode.
+    if let Ok(m) = std::fs::metadata(&out) {
+        let _ = std::fs::set_permissions(&identity_file, m.permissions());
+    }
     Ok(Packed {
         path: out,
         identity_file,

@@ -757,6 +757,11 @@ fn the_archive_gets_the_mode_of_an_ordinary_file() {
     std::fs::File::create(&probe).unwrap();
     let mode = |f: &Path| std::fs::metadata(f).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode(&path), mode(&probe));
+    assert_eq!(
+        mode(&p.join("t-1.sha256")),
+        mode(&probe),
+        "the identity file too"
+    );
     if mode(&probe) == 0o644 {
         assert_ne!(mode(&path), 0o600, "readable by others, as any file is");
     }
@@ -769,7 +774,7 @@ fn recompute_reproduces_every_audit_and_table_and_names_what_differs() {
     let (out, json) = verify(&bytes, &["--recompute"]);
     assert_eq!(out.code, 0, "{json}");
     assert_eq!(findings(&json), Vec::<(String, String)>::new());
-    // The built-in template a table used is archived, and re-rendered as archived.
+    // The built-in template a table used is archived (and must be this dossier's own copy).
     let archived = files_of(&bytes)
         .into_iter()
         .find(|(p, _, _)| p.ends_with("/data/.dossier/templates/predictions.tex.j2"))
