@@ -380,13 +380,7 @@ pub fn check_committed(
 ) -> Vec<Diagnostic> {
     let mut diags = Vec::new();
     // Runs set aside by a frozen invalidation may change (they stay marked invalidated).
-    let invalidated: BTreeSet<usize> = c
-        .decisions
-        .invalidations
-        .iter()
-        .filter(|(id, _)| ledger.frozen(id).is_some())
-        .flat_map(|(id, d)| crate::frozen::selected(c, ledger, id, d))
-        .collect();
+    let (invalidated, _) = frozen_selections(c, ledger);
     for (pid, g) in governed {
         if g.legacy {
             continue;

@@ -92,6 +92,18 @@ pub struct Archived {
 }
 
 impl Archived {
+    /// The first value of `label` in the archived `bag-info.txt` (a label stated twice is a
+    /// finding of its own).
+    pub fn bag_info_field(&self, label: &str) -> Option<String> {
+        let f = self.files.get(bagit::BAG_INFO)?;
+        let text = std::str::from_utf8(f.bytes.as_deref()?).ok()?;
+        bagit::parse_bag_info(text)
+            .ok()?
+            .into_iter()
+            .find(|(k, _)| k == label)
+            .map(|(_, v)| v)
+    }
+
     /// A payload file by its path relative to the project root.
     pub fn payload(&self, rel: &str) -> Option<&ArchivedFile> {
         self.files.get(&format!("data/{rel}"))
@@ -741,33 +753,13 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
         }
     }
     // What the author told pack to let through, said in the release.
-    let allowed = a
-        .files
-        .get(bagit::BAG_INFO)
-        .and_then(|f| f.bytes.as_deref())
-        .and_then(|b| std::str::from_utf8(b).ok())
-        .and_then(|t| bagit::parse_bag_info(t).ok())
-        .and_then(|fields| fields.into_iter().find(|(k, _)| k == bagit::ALLOWED))
-        .map(|(_, v)| v);
-    if let Some(flags) = allowed {
+    if let Some(flags) = a.bag_info_field(bagit::ALLOWED) {
         report.warnings.push(format!(
             "the release was packed with `{flags}`: its author let through what `dossier pack` refuses (stale stages, findings or placeholders)"
         ));
     }
     // The head bag-info states is the ledger's (a bag re-made around another ledger is not).
-    let stated = a
-        .files
-        .get(bagit::BAG_INFO)
-        .and_then(|f| f.bytes.as_deref())
-        .and_then(|b| std::str::from_utf8(b).ok())
-        .and_then(|t| bagit::parse_bag_info(t).ok())
-        .and_then(|fields| {
-            fields
-                .into_iter()
-                .find(|(k, _)| k == "Dossier-Ledger-Head")
-                .map(|(_, v)| v)
-        });
-    if let Some(stated) = stated
+    if let Some(stated) = a.bag_info_field("Dossier-Ledger-Head")
         && stated.trim() != head
     {
         out.push(finding(
@@ -1135,18 +1127,7 @@ struct Disclosed {
 /// The count of disclosed executions `bag-info.txt` states (`Dossier-Disclosed-Executions`,
 /// written by `dossier pack`) must be what the archived records disclose.
 fn disclosure_count(a: &Archived, n: usize) -> Option<Finding> {
-    let stated = a
-        .files
-        .get(bagit::BAG_INFO)
-        .and_then(|f| f.bytes.as_deref())
-        .and_then(|b| std::str::from_utf8(b).ok())
-        .and_then(|t| bagit::parse_bag_info(t).ok())
-        .and_then(|fields| {
-            fields
-                .into_iter()
-                .find(|(k, _)| k == bagit::DISCLOSED)
-                .map(|(_, v)| v)
-        })?;
+    let stated = a.bag_info_field(bagit::DISCLOSED)?;
     (stated.trim() != n.to_string()).then(|| {
         finding(
             "bag-info-mismatch",
