@@ -14,8 +14,8 @@ fuzz_target!(|data: &[u8]| {
             max_entries: 10_000,
             max_ratio: 200,
         },
-        expect_head: None,
         recompute: true,
+        ..Options::default()
     };
     // Findings are fine; only a panic (or a hang, or running out of memory) is a finding.
     let _ = verify(data, &opts);
