@@ -25,6 +25,7 @@ use crate::manifest::Status;
 use crate::stats;
 use crate::stats::artifact::{self, Losses};
 use crate::stats::rank::Bootstrap;
+use crate::tree::Tree;
 
 /// The revision of `kind`'s computation, part of every audit key: bump it whenever what a
 /// kind computes or writes changes, so results computed by the old code are recomputed (the
@@ -82,15 +83,17 @@ pub struct Job {
 }
 
 /// Reads input files, remembering the sha256 of each.
-struct Inputs<'a> {
-    root: &'a Path,
+struct Inputs<'a, T: Tree + ?Sized> {
+    root: &'a T,
     read: BTreeMap<String, String>,
 }
 
-impl Inputs<'_> {
+impl<T: Tree + ?Sized> Inputs<'_, T> {
     fn bytes(&mut self, rel: &str) -> Result<Vec<u8>, String> {
-        let bytes =
-            std::fs::read(self.root.join(rel)).map_err(|e| format!("cannot read `{rel}`: {e}"))?;
+        let bytes = self
+            .root
+            .read(rel)
+            .map_err(|e| format!("cannot read `{rel}`: {e}"))?;
         self.read
             .insert(rel.to_owned(), crate::canonical::sha256_hex(&bytes));
         Ok(bytes)
@@ -410,7 +413,7 @@ impl Job {
     /// and `replica_scores`: the replicas) has the weakest status of those alone, and
     /// `field_status` maps the JSON pointer of every part whose status differs from
     /// `status` to it (absent when none does). A value inside a part has the part's status.
-    pub fn compute(&self, root: &Path) -> Result<Value, String> {
+    pub fn compute<T: Tree + ?Sized>(&self, root: &T) -> Result<Value, String> {
         let mut inputs = Inputs {
             root,
             read: BTreeMap::new(),
@@ -450,9 +453,9 @@ impl Job {
     /// The kind's own result fields, and (for `derive`) the weakest status it read; `parts`
     /// gets the status of each part computed from only some of the results read (JSON
     /// pointer → the weakest status of those results).
-    fn kind_value(
+    fn kind_value<T: Tree + ?Sized>(
         &self,
-        inp: &mut Inputs<'_>,
+        inp: &mut Inputs<'_, T>,
         parts: &mut BTreeMap<String, Status>,
     ) -> Result<(Value, Option<Status>), String> {
         let f = &self.fields;
@@ -570,7 +573,7 @@ impl Job {
                 to_value(stats::bank::floor(&banks, &regions, horizon(f)?))?
             }
             "closure" => {
-                let read = |inp: &mut Inputs<'_>, name: &str| -> Result<Value, String> {
+                let read = |inp: &mut Inputs<'_, T>, name: &str| -> Result<Value, String> {
                     inp.audit(str_field(f, name)?)
                 };
                 let model: stats::bank::Divergence = serde_json::from_value(read(inp, "model")?)
@@ -634,9 +637,9 @@ impl Job {
     }
 
     /// The `by` label of every row, `None` for a row whose label is empty (or null).
-    fn labels(
+    fn labels<T: Tree + ?Sized>(
         &self,
-        inp: &mut Inputs<'_>,
+        inp: &mut Inputs<'_, T>,
         src: &str,
         by: &str,
     ) -> Result<Vec<Option<String>>, String> {
@@ -685,7 +688,7 @@ impl Job {
             .collect()
     }
 
-    fn mia(&self, inp: &mut Inputs<'_>) -> Result<Value, String> {
+    fn mia<T: Tree + ?Sized>(&self, inp: &mut Inputs<'_, T>) -> Result<Value, String> {
         let f = &self.fields;
         let members = self.split("members")?.to_vec();
         let nonmembers = self.split("nonmembers")?.to_vec();
@@ -741,9 +744,9 @@ impl Job {
 
     /// The joint conformal test. The calibration (`K`, `alpha`, `replica_scores`) reads the
     /// replicas; a candidate's `score`, `p` and `reject` read the replicas and that candidate.
-    fn conformal(
+    fn conformal<T: Tree + ?Sized>(
         &self,
-        inp: &mut Inputs<'_>,
+        inp: &mut Inputs<'_, T>,
         parts: &mut BTreeMap<String, Status>,
     ) -> Result<Value, String> {
         let f = &self.fields;

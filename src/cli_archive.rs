@@ -24,6 +24,10 @@ pub struct VerifyArgs {
     /// whose line hashes to it, so everything up to it is fixed.
     #[arg(long = "anchor", value_name = "HASH")]
     pub anchors: Vec<String>,
+    /// With `--recompute`: most bytes copied into a private temporary directory (the files an
+    /// audit reads that are too large to hold in memory; removed afterwards, and on Ctrl-C).
+    #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL)]
+    pub max_spool: u64,
     /// Largest file accepted, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_entry)]
     pub max_entry: u64,
@@ -144,8 +148,10 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
         expect_head: args.expect_head.clone(),
         anchors: args.anchors.clone(),
         recompute: args.recompute,
+        max_spool: args.max_spool,
     };
-    let report = verifier::verify(std::io::BufReader::new(file), &opts);
+    drop(file);
+    let report = verifier::verify_file(&args.archive, &opts);
     eprint!("{}", human(&args.archive, &report));
     if args.json {
         let mut text = serde_json::to_string_pretty(&report).unwrap_or_default();

@@ -49,5 +49,6 @@ pub mod stat_cache;
 pub mod stats;
 pub mod tabler;
 pub mod template;
+pub mod tree;
 pub mod validator;
 pub mod yaml;

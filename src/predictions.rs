@@ -7,7 +7,6 @@
 //! frozen, or an audit it reads has no result yet) or `not_applicable`.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use serde::Serialize;
 
@@ -43,7 +42,11 @@ pub struct Prediction {
 }
 
 /// Every prediction of every preregistration, in declaration order of preregistrations.
-pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Prediction> {
+pub fn evaluate_all<T: crate::tree::Tree + ?Sized>(
+    root: &T,
+    c: &Campaign,
+    ledger: &Ledger,
+) -> Vec<Prediction> {
     // Only the results the rules name are read (a table's key evaluates every prediction).
     let mut audits: BTreeMap<String, serde_json::Value> = BTreeMap::new();
     let mut tried: std::collections::BTreeSet<String> = Default::default();
@@ -66,7 +69,8 @@ pub fn evaluate_all(root: &Path, c: &Campaign, ledger: &Ledger) -> Vec<Predictio
                     None => continue,
                 },
             };
-            let v = std::fs::read(root.join(audit_result_path(&stage.id)))
+            let v = root
+                .read(&audit_result_path(&stage.id))
                 .ok()
                 .and_then(|b| serde_json::from_slice(&b).ok());
             if let Some(v) = v {

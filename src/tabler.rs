@@ -16,6 +16,7 @@ use serde_json::{Value, json};
 use crate::campaign::{Campaign, Stage, StageKind};
 use crate::latex::{AuditInput, TableInput};
 use crate::manifest::Status;
+use crate::tree::Tree;
 
 /// The revision of the renderer's output (the `.tex` and its sidecar), part of every table key:
 /// bump it whenever the renderer writes something else for the same inputs (2: a cell takes
@@ -50,12 +51,14 @@ pub struct Job {
 }
 
 /// The text of `template`: a built-in name, or a project path.
-pub fn template_source(root: &Path, template: &str) -> Result<String, String> {
+pub fn template_source<T: Tree + ?Sized>(root: &T, template: &str) -> Result<String, String> {
     if let Some(s) = crate::latex::builtin(template) {
         return Ok(s.to_owned());
     }
-    std::fs::read_to_string(root.join(template))
-        .map_err(|e| format!("cannot read template `{template}`: {e}"))
+    let bytes = root
+        .read(template)
+        .map_err(|e| format!("cannot read template `{template}`: {e}"))?;
+    String::from_utf8(bytes).map_err(|_| format!("template `{template}` is not UTF-8 text"))
 }
 
 /// `table X has N placeholders (…): what is missing` for an up-to-date table whose sidecar
@@ -158,7 +161,11 @@ fn placeholders(id: &str, n: usize) -> String {
 }
 
 /// The `predictions` global: every prediction with its outcome now.
-pub fn predictions_value(root: &Path, c: &Campaign, ledger: &crate::ledger::Ledger) -> Value {
+pub fn predictions_value<T: Tree + ?Sized>(
+    root: &T,
+    c: &Campaign,
+    ledger: &crate::ledger::Ledger,
+) -> Value {
     serde_json::to_value(crate::predictions::evaluate_all(root, c, ledger)).unwrap_or(Value::Null)
 }
 
@@ -192,8 +199,8 @@ pub fn splits_value(c: &Campaign) -> Value {
 /// What a table shows besides its audit results, as part of its key (its parameters in the
 /// lock): the globals its template reads (`predictions` with their outcomes, `runs` with their
 /// statuses, `splits`) and the `markers` of `dossier.yaml`.
-pub fn shown_params(
-    root: &Path,
+pub fn shown_params<T: Tree + ?Sized>(
+    root: &T,
     c: &Campaign,
     stage: &Stage,
     statuses: &crate::rules::Statuses,
@@ -221,8 +228,8 @@ pub fn shown_params(
 
 impl Job {
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        root: &Path,
+    pub fn new<T: Tree + ?Sized>(
+        root: &T,
         c: &Campaign,
         stage: &Stage,
         statuses: &crate::rules::Statuses,
@@ -246,7 +253,7 @@ impl Job {
                 continue;
             }
             let path = crate::campaign::audit_result_path(&a.id);
-            let Ok(bytes) = std::fs::read(root.join(&path)) else {
+            let Ok(bytes) = root.read(&path) else {
                 continue;
             };
             let Ok(result) = serde_json::from_slice::<Value>(&bytes) else {
@@ -287,13 +294,10 @@ impl Job {
     }
 
     /// Writes the `.tex` and its sidecar.
-    fn write(&self, root: &Path, rendered: &crate::latex::Rendered) -> Result<(), String> {
-        crate::atomic::write(&root.join(&self.tex), rendered.tex.as_bytes())
+    fn write(&self, root: &Path, out: &Output) -> Result<(), String> {
+        crate::atomic::write(&root.join(&self.tex), out.tex.as_bytes())
             .map_err(|e| format!("cannot write `{}`: {e}", self.tex))?;
-        let mut sidecar =
-            serde_json::to_string_pretty(&rendered.sidecar).map_err(|e| e.to_string())?;
-        sidecar.push('\n');
-        crate::atomic::write(&root.join(&self.sidecar), sidecar.as_bytes())
+        crate::atomic::write(&root.join(&self.sidecar), out.sidecar.as_bytes())
             .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))
     }
 
@@ -326,8 +330,8 @@ impl Job {
         )
     }
 
-    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
-    pub fn run(mut self, root: &Path) -> Result<Vec<String>, String> {
+    /// Renders the table, writing nothing (the verifier compares it with the archived files).
+    pub fn render(&mut self) -> Result<Output, String> {
         let source = std::mem::replace(&mut self.source, Ok(String::new()))?;
         let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
         input.predictions = std::mem::take(&mut self.predictions);
@@ -344,22 +348,46 @@ impl Job {
         );
         let mut rendered = crate::latex::render(&input).map_err(|e| e.to_string())?;
         rendered.refused.extend(refused_predictions);
-        let n = rendered.placeholders;
-        if !rendered.refused.is_empty() {
+        let sidecar_value = serde_json::to_value(&rendered.sidecar).unwrap_or(Value::Null);
+        let mut sidecar =
+            serde_json::to_string_pretty(&rendered.sidecar).map_err(|e| e.to_string())?;
+        sidecar.push('\n');
+        Ok(Output {
+            tex: rendered.tex,
+            sidecar,
+            sidecar_value,
+            refused: rendered.refused,
+            placeholders: rendered.placeholders,
+        })
+    }
+
+    /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
+    pub fn run(mut self, root: &Path) -> Result<Vec<String>, String> {
+        let out = self.render()?;
+        let n = out.placeholders;
+        if !out.refused.is_empty() {
             // R4: the refused render is what is left on disk (never the old table with the
             // refused number unmarked), and the stage fails, so the lock does not take it.
-            self.write(root, &rendered)?;
-            return Err(self.refusal(&rendered.refused));
+            self.write(root, &out)?;
+            return Err(self.refusal(&out.refused));
         }
-        let sidecar = serde_json::to_value(&rendered.sidecar).unwrap_or(Value::Null);
         if n > 0 && self.strict {
-            return Err(with_details(head(&self.id, n, true), &sidecar));
+            return Err(with_details(head(&self.id, n, true), &out.sidecar_value));
         }
-        self.write(root, &rendered)?;
+        self.write(root, &out)?;
         Ok(if n > 0 {
-            vec![with_details(head(&self.id, n, false), &sidecar)]
+            vec![with_details(head(&self.id, n, false), &out.sidecar_value)]
         } else {
             Vec::new()
         })
     }
+}
+
+/// A rendered table: the `.tex`, its sidecar's text, and what the render refused.
+pub struct Output {
+    pub tex: String,
+    pub sidecar: String,
+    sidecar_value: Value,
+    pub refused: Vec<String>,
+    pub placeholders: usize,
 }

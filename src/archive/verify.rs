@@ -29,6 +29,7 @@ use super::tar_read::{self, Entry, Kind, Limits, Reject};
 use crate::campaign::{Campaign, StageKind};
 use crate::ledger::{Kind as LedgerKind, Ledger};
 use crate::lockfile::Lock;
+use crate::tree::Tree;
 
 /// Tag files and control files up to this size are held in memory.
 const HOLD_CONTROL: u64 = 256 << 20;
@@ -64,7 +65,7 @@ impl From<Reject> for Finding {
 }
 
 /// How to verify.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Options {
     pub limits: Limits,
     pub expect_head: Option<String>,
@@ -72,6 +73,24 @@ pub struct Options {
     /// each, so everything up to it is fixed.
     pub anchors: Vec<String>,
     pub recompute: bool,
+    /// `--recompute`: at most this many bytes are copied into the private temporary directory
+    /// (the files an audit reads that are too large to hold in memory).
+    pub max_spool: u64,
+}
+
+/// The default of [`Options::max_spool`]: 16 GiB.
+pub const MAX_SPOOL: u64 = 16 << 30;
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            limits: Limits::default(),
+            expect_head: None,
+            anchors: Vec::new(),
+            recompute: false,
+            max_spool: MAX_SPOOL,
+        }
+    }
 }
 
 /// One archived file, by its path inside the bag.
@@ -89,6 +108,9 @@ pub struct Archived {
     pub gzip: bool,
     /// Path inside the bag (`bagit.txt`, `data/…`) → file.
     pub files: BTreeMap<String, ArchivedFile>,
+    /// `--recompute`: where the files the first pass did not hold and an audit reads were
+    /// copied (by their path inside the bag).
+    pub spool: Option<Arc<Spool>>,
 }
 
 impl Archived {
@@ -140,6 +162,26 @@ impl Archived {
                     .map(|r| (r.to_owned(), f.sums.clone()))
             })
             .collect()
+    }
+}
+
+/// The held payload, as the auditor and the tabler read it (a file not held reads as an
+/// error, so what depends on it is reported, never computed from nothing).
+impl crate::tree::Tree for Archived {
+    fn read(&self, rel: &str) -> std::io::Result<Vec<u8>> {
+        match self.payload(rel) {
+            Some(ArchivedFile { bytes: Some(b), .. }) => Ok(b.as_ref().clone()),
+            Some(_) => match &self.spool {
+                Some(spool) => std::fs::read(spool.path().join("data").join(rel)),
+                None => Err(std::io::Error::other(
+                    "the archived file is too large to hold in memory",
+                )),
+            },
+            None => Err(std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "not in the archive",
+            )),
+        }
     }
 }
 
@@ -280,10 +322,39 @@ pub fn read(input: impl Read, limits: &Limits, hold_all: bool) -> Result<Archive
     Ok(c.archived)
 }
 
-/// Verifies the archive read from `input`.
+/// Verifies the archive read from `input`, in one pass. With `--recompute` every payload file
+/// is held in memory (the input cannot be read twice): for callers whose input is in memory.
 pub fn verify(input: impl Read, opts: &Options) -> Report {
+    run(input, opts, None)
+}
+
+/// Verifies the archive at `path`. With `--recompute`, the first pass holds what the plain
+/// checks read, and a second pass over the file fetches only what the audits and tables read
+/// besides (checked against the first pass's hashes), so memory is bounded by what an audit
+/// needs, never by the archive. Nothing is ever written to disk.
+pub fn verify_file(path: &Path, opts: &Options) -> Report {
+    let open = || std::fs::File::open(path).map(std::io::BufReader::new);
+    match open() {
+        Ok(f) => run(f, opts, Some(&|| Ok(Box::new(open()?) as Box<dyn Read>))),
+        Err(e) => {
+            let mut report = Report::default();
+            report.findings.push(finding(
+                "unreadable",
+                &path.display().to_string(),
+                format!("cannot read the archive: {e}"),
+            ));
+            report
+        }
+    }
+}
+
+/// Opens the archive again for a second pass.
+type Reopen<'a> = &'a dyn Fn() -> std::io::Result<Box<dyn Read>>;
+
+fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> Report {
     let mut report = Report::default();
-    let archived = match read(input, &opts.limits, opts.recompute) {
+    let hold_all = opts.recompute && reopen.is_none();
+    let mut archived = match read(input, &opts.limits, hold_all) {
         Ok(a) => a,
         Err(f) => {
             report.findings.push(f);
@@ -295,7 +366,7 @@ pub fn verify(input: impl Read, opts: &Options) -> Report {
     report.files = archived.files.len();
     report.bytes = archived.files.values().map(|f| f.sums.size).sum();
     report.findings.extend(bag_checks(&archived));
-    semantics(&archived, opts, &mut report);
+    semantics(&mut archived, opts, reopen, &mut report);
     report.checked_semantics = true;
     report.ok = report.findings.is_empty();
     report
@@ -709,7 +780,7 @@ pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
 }
 
 /// Stage 3 (and 4): the semantic checks.
-fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
+fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, report: &mut Report) {
     let sums = a.payload_sums();
     let mut out = Vec::new();
     let ledger = match a.text(crate::ledger::LEDGER_FILE) {
@@ -803,7 +874,10 @@ fn semantics(a: &Archived, opts: &Options, report: &mut Report) {
         out.extend(disclosure_count(a, report.disclosed.len()));
         out.extend(table_checks(c, a));
         if opts.recompute {
+            out.extend(fetch_needed(c, a, opts, reopen));
             out.extend(recompute(c, a, &ledger));
+        } else {
+            out.extend(rerender_checks(c, a, &ledger));
         }
     } else if opts.recompute {
         out.push(finding(
@@ -1287,15 +1361,317 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
     checklist::Present { files, kinds }
 }
 
-/// Stage 4, `--recompute`: what can be recomputed from the archived campaign and files.
-///
+/// The payload paths the audits and tables read that the first pass did not hold: every
+/// file source of an audit, every project template of a table (a directory: every file under
+/// it). The audit results they read are control files, always held.
+fn unheld_inputs(c: &Campaign, a: &Archived) -> BTreeSet<String> {
+    let mut want = BTreeSet::new();
+    for s in &c.stages {
+        if s.kind == StageKind::Run {
+            continue;
+        }
+        for dep in &s.deps {
+            let dep = crate::validator::normalize(dep);
+            let file = format!("data/{dep}");
+            let dir = format!("data/{dep}/");
+            let under = a
+                .files
+                .range(dir.clone()..)
+                .take_while(|(p, _)| p.starts_with(&dir));
+            for (p, f) in a.files.range(file.clone()..=file.clone()).chain(under) {
+                if f.bytes.is_none() {
+                    want.insert(p.clone());
+                }
+            }
+        }
+    }
+    want
+}
+
+/// Copies the wanted files into the spool on a second pass, hashing each (sha256) to compare
+/// with the first pass.
+struct Fetcher<'a> {
+    want: BTreeSet<String>,
+    spool: &'a Path,
+    got: BTreeMap<String, Sha256>,
+    current: Option<(String, std::io::BufWriter<std::fs::File>)>,
+    failed: Option<(String, std::io::Error)>,
+}
+
+impl tar_read::Sink for Fetcher<'_> {
+    fn entry(&mut self, e: &Entry) -> Result<(), Reject> {
+        let rel = e.path.split_once('/').map(|(_, r)| r).unwrap_or_default();
+        if e.kind == Kind::Dir || !self.want.contains(rel) || self.failed.is_some() {
+            return Ok(());
+        }
+        // `rel` passed the reader's path checks: relative, no `..`, no link.
+        let path = self.spool.join(rel);
+        let file = path
+            .parent()
+            .map_or(Ok(()), std::fs::create_dir_all)
+            .and_then(|()| std::fs::File::create(&path));
+        match file {
+            Ok(f) => {
+                self.got.insert(rel.to_owned(), Sha256::new());
+                self.current = Some((rel.to_owned(), std::io::BufWriter::new(f)));
+            }
+            Err(e) => self.failed = Some((rel.to_owned(), e)),
+        }
+        Ok(())
+    }
+
+    fn data(&mut self, chunk: &[u8]) {
+        use std::io::Write as _;
+        let Some((rel, w)) = &mut self.current else {
+            return;
+        };
+        if let Some(sha) = self.got.get_mut(rel.as_str()) {
+            sha.update(chunk);
+        }
+        if let Err(e) = w.write_all(chunk) {
+            self.failed = Some((rel.clone(), e));
+            self.current = None;
+        }
+    }
+
+    fn end(&mut self) -> Result<(), Reject> {
+        use std::io::Write as _;
+        if let Some((rel, mut w)) = self.current.take()
+            && let Err(e) = w.flush()
+        {
+            self.failed = Some((rel, e));
+        }
+        Ok(())
+    }
+}
+
+/// The private directories `--recompute` copies files into, removed on Ctrl-C or SIGTERM.
+static SPOOLS: std::sync::Mutex<Vec<std::path::PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Makes an interrupt remove every spool before the process exits (130), once per process.
+fn clean_spools_on_interrupt() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| {
+            let spools = SPOOLS.lock().unwrap_or_else(|e| e.into_inner());
+            for dir in spools.iter() {
+                // A file the pass is writing may appear after a first sweep.
+                for _ in 0..3 {
+                    if std::fs::remove_dir_all(dir).is_ok() || !dir.exists() {
+                        break;
+                    }
+                }
+            }
+            std::process::exit(130);
+        });
+    });
+}
+
+/// A private temporary directory that holds the files an audit reads and the first pass did
+/// not hold; removed when dropped, and on interrupt.
+#[derive(Debug)]
+pub struct Spool {
+    dir: tempfile::TempDir,
+}
+
+impl Spool {
+    fn new() -> std::io::Result<Spool> {
+        clean_spools_on_interrupt();
+        let dir = tempfile::Builder::new()
+            .prefix("dossier-recompute")
+            .tempdir()?;
+        SPOOLS
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(dir.path().to_path_buf());
+        Ok(Spool { dir })
+    }
+
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+impl Drop for Spool {
+    fn drop(&mut self) {
+        SPOOLS
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|p| p != self.dir.path());
+    }
+}
+
+/// `--recompute` on a file: copies what the audits and tables read and the first pass did not
+/// hold into a private [`Spool`], in a second pass, at most `max_spool` bytes; the bytes must be
+/// those the first pass hashed (`archive-changed`). Only one input file at a time is then in
+/// memory.
+fn fetch_needed(
+    c: &Campaign,
+    a: &mut Archived,
+    opts: &Options,
+    reopen: Option<Reopen<'_>>,
+) -> Vec<Finding> {
+    let want = unheld_inputs(c, a);
+    let Some(reopen) = reopen.filter(|_| !want.is_empty()) else {
+        return Vec::new();
+    };
+    let bytes: u64 = want
+        .iter()
+        .filter_map(|p| a.files.get(p))
+        .map(|f| f.sums.size)
+        .sum();
+    if bytes > opts.max_spool {
+        return vec![finding(
+            "recompute-unavailable",
+            "",
+            format!(
+                "the audits read {bytes} bytes of files too large to hold in memory, more than the {}-byte cap on the private temporary copy; raise `--max-spool` to recompute them",
+                opts.max_spool
+            ),
+        )];
+    }
+    let spool = match Spool::new() {
+        Ok(s) => s,
+        Err(e) => {
+            return vec![finding(
+                "recompute-unavailable",
+                "",
+                format!("cannot create a private temporary directory: {e}"),
+            )];
+        }
+    };
+    let mut fetcher = Fetcher {
+        want,
+        spool: spool.path(),
+        got: BTreeMap::new(),
+        current: None,
+        failed: None,
+    };
+    let pass = reopen().map_err(|e| e.to_string()).and_then(|input| {
+        tar_read::read(input, &opts.limits, &mut fetcher)
+            .map(|_| ())
+            .map_err(|r| r.message)
+    });
+    if let Err(why) = pass {
+        return vec![finding(
+            "archive-changed",
+            "",
+            format!("the archive no longer reads as it did on the first pass: {why}"),
+        )];
+    }
+    if let Some((rel, e)) = fetcher.failed {
+        return vec![finding(
+            "recompute-unavailable",
+            &rel,
+            format!("cannot copy it into the private temporary directory: {e}"),
+        )];
+    }
+    let mut out = Vec::new();
+    for (path, sha) in fetcher.got {
+        if a.files
+            .get(&path)
+            .is_some_and(|f| crate::hashing::hex(&sha.finalize()) != f.sums.sha256)
+        {
+            out.push(finding(
+                "archive-changed",
+                &path,
+                "its bytes changed between the two passes over the archive",
+            ));
+            let _ = std::fs::remove_file(spool.path().join(&path));
+        }
+    }
+    a.spool = Some(Arc::new(spool));
+    out
+}
+
+/// Plain verify: every archived table re-rendered in memory from the archived results (with
+/// this build's own copy of a built-in template) must equal the archived `.tex` and sidecar
+/// byte for byte (`table-mismatch`).
+fn rerender_checks(c: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> {
+    let markers = archived_markers(a);
+    let statuses = crate::rules::effective(c, ledger);
+    let mut out = Vec::new();
+    for stage in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
+        if stage
+            .outs
+            .get("tex")
+            .is_some_and(|t| a.payload(t).is_some())
+        {
+            out.extend(rerender(
+                a,
+                c,
+                stage,
+                &statuses,
+                ledger,
+                &markers,
+                a,
+                "the archived results",
+            ));
+        }
+    }
+    out
+}
+
+/// Re-renders table `stage` from `tree` and compares it with the archived files.
+#[allow(clippy::too_many_arguments)]
+fn rerender<T: Tree + ?Sized>(
+    tree: &T,
+    c: &Campaign,
+    stage: &crate::campaign::Stage,
+    statuses: &crate::rules::Statuses,
+    ledger: &Ledger,
+    markers: &BTreeMap<crate::manifest::Status, String>,
+    a: &Archived,
+    from: &str,
+) -> Vec<Finding> {
+    let mut job = crate::tabler::Job::new(tree, c, stage, statuses, ledger, markers, false);
+    // A built-in template is re-rendered with this build's own copy; the archived copy only
+    // stands in for one this build does not have (and that is a `template-mismatch` finding
+    // already).
+    let archived_builtin = stage
+        .detail
+        .as_deref()
+        .filter(|name| crate::latex::builtin(name).is_none())
+        .map(super::pack::builtin_template_path)
+        .and_then(|p| a.text(&p).ok().flatten());
+    if let Some(text) = archived_builtin {
+        job.source = Ok(text);
+    }
+    let (tex, sidecar) = (job.tex.clone(), job.sidecar.clone());
+    let rendered = match job.render() {
+        Ok(r) => r,
+        Err(why) => {
+            return vec![finding(
+                "recompute-failed",
+                &format!("data/{tex}"),
+                format!("table `{}` could not be re-rendered: {why}", stage.id),
+            )];
+        }
+    };
+    let mut out = Vec::new();
+    for (rel, now) in [(tex, rendered.tex), (sidecar, rendered.sidecar)] {
+        let archived = a.payload(&rel).and_then(|f| f.bytes.as_ref());
+        if archived.is_none_or(|b| b.as_slice() != now.as_bytes()) {
+            out.push(finding(
+                "table-mismatch",
+                &format!("data/{rel}"),
+                format!(
+                    "table `{}` re-rendered from {from} differs from the archived file",
+                    stage.id
+                ),
+            ));
+        }
+    }
+    out
+}
+
 /// Stage 4, `--recompute`: every generated split list must be the split recomputed from the
 /// archived manifests and sources (`split-mismatch`); every audit is recomputed from the
 /// archived artifacts and must equal its archived result field for field (numbers within
 /// 1e-12 relative: another platform's libm may differ in the last bit; `recompute-mismatch`);
 /// every table is re-rendered from the recomputed results and must equal the archived `.tex`
-/// and sidecar byte for byte (`table-mismatch`). The payload (held in memory by the pass) is
-/// written into a private temporary directory for the auditor, deleted afterwards.
+/// and sidecar byte for byte (`table-mismatch`). Everything is computed in memory: a
+/// recomputed result stands in for the archived one for what reads it next.
 pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> {
     let mut out = Vec::new();
     for (name, split) in &campaign.splits {
@@ -1319,57 +1695,9 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
             }
         }
     }
-    if !campaign
-        .stages
-        .iter()
-        .any(|s| matches!(s.kind, StageKind::Audit | StageKind::Table))
-    {
-        return out;
-    }
-    let dir = match tempfile::Builder::new()
-        .prefix("dossier-recompute")
-        .tempdir()
-    {
-        Ok(d) => d,
-        Err(e) => {
-            out.push(finding(
-                "recompute-unavailable",
-                "",
-                format!("cannot create a private temporary directory: {e}"),
-            ));
-            return out;
-        }
-    };
-    let root = dir.path();
-    for (rel, f) in a
-        .files
-        .iter()
-        .filter_map(|(p, f)| p.strip_prefix("data/").map(|r| (r, f)))
-    {
-        let Some(bytes) = &f.bytes else {
-            out.push(finding(
-                "recompute-unavailable",
-                &format!("data/{rel}"),
-                "too large to hold in memory, so nothing that reads it was recomputed",
-            ));
-            return out;
-        };
-        let path = root.join(rel);
-        let written = path
-            .parent()
-            .map_or(Ok(()), std::fs::create_dir_all)
-            .and_then(|()| std::fs::write(&path, bytes.as_slice()));
-        if let Err(e) = written {
-            out.push(finding(
-                "recompute-unavailable",
-                &format!("data/{rel}"),
-                format!("cannot write it into the private temporary directory: {e}"),
-            ));
-            return out;
-        }
-    }
     let markers = archived_markers(a);
     let statuses = crate::rules::effective(campaign, ledger);
+    let mut tree = crate::tree::Overlay::new(a);
     for &i in &campaign.order {
         let stage = &campaign.stages[i];
         match stage.kind {
@@ -1381,8 +1709,7 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
                     .payload(&job.result)
                     .and_then(|f| f.bytes.as_ref())
                     .and_then(|b| serde_json::from_slice(b).ok());
-                // The recomputed result replaces the archived one for what reads it next.
-                match job.compute(root) {
+                match job.compute(&tree) {
                     Err(why) => out.push(finding(
                         "recompute-failed",
                         &subject,
@@ -1410,53 +1737,20 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
                         }
                         let mut text = serde_json::to_string_pretty(&value).unwrap_or_default();
                         text.push('\n');
-                        let _ = std::fs::write(root.join(&job.result), text);
+                        tree.written.insert(job.result.clone(), text.into_bytes());
                     }
                 }
             }
-            StageKind::Table => {
-                let mut job = crate::tabler::Job::new(
-                    root, campaign, stage, &statuses, ledger, &markers, false,
-                );
-                // A built-in template is re-rendered with this build's own copy; the archived
-                // copy only stands in for one this build does not have (and that is a
-                // `template-mismatch` finding already).
-                let archived_builtin = stage
-                    .detail
-                    .as_deref()
-                    .filter(|name| crate::latex::builtin(name).is_none())
-                    .map(super::pack::builtin_template_path)
-                    .and_then(|p| std::fs::read_to_string(root.join(p)).ok());
-                if let Some(text) = archived_builtin {
-                    job.source = Ok(text);
-                }
-                let (tex, sidecar) = (job.tex.clone(), job.sidecar.clone());
-                if let Err(why) = job.run(root) {
-                    out.push(finding(
-                        "recompute-failed",
-                        &format!("data/{tex}"),
-                        format!("table `{}` could not be re-rendered: {why}", stage.id),
-                    ));
-                    continue;
-                }
-                for rel in [tex, sidecar] {
-                    let now = std::fs::read(root.join(&rel)).unwrap_or_default();
-                    let same = a
-                        .payload(&rel)
-                        .and_then(|f| f.bytes.as_ref())
-                        .is_some_and(|b| b.as_slice() == now.as_slice());
-                    if !same {
-                        out.push(finding(
-                            "table-mismatch",
-                            &format!("data/{rel}"),
-                            format!(
-                                "table `{}` re-rendered from recomputed results differs from the archived file",
-                                stage.id
-                            ),
-                        ));
-                    }
-                }
-            }
+            StageKind::Table => out.extend(rerender(
+                &tree,
+                campaign,
+                stage,
+                &statuses,
+                ledger,
+                &markers,
+                a,
+                "recomputed results",
+            )),
         }
     }
     out
