@@ -43,21 +43,41 @@ use crate::template::split_path;
 pub const STAT_CACHE: &str = ".dossier/stat-cache.msgpack";
 const RUN_LOCK: &str = ".dossier/run.lock";
 
-/// What goes into a stage key. Serialized as JSON (sorted maps) and hashed with blake3.
+/// What goes into a stage key. Serialized as JSON (sorted maps) and hashed with blake3. The
+/// verifier recomputes it from an archive ([`KeyInput::key`]).
 #[derive(Serialize)]
-struct KeyInput<'a> {
-    format: u32,
-    cmd: &'a str,
-    params: &'a serde_json::Value,
-    deps: &'a BTreeMap<String, String>,
-    splits: &'a BTreeMap<String, String>,
-    env: &'a BTreeMap<String, String>,
-    outs: &'a BTreeMap<String, String>,
+pub struct KeyInput<'a> {
+    pub format: u32,
+    pub cmd: &'a str,
+    pub params: &'a serde_json::Value,
+    /// Dependency path (as declared) → blake3.
+    pub deps: &'a BTreeMap<String, String>,
+    pub splits: &'a BTreeMap<String, String>,
+    pub env: &'a BTreeMap<String, String>,
+    pub outs: &'a BTreeMap<String, String>,
     /// The digest of the frozen preregistration governing a confirmatory run.
-    prereg_digest: Option<&'a str>,
+    pub prereg_digest: Option<&'a str>,
     /// The effective status of an audit or table (a later invalidation recomputes it).
     #[serde(skip_serializing_if = "Option::is_none")]
-    status: Option<&'a str>,
+    pub status: Option<&'a str>,
+}
+
+impl KeyInput<'_> {
+    /// The key: blake3 of the JSON, streamed into the hasher (unbuffered).
+    pub fn key(&self) -> String {
+        let mut hasher = blake3::Hasher::new();
+        let _ = serde_json::to_writer(&mut hasher, self);
+        hasher.finalize().to_hex().to_string()
+    }
+}
+
+/// The digest of the frozen preregistration in a confirmatory stage's key (`None` otherwise).
+pub fn prereg_digest(stage: &Stage, ledger: &Ledger) -> Option<String> {
+    if stage.status != Some(crate::manifest::DeclaredStatus::Confirmatory) {
+        return None;
+    }
+    let p = stage.prereg.as_deref()?;
+    ledger.frozen(p).map(|e| e.digest.clone())
 }
 
 /// Why a stage must run.
@@ -358,11 +378,7 @@ impl<'a> Executor<'a> {
 
     /// The ledger digest of the frozen preregistration of a confirmatory run.
     fn prereg_digest(&self, stage: &Stage) -> Option<String> {
-        if stage.status != Some(crate::manifest::DeclaredStatus::Confirmatory) {
-            return None;
-        }
-        let p = stage.prereg.as_deref()?;
-        self.ledger.frozen(p).map(|e| e.digest.clone())
+        prereg_digest(stage, &self.ledger)
     }
 
     /// Starts witnessing what a whole-campaign verdict rests on, if it may be snapshotted.
@@ -456,11 +472,8 @@ impl<'a> Executor<'a> {
             prereg_digest: prereg_digest.as_deref(),
             status,
         };
-        // The key struct is streamed into the hasher: the same bytes as its JSON, unbuffered.
-        let mut hasher = blake3::Hasher::new();
-        let _ = serde_json::to_writer(&mut hasher, &key_input);
         Ok(Inputs {
-            key: hasher.finalize().to_hex().to_string(),
+            key: key_input.key(),
             params,
             deps,
             splits,

@@ -170,7 +170,7 @@ pub fn base_name(project: &Project) -> String {
 }
 
 /// Files still sealed: a seal's path whose seal the ledger has not opened.
-fn still_sealed(c: &Campaign, ledger: &Ledger) -> Vec<String> {
+pub(crate) fn still_sealed(c: &Campaign, ledger: &Ledger) -> Vec<String> {
     c.decisions
         .seals
         .iter()
@@ -526,6 +526,12 @@ pub fn pack(
                     continue;
                 }
                 "--allow-placeholders"
+            } else if f.code == "stale-stage" {
+                // What `status` judges stale (reported above), seen again from the archive.
+                if opts.allow_stale || opts.allow_findings || stale_count > 0 {
+                    continue;
+                }
+                "--allow-stale"
             } else {
                 if opts.allow_findings {
                     continue;

@@ -97,6 +97,8 @@ impl Default for Options {
 #[derive(Debug, Clone)]
 pub struct ArchivedFile {
     pub sums: Sums,
+    /// Its blake3 (what stage keys are computed over).
+    pub blake3: String,
     /// Its bytes, when held.
     pub bytes: Option<Arc<Vec<u8>>>,
 }
@@ -228,6 +230,7 @@ struct Current {
     path: String,
     sha256: Sha256,
     sha512: Sha512,
+    blake3: blake3::Hasher,
     size: u64,
     bytes: Option<Vec<u8>>,
 }
@@ -272,6 +275,7 @@ impl tar_read::Sink for Collector {
             path: rel,
             sha256: Sha256::new(),
             sha512: Sha512::new(),
+            blake3: blake3::Hasher::new(),
             size: 0,
             // Grown as bytes arrive: a header may lie about a size the data never reaches.
             bytes: hold.then(|| Vec::with_capacity(e.size.min(1 << 20) as usize)),
@@ -281,7 +285,22 @@ impl tar_read::Sink for Collector {
 
     fn data(&mut self, chunk: &[u8]) {
         if let Some(c) = &mut self.current {
-            super::pack::update_both(&mut c.sha256, &mut c.sha512, chunk);
+            let (sha256, sha512, b3) = (&mut c.sha256, &mut c.sha512, &mut c.blake3);
+            if chunk.len() >= 1 << 16 {
+                // sha512 is the slow one: sha256 (SHA-NI where there is) and blake3 share the
+                // other thread.
+                std::thread::scope(|s| {
+                    s.spawn(|| {
+                        sha256.update(chunk);
+                        b3.update(chunk);
+                    });
+                    sha512.update(chunk);
+                });
+            } else {
+                sha256.update(chunk);
+                sha512.update(chunk);
+                b3.update(chunk);
+            }
             c.size += chunk.len() as u64;
             if let Some(b) = &mut c.bytes {
                 b.extend_from_slice(chunk);
@@ -299,6 +318,7 @@ impl tar_read::Sink for Collector {
                         sha512: crate::hashing::hex(&c.sha512.finalize()),
                         size: c.size,
                     },
+                    blake3: c.blake3.finalize().to_hex().to_string(),
                     bytes: c.bytes.map(Arc::new),
                 },
             );
@@ -868,6 +888,11 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     if let Some(c) = &campaign {
         out.extend(decision_checks(c, &ledger, a));
         out.extend(rule_checks(c, &ledger, a));
+        if let Some(lock) = &lock {
+            let keys = key_checks(c, lock, &ledger, a);
+            out.extend(keys.findings);
+            report.warnings.extend(keys.warnings);
+        }
         let drawer = drawer_checks(c, lock.as_ref(), a);
         out.extend(drawer.errors);
         report.disclosed = drawer.disclosed;
@@ -1756,14 +1781,194 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
     out
 }
 
-/// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
-fn archived_markers(a: &Archived) -> BTreeMap<crate::manifest::Status, String> {
+/// The archived `dossier.yaml`, when it loads.
+fn archived_config(a: &Archived) -> Option<crate::manifest::RootConfig> {
     let root = Path::new(&a.top).join("data");
     let loaded = crate::loader::load_memory(&root, memory_files(a));
-    loaded
-        .project
-        .map(|p| p.config.markers.clone())
-        .unwrap_or_default()
+    loaded.project.map(|p| p.config)
+}
+
+/// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
+fn archived_markers(a: &Archived) -> BTreeMap<crate::manifest::Status, String> {
+    archived_config(a).map(|c| c.markers).unwrap_or_default()
+}
+
+/// `dossier X audit KIND rN` less the version and the revision (what one build of dossier
+/// may call another's command for the same audit or table).
+fn builtin_command_shape(cmd: &str) -> Option<String> {
+    let words: Vec<&str> = cmd.split(' ').collect();
+    match words.as_slice() {
+        ["dossier", _version, what @ .., rev] if rev.starts_with('r') && !what.is_empty() => {
+            Some(what.join(" "))
+        }
+        _ => None,
+    }
+}
+
+/// What the verifier makes of the lock's keys.
+#[derive(Default)]
+struct KeyVerdicts {
+    findings: Vec<Finding>,
+    warnings: Vec<String>,
+}
+
+/// Every locked stage's key recomputed from the archive: its command, params and outputs from
+/// the archived manifests, the blake3 of every dependency as archived, its splits recomputed,
+/// the preregistration digest and effective status from the archived ledger, and the values
+/// of the declared environment variables the lock records. A key that differs (`stale-stage`)
+/// means the archived results were not produced from the archived inputs: the release is stale,
+/// or something it holds was edited. The lock's key is the one its successful `ended` record
+/// carries (checked with the file drawer).
+fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVerdicts {
+    let mut v = KeyVerdicts::default();
+    let statuses = crate::rules::effective(c, ledger);
+    let config = archived_config(a);
+    let declared_env: BTreeSet<String> = config
+        .as_ref()
+        .map(|c| c.env.iter().map(|e| e.value.clone()).collect())
+        .unwrap_or_default();
+    let markers = config.map(|c| c.markers).unwrap_or_default();
+    let sealed = super::pack::still_sealed(c, ledger);
+    let mut versions = BTreeSet::new();
+    for (id, entry) in &lock.stages {
+        let Some(i) = c.stages.iter().position(|s| &s.id == id) else {
+            continue; // a stage the manifests no longer declare is not part of the release
+        };
+        let stage = &c.stages[i];
+        let subject = format!("data/{}", crate::lockfile::LOCK_FILE);
+        let mut deps = BTreeMap::new();
+        let mut missing = None;
+        for dep in &stage.deps {
+            let rel = crate::validator::normalize(dep);
+            match blake3_of(a, &rel) {
+                Some(h) => {
+                    deps.insert(dep.clone(), h);
+                }
+                None => {
+                    missing = Some(rel);
+                    break;
+                }
+            }
+        }
+        if let Some(rel) = missing {
+            if sealed.iter().any(|s| s == &rel) {
+                v.warnings.push(format!(
+                    "the key of `{id}` is not checked: it reads `{rel}`, which is still sealed"
+                ));
+            } else {
+                v.findings.push(finding(
+                    "missing-file",
+                    &format!("data/{rel}"),
+                    format!("`{id}` reads `{rel}`, which is not archived, so its key cannot be recomputed"),
+                ));
+            }
+            continue;
+        }
+        let splits: BTreeMap<String, String> = stage
+            .splits
+            .iter()
+            .filter_map(|s| c.splits.get(s).map(|x| (s.clone(), x.hash.clone())))
+            .collect();
+        let params = match stage.kind {
+            StageKind::Table => {
+                crate::tabler::shown_params(a, c, stage, &statuses, ledger, &markers)
+            }
+            _ => stage.params.clone().unwrap_or(serde_json::Value::Null),
+        };
+        let env: BTreeMap<String, String> = entry
+            .env
+            .iter()
+            .filter(|(k, _)| declared_env.contains(*k))
+            .map(|(k, x)| (k.clone(), x.clone()))
+            .collect();
+        let mut cmd = stage.cmd.clone().unwrap_or_default();
+        // Another build of dossier names its own version (and revision) in the commands of
+        // audits and tables; the recorded one stands when only those differ.
+        if stage.kind != StageKind::Run
+            && cmd != entry.cmd
+            && builtin_command_shape(&cmd).is_some()
+            && builtin_command_shape(&cmd) == builtin_command_shape(&entry.cmd)
+        {
+            if let Some(version) = entry.cmd.split(' ').nth(1) {
+                versions.insert(version.to_owned());
+            }
+            cmd = entry.cmd.clone();
+        }
+        let prereg = crate::executor::prereg_digest(stage, ledger);
+        let status =
+            (stage.kind != StageKind::Run).then(|| crate::rules::status_str(statuses.stages[i]));
+        let key = crate::executor::KeyInput {
+            format: crate::lockfile::FORMAT_VERSION,
+            cmd: &cmd,
+            params: &params,
+            deps: &deps,
+            splits: &splits,
+            env: &env,
+            outs: &stage.outs,
+            prereg_digest: prereg.as_deref(),
+            status,
+        }
+        .key();
+        if key == entry.key {
+            continue;
+        }
+        let why = if cmd != entry.cmd {
+            "its command differs".to_owned()
+        } else if let Some(p) = deps
+            .iter()
+            .find(|(p, h)| entry.deps.get(*p) != Some(*h))
+            .map(|(p, _)| p)
+            .or_else(|| entry.deps.keys().find(|p| !deps.contains_key(*p)))
+        {
+            format!("dependency `{p}` differs")
+        } else if let Some(s) = splits
+            .iter()
+            .find(|(s, h)| entry.splits.get(*s) != Some(*h))
+            .map(|(s, _)| s)
+            .or_else(|| entry.splits.keys().find(|s| !splits.contains_key(*s)))
+        {
+            format!("split `{s}` differs")
+        } else if params != entry.params {
+            "its parameters differ".to_owned()
+        } else {
+            "its outputs, environment, preregistration digest or effective status differ".to_owned()
+        };
+        v.findings.push(finding(
+            "stale-stage",
+            &subject,
+            format!(
+                "the lock records `{id}` with key {}, but its inputs as archived give key {} ({why}): its outputs were not produced from what the release holds",
+                &entry.key[..entry.key.len().min(16)],
+                &key[..16]
+            ),
+        ));
+    }
+    for version in versions {
+        v.warnings.push(format!(
+            "audits or tables were computed by dossier {version}; their keys are checked with the commands it recorded"
+        ));
+    }
+    v
+}
+
+/// The blake3 of an archived file, or of a directory (over the files under it, as
+/// [`crate::hashing::hash_path`] hashes one).
+fn blake3_of(a: &Archived, rel: &str) -> Option<String> {
+    if let Some(f) = a.payload(rel) {
+        return Some(f.blake3.clone());
+    }
+    let prefix = format!("data/{rel}/");
+    let pairs: Vec<(String, String)> = a
+        .files
+        .range(prefix.clone()..)
+        .take_while(|(p, _)| p.starts_with(&prefix))
+        .map(|(p, f)| (p[prefix.len()..].to_owned(), f.blake3.clone()))
+        .collect();
+    (!pairs.is_empty()).then(|| {
+        blake3::hash(&crate::hashing::listing(&pairs))
+            .to_hex()
+            .to_string()
+    })
 }
 
 /// The first path at which two results differ (numbers within 1e-12 relative), if any.

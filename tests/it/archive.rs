@@ -1537,3 +1537,259 @@ fn a_release_packed_with_allow_flags_says_so_to_its_reviewer() {
         out.stderr
     );
 }
+
+/// Replaces every occurrence of `from` by `to` in the archived file ending in `suffix`.
+fn replace_in(files: &mut [(String, Vec<u8>, u32)], suffix: &str, from: &str, to: &str) {
+    edit(files, suffix, |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        assert!(text.contains(from), "no `{from}` in `{suffix}`");
+        *b = text.replace(from, to).into_bytes();
+    });
+}
+
+fn archived<'a>(files: &'a [(String, Vec<u8>, u32)], suffix: &str) -> &'a [u8] {
+    &files
+        .iter()
+        .find(|e| e.0.ends_with(suffix))
+        .unwrap_or_else(|| panic!("no `{suffix}` in the archive"))
+        .1
+}
+
+#[test]
+fn a_stale_release_is_found_by_plain_verify_from_the_keys_it_recomputes() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, _) = verify(&bytes, &[]);
+    assert_eq!(out.code, 0, "the honest release verifies:\n{}", out.stderr);
+
+    // The project template edited after the table was rendered: the table's key names the
+    // template's blake3, so the lock's key is not the one the archive gives.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/templates/t.tex.j2", |b| {
+        b.extend_from_slice(b"% edited\n")
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "stale-stage", "data/dossier.lock"),
+        "{:?}",
+        findings(&json)
+    );
+    assert!(
+        out.stderr.contains("`main`")
+            && out
+                .stderr
+                .contains("dependency `templates/t.tex.j2` differs"),
+        "{}",
+        out.stderr
+    );
+
+    // A run's script edited: both expansions of the run are stale.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/scripts/train.sh", |b| {
+        b.extend_from_slice(b"# edited\n")
+    });
+    rebag(&mut f);
+    let (out, _) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    for id in ["train@seed=1", "train@seed=2"] {
+        assert!(
+            out.stderr.contains(&format!("records `{id}` with key"))
+                && out.stderr.contains("dependency `scripts/train.sh` differs"),
+            "{id}:\n{}",
+            out.stderr
+        );
+    }
+
+    // The split's range edited in the archived manifest, its generated list rewritten to
+    // match: the runs that read it are stale (and the frozen split changed, R2).
+    let mut f = files_of(&bytes);
+    replace_in(
+        &mut f,
+        "data/manifests/main.yaml",
+        "all: {range: [0, 10]}",
+        "all: {range: [0, 11]}",
+    );
+    let list: String = (0..11).map(|i| format!("{i}\n")).collect();
+    edit(&mut f, "data/.dossier/splits/all.txt", |b| {
+        *b = list.into_bytes()
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("split `all` differs"),
+        "{:?}\n{}",
+        findings(&json),
+        out.stderr
+    );
+}
+
+#[test]
+fn a_table_edited_with_its_lock_and_record_is_found_by_plain_verify() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    let old = archived(&f, "data/tables/main.tex").to_vec();
+    let text = String::from_utf8(old.clone()).unwrap();
+    // One digit of the number changed: the same size, so only the hashes move.
+    let at = text.rfind(|c: char| c.is_ascii_digit()).unwrap();
+    let digit = text.as_bytes()[at];
+    let mut new = old.clone();
+    new[at] = if digit == b'9' { b'1' } else { digit + 1 };
+    edit(&mut f, "data/tables/main.tex", |b| *b = new.clone());
+    // The forger rewrites the lock and the record to the new hashes.
+    for (from, to) in [
+        (sha256_hex(&old), sha256_hex(&new)),
+        (
+            blake3::hash(&old).to_hex().to_string(),
+            blake3::hash(&new).to_hex().to_string(),
+        ),
+    ] {
+        replace_in(&mut f, "data/dossier.lock", &from, &to);
+        replace_in(&mut f, "data/records/main.jsonl", &from, &to);
+    }
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert_eq!(
+        findings(&json),
+        vec![(
+            "table-mismatch".to_owned(),
+            "data/tables/main.tex".to_owned()
+        )],
+        "{}",
+        out.stderr
+    );
+}
+
+/// A campaign whose audit reads a file larger than what plain verify holds in memory.
+fn campaign_with_a_large_input(lines: usize) -> Project {
+    let manifest = format!(
+        r#"runs:
+  big:
+    cmd: seq 1 {lines} > {{{{ outs.o }}}}
+    outs: {{o: out/big.txt}}
+    status: exploratory
+audits:
+  total:
+    kind: summary
+    values: out("big", "o")
+"#
+    );
+    let p = Project::with_manifest(&manifest);
+    ok(&p, &["run"]);
+    p
+}
+
+/// `dossier verify ARCHIVE --recompute --json` with its own private temporary directory.
+fn verify_recompute_in(archive: &Path, tmp: &Path) -> std::process::Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_dossier"));
+    c.args(["verify", archive.to_str().unwrap(), "--recompute", "--json"])
+        .env("NO_COLOR", "1")
+        .env("TMPDIR", tmp);
+    c
+}
+
+#[test]
+fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
+    // 300,000 lines: about 2 MB, over the 1 MiB held for plain checks.
+    let p = campaign_with_a_large_input(300_000);
+    let (bytes, _, path) = pack(&p, "1700000000", None);
+    assert!(std::fs::metadata(p.join("out/big.txt")).unwrap().len() > 1 << 20);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = verify_recompute_in(&path, tmp.path()).output().unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        findings(&json),
+        vec![],
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        0,
+        "the copy is removed"
+    );
+
+    // The large input edited (same size), its lock entry and record rewritten: plain verify
+    // sees a consistent lock, the recomputed audit does not match its archived result.
+    let mut f = files_of(&bytes);
+    let old = archived(&f, "data/out/big.txt").to_vec();
+    let mut new = old.clone();
+    new[0] = b'7';
+    edit(&mut f, "data/out/big.txt", |b| *b = new.clone());
+    for (from, to) in [
+        (sha256_hex(&old), sha256_hex(&new)),
+        (
+            blake3::hash(&old).to_hex().to_string(),
+            blake3::hash(&new).to_hex().to_string(),
+        ),
+    ] {
+        replace_in(&mut f, "data/dossier.lock", &from, &to);
+        replace_in(&mut f, "data/records/big.jsonl", &from, &to);
+    }
+    rebag(&mut f);
+    let forged = p.join("forged.tar");
+    std::fs::write(&forged, tar_of(&f)).unwrap();
+    let out = verify_recompute_in(&forged, tmp.path()).output().unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        has(
+            &json,
+            "recompute-mismatch",
+            "data/results/audits/total.json"
+        ),
+        "{:?}",
+        findings(&json)
+    );
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        0,
+        "the copy is removed"
+    );
+
+    // A cap on the private copy below what the audit reads: said, not skipped.
+    let out = verify_recompute_in(&path, tmp.path())
+        .args(["--max-spool", "1000"])
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        has(&json, "recompute-unavailable", ""),
+        "{:?}",
+        findings(&json)
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_recompute_removes_its_private_copy() {
+    // About 40 MB for the audit to read: the copy stays long enough to interrupt.
+    let p = campaign_with_a_large_input(5_000_000);
+    let (_, _, path) = pack(&p, "1700000000", None);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = verify_recompute_in(&path, tmp.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    crate::harness::wait_for(
+        std::time::Duration::from_secs(60),
+        "the private copy to appear",
+        || std::fs::read_dir(tmp.path()).unwrap().count() > 0,
+    );
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        0,
+        "an interrupt leaves no copy behind"
+    );
+}
