@@ -1,15 +1,17 @@
-//! The verifier: `dossier verify ARCHIVE`, the reviewer's command (SPEC §8).
+//! The verifier: `dossier verify ARCHIVE`, the reviewer's command.
 //!
 //! Four stages over one streaming pass. (1) [`super::tar_read`] reads the tar (or gzipped tar)
-//! once, rejecting anything unsafe, while every file is hashed (sha256 and sha512 on two
-//! threads) and only small or control files (the ledger, lock, records, manifests, checklist,
-//! tables, sidecars, audit results) are held in memory: nothing is extracted, nothing is
-//! written (with `--recompute`, every payload file is held, and written only into a private
-//! temporary directory for the auditor). (2) BagIt completeness and validity. (3) Semantics: the ledger chain and
-//! `--expect-head`, frozen documents, the archived project re-validated from memory, rules
-//! R1–R7 over the archived records, the lock against the archived artifacts, recorded
-//! artifacts, sealed files, placeholders, sidecars, and the checklist item by item. (4) With
-//! `--recompute`, [`recompute`].
+//! once, rejecting anything unsafe, while every file is hashed (sha512 on one thread, sha256
+//! and blake3 on another) and only small or control files (the ledger, lock, records,
+//! manifests, checklist, tables, sidecars, audit results) are held in memory: nothing is
+//! extracted, nothing is written. (2) BagIt completeness and validity. (3) Semantics: the
+//! ledger chain and `--expect-head`/`--anchor`, frozen documents and seals, the archived
+//! project re-validated from memory, rules R1–R7 over the archived records, the lock against
+//! the archived artifacts and records, every locked stage's key recomputed ([`key_checks`]),
+//! every table re-rendered in memory, recorded artifacts, placeholders, sidecars, and the
+//! checklist item by item. (4) With `--recompute`, [`recompute`], in memory through
+//! [`crate::tree::Tree`]; what an audit reads that the first pass did not hold is copied by a
+//! second pass into a private [`Spool`] (removed on drop and on interrupt).
 //!
 //! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
 //! codes are listed in README.md ("Release").
