@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Seeds the corpus and runs the fuzz targets `loader` and `verify` for N seconds in all
-# (default 30; each target gets half). Exits non-zero if the fuzzer finds a crash (panic), a
-# hang or an out-of-memory input; the offending input is left in fuzz/artifacts/TARGET/.
+# Seeds the corpus and runs the fuzz targets `loader`, `verify` and `semantic` for N seconds in
+# all (default 30): `semantic` gets half (rounded up), `loader` and `verify` a quarter each
+# (60 s: 15/15/30). Exits non-zero if the fuzzer finds a crash (panic), a hang or an
+# out-of-memory input; the offending input is left in fuzz/artifacts/TARGET/.
 #
 # Usage: bash fuzz/run.sh [SECONDS]
 #
@@ -25,18 +26,30 @@ cd "$repo"
 
 bash fuzz/seed-corpus.sh
 
-each=$(( seconds / 2 ))
-[ "$each" -ge 1 ] || each=1
+semantic_s=$(( (seconds + 1) / 2 ))
+other_s=$(( (seconds - semantic_s) / 2 ))
+[ "$semantic_s" -ge 1 ] || semantic_s=1
+[ "$other_s" -ge 1 ] || other_s=1
 
-# Both targets are built first, so the time budget is spent fuzzing, not compiling.
-cargo fuzz build --fuzz-dir fuzz --sanitizer none loader
-cargo fuzz build --fuzz-dir fuzz --sanitizer none verify
+# All targets are built first, so the time budget is spent fuzzing, not compiling.
+for target in loader verify semantic; do
+    cargo fuzz build --fuzz-dir fuzz --sanitizer none "$target"
+done
 
 # -timeout: any single input taking over 10 s counts as a hang (manifests parse in
-# microseconds; archives are capped at a few MiB inside the `verify` target).
-for target in loader verify; do
+# microseconds; archives are capped at a few MiB inside the `verify` and `semantic` targets; a
+# whole release with --recompute takes a few seconds in the instrumented build).
+# -max_len: the `semantic` seeds are bag descriptions of a release (about 1.4 MB), over the
+# 1 MiB libFuzzer would otherwise cut every input to.
+for target in loader verify semantic; do
+    each=$other_s
+    extra=()
+    if [ "$target" = semantic ]; then
+        each=$semantic_s
+        extra=(-max_len=2097152)
+    fi
     if cargo fuzz run --fuzz-dir fuzz --sanitizer none "$target" "fuzz/corpus/$target" -- \
-        -max_total_time="$each" -timeout=10; then
+        -max_total_time="$each" -timeout=10 "${extra[@]}"; then
         echo "fuzz/run.sh: $target: no crash in ${each}s"
     else
         status=$?

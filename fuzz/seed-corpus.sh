@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Copies the example manifests into fuzz/corpus/loader/ as the seed corpus, and writes small
-# tars (ustar, GNU with a long name, gzipped) of a tiny bag into fuzz/corpus/verify/.
+# Copies the example manifests into fuzz/corpus/loader/ as the seed corpus, writes small tars
+# (ustar, GNU with a long name, gzipped) of a tiny bag into fuzz/corpus/verify/, and packs the
+# example campaign (the repository root) into a release that fuzz/release-seeds.py turns into
+# bag descriptions in fuzz/corpus/semantic/.
 # The corpus directory is git-ignored; run this before fuzzing (fuzz/run.sh does).
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -36,3 +38,21 @@ tar --format=gnu --owner=0 --group=0 -cf "$vdest/gnu.tar" -C "$tmp" t-1
 tar --format=pax --owner=0 --group=0 -cf "$vdest/pax.tar" -C "$tmp" t-1
 gzip -9 -n -c "$vdest/gnu.tar" > "$vdest/gnu.tar.gz"
 echo "wrote $(ls "$vdest" | wc -l) archives into $vdest"
+
+# The `semantic` target: the example campaign's own release, as bag descriptions. Packing needs
+# the campaign's outputs (`runs/`, made by `dossier run`); without them the target starts from
+# whatever fuzz/corpus/semantic/ already holds.
+sdest="$repo/fuzz/corpus/semantic"
+mkdir -p "$sdest"
+(cd "$repo" && cargo build --release --quiet)
+dossier="$repo/target/release/dossier"
+if "$dossier" -C "$repo" pack --out "$tmp/release.tar" > "$tmp/pack.log" 2>&1 ||
+    "$dossier" -C "$repo" pack --allow-stale --allow-findings --out "$tmp/release.tar" \
+        > "$tmp/pack.log" 2>&1; then
+    python3 "$repo/fuzz/release-seeds.py" "$tmp/release.tar" "$sdest"
+else
+    echo "warning: \`dossier pack\` refused the example campaign, so fuzz/corpus/semantic/ gets no seeds:" >&2
+    tail -n 5 "$tmp/pack.log" >&2
+    echo "  = hint: run \`cargo run --release -- run\` at the repository root first" >&2
+fi
+echo "$(ls "$sdest" | wc -l) files in $sdest"
