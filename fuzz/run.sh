@@ -40,15 +40,22 @@ done
 # microseconds; archives are capped at a few MiB inside the `verify` and `semantic` targets; a
 # whole release with --recompute takes a few seconds in the instrumented build).
 # -max_len: the `semantic` seeds are bag descriptions of a release (about 1.4 MB), over the
-# 1 MiB libFuzzer would otherwise cut every input to.
+# 1 MiB libFuzzer would otherwise cut every input to. Its inputs are that large, so its grown
+# corpus (some 200 MB a minute) is not kept: libFuzzer writes new inputs into the first corpus
+# directory, here a temporary one, and only reads the seeds in fuzz/corpus/semantic/ (a kept
+# corpus would also be re-run input by input, seconds each, at every start).
+grown="$(mktemp -d)"
+trap 'rm -rf "$grown"' EXIT
 for target in loader verify semantic; do
     each=$other_s
+    corpus=("fuzz/corpus/$target")
     extra=()
     if [ "$target" = semantic ]; then
         each=$semantic_s
+        corpus=("$grown" "fuzz/corpus/semantic")
         extra=(-max_len=2097152)
     fi
-    if cargo fuzz run --fuzz-dir fuzz --sanitizer none "$target" "fuzz/corpus/$target" -- \
+    if cargo fuzz run --fuzz-dir fuzz --sanitizer none "$target" "${corpus[@]}" -- \
         -max_total_time="$each" -timeout=10 "${extra[@]}"; then
         echo "fuzz/run.sh: $target: no crash in ${each}s"
     else
