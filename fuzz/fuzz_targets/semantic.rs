@@ -103,12 +103,19 @@ fn parse(mut data: &[u8]) -> Description<'_> {
         }
         let key = collision_key(path);
         let parents: Vec<&str> = key.match_indices('/').map(|(i, _)| &key[..i]).collect();
-        if files.contains(&key) || dirs.contains(&key) || parents.iter().any(|p| files.contains(*p)) {
+        if files.contains(&key) || dirs.contains(&key) || parents.iter().any(|p| files.contains(*p))
+        {
             continue;
         }
         let new_dirs = parents.iter().filter(|p| !dirs.contains(**p)).count();
         // A name over 100 bytes takes a GNU long-name header too.
-        let cost = |name_len: usize| if name_len + TOP.len() + 6 >= 100 { 2 } else { 1 };
+        let cost = |name_len: usize| {
+            if name_len + TOP.len() + 6 >= 100 {
+                2
+            } else {
+                1
+            }
+        };
         let more_headers = cost(path.len()) + new_dirs * cost(path.len());
         let line = 128 + 2 + "data/".len() + path.len() + 1;
         if content.len() > MAX_FILE
