@@ -146,7 +146,7 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// Compute one audit statistic on inline numbers (SPEC §6).
+    /// Compute one audit statistic on inline numbers.
     Stats {
         #[command(subcommand)]
         kind: crate::cli_stats::StatsKind,
@@ -154,7 +154,7 @@ pub enum Command {
         #[arg(long, global = true)]
         json: bool,
     },
-    /// Write the release archive: a deterministic BagIt bag in a tar (SPEC §8).
+    /// Write the release archive: a deterministic BagIt bag in a tar.
     Pack {
         /// Where to write it (default `NAME-VERSION.tar` in the project root; `.tar.gz` or
         /// `.tgz` compresses).

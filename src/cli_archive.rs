@@ -165,6 +165,30 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
     }
 }
 
+/// `checked: …`: what was recomputed and compared (a mismatch is a finding below).
+fn checked_line(c: &verifier::Checked) -> String {
+    let n = |k: usize, one: &str, many: &str| format!("{k} {}", if k == 1 { one } else { many });
+    let mut parts = vec![
+        n(
+            c.stage_keys,
+            "stage key recomputed",
+            "stage keys recomputed",
+        ),
+        n(c.tables, "table re-rendered", "tables re-rendered"),
+        n(c.split_lists, "split list", "split lists"),
+    ];
+    if c.audits > 0 {
+        parts.push(n(c.audits, "audit recomputed", "audits recomputed"));
+    }
+    if c.expect_head {
+        parts.push("the published head".to_owned());
+    }
+    if c.anchors > 0 {
+        parts.push(n(c.anchors, "anchor", "anchors"));
+    }
+    format!("checked: {}\n", parts.join(", "))
+}
+
 /// The summary on stderr: what was read, the checklist item by item, the disclosed executions,
 /// then every finding.
 fn human(path: &Path, r: &verifier::Report) -> String {
@@ -181,6 +205,7 @@ fn human(path: &Path, r: &verifier::Report) -> String {
         if let Some(head) = &r.ledger_head {
             s.push_str(&format!("ledger head {head}\n"));
         }
+        s.push_str(&checked_line(&r.checked));
     }
     match &r.checklist {
         Some(items) => {

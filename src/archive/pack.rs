@@ -527,8 +527,16 @@ pub fn pack(
                 }
                 "--allow-placeholders"
             } else if f.code == "stale-stage" {
-                // What `status` judges stale (reported above), seen again from the archive.
-                if opts.allow_stale || opts.allow_findings || stale_count > 0 {
+                // What `status` judges stale (reported above), seen again from the archive;
+                // let through, it is said, since the release will not verify.
+                if opts.allow_stale || opts.allow_findings {
+                    warnings.push(format!(
+                        "`dossier verify` will report error[stale-stage]: {}",
+                        f.message
+                    ));
+                    continue;
+                }
+                if stale_count > 0 {
                     continue;
                 }
                 "--allow-stale"

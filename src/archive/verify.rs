@@ -115,6 +115,8 @@ pub struct Archived {
     /// `--recompute`: where the files the first pass did not hold and an audit reads were
     /// copied (by their path inside the bag).
     pub spool: Option<Arc<Spool>>,
+    /// Why the files an audit reads and the first pass did not hold were not copied.
+    pub unfetched: Option<String>,
 }
 
 impl Archived {
@@ -178,7 +180,9 @@ impl crate::tree::Tree for Archived {
             Some(_) => match &self.spool {
                 Some(spool) => std::fs::read(spool.path().join("data").join(rel)),
                 None => Err(std::io::Error::other(
-                    "the archived file is too large to hold in memory",
+                    self.unfetched.clone().unwrap_or_else(|| {
+                        "the archived file is too large to hold in memory".to_owned()
+                    }),
                 )),
             },
             None => Err(std::io::Error::new(
@@ -216,6 +220,24 @@ pub struct Report {
     pub warnings: Vec<String>,
     /// Whether the semantic stage ran (it does not after a rejection in stage 1).
     pub checked_semantics: bool,
+    /// What was recomputed and compared (whether it matched is in `findings`).
+    pub checked: Checked,
+}
+
+/// What a verify recomputed and compared.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Checked {
+    /// Locked stages whose key was recomputed from the archive.
+    pub stage_keys: usize,
+    /// Tables re-rendered (from the archived results, or with `--recompute` the recomputed).
+    pub tables: usize,
+    pub split_lists: usize,
+    /// Audits recomputed (`--recompute`).
+    pub audits: usize,
+    /// Whether the ledger was compared with `--expect-head`.
+    pub expect_head: bool,
+    /// How many `--anchor`s were looked for.
+    pub anchors: usize,
 }
 
 /// Collects the stream: hashes every file, holds what is needed.
@@ -861,6 +883,36 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
             format!("states ledger head {stated}, but the archived ledger's head is {head}"),
         ));
     }
+    // The bag is named for the release it holds: bag-info's External-Identifier, the top
+    // directory and the archived project's `NAME-VERSION` are one name.
+    if let Some(id) = a.bag_info_field("External-Identifier")
+        && id.trim() != a.top
+    {
+        out.push(finding(
+            "bag-info-mismatch",
+            bagit::BAG_INFO,
+            format!(
+                "states External-Identifier {}, but the bag's directory is `{}/`",
+                id.trim(),
+                a.top
+            ),
+        ));
+    }
+    if let Some(project) = archived_project(a) {
+        let base = super::pack::base_name(&project);
+        if base != a.top {
+            out.push(finding(
+                "bag-info-mismatch",
+                &format!("data/{}", crate::loader::ROOT_FILE),
+                format!(
+                    "the archived project is `{base}`, but the bag's directory is `{}/`",
+                    a.top
+                ),
+            ));
+        }
+    }
+    report.checked.expect_head = opts.expect_head.is_some();
+    report.checked.anchors = opts.anchors.len();
     report.ledger_head = Some(head);
     out.extend(frozen_mismatches(&ledger, &sums));
     out.extend(artifact_mismatches(&ledger, &sums));
@@ -892,6 +944,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         out.extend(rule_checks(c, &ledger, a));
         if let Some(lock) = &lock {
             let keys = key_checks(c, lock, &ledger, a);
+            report.checked.stage_keys = keys.checked;
             out.extend(keys.findings);
             report.warnings.extend(keys.warnings);
         }
@@ -900,7 +953,20 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         report.disclosed = drawer.disclosed;
         out.extend(disclosure_count(a, report.disclosed.len()));
         out.extend(table_checks(c, a));
+        out.extend(split_checks(c, a));
+        report.checked.split_lists = c.splits.len();
+        report.checked.tables = c
+            .stages
+            .iter()
+            .filter(|s| s.kind == StageKind::Table)
+            .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
+            .count();
         if opts.recompute {
+            report.checked.audits = c
+                .stages
+                .iter()
+                .filter(|s| s.kind == StageKind::Audit)
+                .count();
             out.extend(fetch_needed(c, a, opts, reopen));
             out.extend(recompute(c, a, &ledger));
         } else {
@@ -1489,6 +1555,14 @@ fn clean_spools_on_interrupt() {
                     }
                 }
             }
+            eprintln!(
+                "interrupted: removed the private copy `{}`",
+                spools
+                    .iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join("`, `")
+            );
             std::process::exit(130);
         });
     });
@@ -1548,11 +1622,17 @@ fn fetch_needed(
         .map(|f| f.sums.size)
         .sum();
     if bytes > opts.max_spool {
+        a.unfetched = Some(format!(
+            "not copied: the audits read more than `--max-spool` ({} bytes)",
+            opts.max_spool
+        ));
+        let first = want.iter().next().cloned().unwrap_or_default();
         return vec![finding(
             "recompute-unavailable",
-            "",
+            &first,
             format!(
-                "the audits read {bytes} bytes of files too large to hold in memory, more than the {}-byte cap on the private temporary copy; raise `--max-spool` to recompute them",
+                "the audits read {bytes} bytes of files too large to hold in memory ({} files, this one first), more than the {}-byte cap on the private temporary copy; raise `--max-spool` to recompute them",
+                want.len(),
                 opts.max_spool
             ),
         )];
@@ -1608,6 +1688,34 @@ fn fetch_needed(
         }
     }
     a.spool = Some(Arc::new(spool));
+    out
+}
+
+/// Every generated split list must be the split recomputed from the archived manifests and
+/// sources (`split-mismatch`): cheap, so every verify does it.
+fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for (name, split) in &campaign.splits {
+        let path = crate::template::split_path(name);
+        match a.payload(&path) {
+            None => out.push(finding(
+                "missing-file",
+                &format!("data/{path}"),
+                format!("the list of split `{name}` is not archived"),
+            )),
+            Some(f) => {
+                let want = split.listing();
+                let want_sha = crate::hashing::hex(&Sha256::digest(want.as_bytes()));
+                if f.sums.sha256 != want_sha {
+                    out.push(finding(
+                        "split-mismatch",
+                        &format!("data/{path}"),
+                        format!("the archived list of split `{name}` is not the split recomputed from the archived manifests"),
+                    ));
+                }
+            }
+        }
+    }
     out
 }
 
@@ -1679,11 +1787,14 @@ fn rerender<T: Tree + ?Sized>(
     for (rel, now) in [(tex, rendered.tex), (sidecar, rendered.sidecar)] {
         let archived = a.payload(&rel).and_then(|f| f.bytes.as_ref());
         if archived.is_none_or(|b| b.as_slice() != now.as_bytes()) {
+            let at = archived
+                .map(|b| first_line_difference(&String::from_utf8_lossy(b), &now))
+                .unwrap_or_default();
             out.push(finding(
                 "table-mismatch",
                 &format!("data/{rel}"),
                 format!(
-                    "table `{}` re-rendered from {from} differs from the archived file",
+                    "table `{}` re-rendered from {from} differs from the archived file{at}",
                     stage.id
                 ),
             ));
@@ -1692,36 +1803,39 @@ fn rerender<T: Tree + ?Sized>(
     out
 }
 
-/// Stage 4, `--recompute`: every generated split list must be the split recomputed from the
-/// archived manifests and sources (`split-mismatch`); every audit is recomputed from the
-/// archived artifacts and must equal its archived result field for field (numbers within
+/// `: first at line N, archived `…`, re-rendered `…`` (empty when the texts are equal).
+fn first_line_difference(archived: &str, now: &str) -> String {
+    let cut = |l: Option<&str>| match l {
+        None => "(no line)".to_owned(),
+        Some(l) if l.chars().count() > 80 => {
+            format!("`{}…`", l.chars().take(80).collect::<String>())
+        }
+        Some(l) => format!("`{l}`"),
+    };
+    let (mut x, mut y) = (archived.lines(), now.lines());
+    for n in 1.. {
+        let (p, q) = (x.next(), y.next());
+        if p.is_none() && q.is_none() {
+            break;
+        }
+        if p != q {
+            return format!(
+                ": first at line {n}, archived {}, re-rendered {}",
+                cut(p),
+                cut(q)
+            );
+        }
+    }
+    String::new()
+}
+
+/// Stage 4, `--recompute`: every audit is recomputed from the archived artifacts and must equal its archived result field for field (numbers within
 /// 1e-12 relative: another platform's libm may differ in the last bit; `recompute-mismatch`);
 /// every table is re-rendered from the recomputed results and must equal the archived `.tex`
 /// and sidecar byte for byte (`table-mismatch`). Everything is computed in memory: a
 /// recomputed result stands in for the archived one for what reads it next.
 pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> {
     let mut out = Vec::new();
-    for (name, split) in &campaign.splits {
-        let path = crate::template::split_path(name);
-        match a.payload(&path) {
-            None => out.push(finding(
-                "missing-file",
-                &format!("data/{path}"),
-                format!("the list of split `{name}` is not archived"),
-            )),
-            Some(f) => {
-                let want = split.listing();
-                let want_sha = crate::hashing::hex(&Sha256::digest(want.as_bytes()));
-                if f.sums.sha256 != want_sha {
-                    out.push(finding(
-                        "split-mismatch",
-                        &format!("data/{path}"),
-                        format!("the archived list of split `{name}` is not the split recomputed from the archived manifests"),
-                    ));
-                }
-            }
-        }
-    }
     let markers = archived_markers(a);
     let statuses = crate::rules::effective(campaign, ledger);
     let mut tree = crate::tree::Overlay::new(a);
@@ -1750,12 +1864,12 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
                                 format!("the result of audit `{}` is not archived", stage.id),
                             )),
                             Some(old) => {
-                                if let Some(at) = first_difference(old, &value, "") {
+                                if let Some(at) = result_difference(old, &value) {
                                     out.push(finding(
                                         "recompute-mismatch",
                                         &subject,
                                         format!(
-                                            "audit `{}` recomputed from the archived artifacts differs at `{at}`",
+                                            "audit `{}` recomputed from the archived artifacts differs at {at}",
                                             stage.id
                                         ),
                                     ));
@@ -1783,11 +1897,15 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
     out
 }
 
+/// The archived project (`dossier.yaml` and the manifests), when it loads.
+fn archived_project(a: &Archived) -> Option<crate::loader::Project> {
+    let root = Path::new(&a.top).join("data");
+    crate::loader::load_memory(&root, memory_files(a)).project
+}
+
 /// The archived `dossier.yaml`, when it loads.
 fn archived_config(a: &Archived) -> Option<crate::manifest::RootConfig> {
-    let root = Path::new(&a.top).join("data");
-    let loaded = crate::loader::load_memory(&root, memory_files(a));
-    loaded.project.map(|p| p.config)
+    archived_project(a).map(|p| p.config)
 }
 
 /// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
@@ -1812,6 +1930,7 @@ fn builtin_command_shape(cmd: &str) -> Option<String> {
 struct KeyVerdicts {
     findings: Vec<Finding>,
     warnings: Vec<String>,
+    checked: usize,
 }
 
 /// Every locked stage's key recomputed from the archive: its command, params and outputs from
@@ -1911,6 +2030,7 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
             status,
         }
         .key();
+        v.checked += 1;
         if key == entry.key {
             continue;
         }
@@ -1933,7 +2053,7 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         } else if params != entry.params {
             "its parameters differ".to_owned()
         } else {
-            "its outputs, environment, preregistration digest or effective status differ".to_owned()
+            recorded_difference(a, stage, &entry.key, statuses.stages[i], prereg.as_deref())
         };
         v.findings.push(finding(
             "stale-stage",
@@ -1951,6 +2071,51 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         ));
     }
     v
+}
+
+/// What differs from the successful execution on record with the lock's key, of what the lock
+/// does not keep: the effective status, the preregistration digest, else the outputs or the
+/// environment.
+fn recorded_difference(
+    a: &Archived,
+    stage: &crate::campaign::Stage,
+    key: &str,
+    status: crate::manifest::Status,
+    prereg: Option<&str>,
+) -> String {
+    let rel = crate::record::path(Path::new(""), &stage.id)
+        .to_string_lossy()
+        .replace('\\', "/");
+    let text = a.text(&rel).ok().flatten().unwrap_or_default();
+    let ended = crate::record::parse(&text)
+        .into_iter()
+        .rev()
+        .find_map(|l| match l {
+            crate::record::Line::Ended(e)
+                if e.key == key && e.outcome == crate::record::Outcome::Succeeded =>
+            {
+                Some(e)
+            }
+            _ => None,
+        });
+    if let Some(e) = ended {
+        if let Some(then) = e.status
+            && then != status
+        {
+            return format!(
+                "its effective status was {} when it ran and is {} under the archived ledger",
+                crate::rules::status_str(then),
+                crate::rules::status_str(status)
+            );
+        }
+        if e.prereg_digest.as_deref() != prereg {
+            return format!(
+                "the digest of preregistration `{}` it ran under is not the archived ledger's",
+                stage.prereg.as_deref().unwrap_or("")
+            );
+        }
+    }
+    "its declared outputs or environment differ".to_owned()
 }
 
 /// The blake3 of an archived file, or of a directory (over the files under it, as
@@ -1971,6 +2136,58 @@ fn blake3_of(a: &Archived, rel: &str) -> Option<String> {
             .to_hex()
             .to_string()
     })
+}
+
+/// Where an archived result and its recomputation differ, with both values: the result's own
+/// fields first, then what it names of its inputs (`inputs`: the hashes of what it read, so a
+/// changed input is named after the numbers it moved).
+fn result_difference(archived: &serde_json::Value, now: &serde_json::Value) -> Option<String> {
+    let strip = |v: &serde_json::Value| {
+        let mut v = v.clone();
+        if let Some(m) = v.as_object_mut() {
+            m.remove("inputs");
+        }
+        v
+    };
+    let at = first_difference(&strip(archived), &strip(now), "")
+        .or_else(|| first_difference(archived, now, ""))?;
+    let pointer = pointer_of(&at);
+    let show = |v: &serde_json::Value| {
+        let text = v
+            .pointer(&pointer)
+            .map_or_else(|| "(absent)".to_owned(), |x| x.to_string());
+        if text.chars().count() > 80 {
+            format!("{}…", text.chars().take(80).collect::<String>())
+        } else {
+            text
+        }
+    };
+    Some(format!(
+        "`{at}`: archived {}, recomputed {}",
+        show(archived),
+        show(now)
+    ))
+}
+
+/// The JSON pointer of a path as [`first_difference`] names it (`a.b[2].c`).
+fn pointer_of(at: &str) -> String {
+    if at == "(the result)" {
+        return String::new();
+    }
+    let mut p = String::new();
+    for part in at.split('.') {
+        let (key, idx) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        p.push('/');
+        p.push_str(&key.replace('~', "~0").replace('/', "~1"));
+        for i in idx.split(['[', ']']).filter(|x| !x.is_empty()) {
+            p.push('/');
+            p.push_str(i);
+        }
+    }
+    p
 }
 
 /// The first path at which two results differ (numbers within 1e-12 relative), if any.

@@ -103,19 +103,32 @@ pub fn ledger(printer: &Printer, root: Option<&Path>, action: &LedgerAction, jso
     match action {
         LedgerAction::List => {
             if json {
-                let mut text = serde_json::to_string_pretty(&ledger.entries).unwrap_or_default();
+                // Each entry with its `hash` (the sha256 of its line: what `--anchor` takes).
+                let entries: Vec<serde_json::Value> = ledger
+                    .entries
+                    .iter()
+                    .map(|e| {
+                        let mut v = serde_json::to_value(e).unwrap_or_default();
+                        if let Some(m) = v.as_object_mut() {
+                            m.insert("hash".to_owned(), serde_json::json!(e.hash()));
+                        }
+                        v
+                    })
+                    .collect();
+                let mut text = serde_json::to_string_pretty(&entries).unwrap_or_default();
                 text.push('\n');
                 printer.out(&text);
             } else {
                 let mut text = String::new();
                 for e in &ledger.entries {
                     text.push_str(&format!(
-                        "{:>4}  {}  {:<10}  {}  {}\n",
+                        "{:>4}  {}  {:<10}  {}  digest {}  hash {}\n",
                         e.seq,
                         e.at,
                         e.kind.as_str(),
                         e.id,
-                        &e.digest[..e.digest.len().min(16)]
+                        &e.digest[..e.digest.len().min(16)],
+                        e.hash()
                     ));
                 }
                 printer.out(&text);

@@ -1377,7 +1377,9 @@ fn recompute_compares_the_status_of_every_part_of_a_result() {
         mismatch["message"]
             .as_str()
             .unwrap()
-            .ends_with("differs at `field_status./candidates/s-theta0`"),
+            .contains(
+                "differs at `field_status./candidates/s-theta0`: archived \"exploratory\", recomputed \"confirmatory\""
+            ),
         "{mismatch}"
     );
 }
@@ -1744,6 +1746,12 @@ fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
         "{:?}",
         findings(&json)
     );
+    // The numbers that moved, not the input hash, with both values.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("differs at `mean`: archived ") && stderr.contains(", recomputed "),
+        "{stderr}"
+    );
     assert_eq!(
         std::fs::read_dir(tmp.path()).unwrap().count(),
         0,
@@ -1757,9 +1765,15 @@ fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
         .unwrap();
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(
-        has(&json, "recompute-unavailable", ""),
+        has(&json, "recompute-unavailable", "data/out/big.txt"),
         "{:?}",
         findings(&json)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("not copied: the audits read more than `--max-spool`"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
 }
 
@@ -1791,5 +1805,60 @@ fn an_interrupted_recompute_removes_its_private_copy() {
         std::fs::read_dir(tmp.path()).unwrap().count(),
         0,
         "an interrupt leaves no copy behind"
+    );
+}
+
+#[test]
+fn an_edited_split_list_is_found_by_plain_verify() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/.dossier/splits/all.txt", |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        *b = text
+            .lines()
+            .skip(1)
+            .map(|l| format!("{l}\n"))
+            .collect::<String>()
+            .into_bytes();
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "split-mismatch", "data/.dossier/splits/all.txt"),
+        "{:?}",
+        findings(&json)
+    );
+    assert_eq!(json["checked"]["split_lists"], 1);
+    assert_eq!(json["checked"]["tables"], 2);
+    assert!(
+        out.stderr
+            .contains("checked: 5 stage keys recomputed, 2 tables re-rendered, 1 split list"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn a_bag_renamed_or_a_project_version_edited_is_a_finding() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    for e in f.iter_mut() {
+        e.0 = e.0.replacen("t-1/", "t-2/", 1);
+    }
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "bag-info-mismatch", "bag-info.txt"),
+        "{:?}",
+        findings(&json)
+    );
+    assert!(
+        has(&json, "bag-info-mismatch", "data/dossier.yaml"),
+        "{:?}",
+        findings(&json)
     );
 }

@@ -622,6 +622,14 @@ fn ledger_list_and_head_print_json() {
         serde_json::from_str(&ok(&p, &["ledger", "list", "--json"]).stdout).unwrap();
     assert_eq!(list.as_array().unwrap().len(), 3);
     assert_eq!(list[1]["prev"].as_str().unwrap().len(), 64);
+    // Each entry's hash is the sha256 of its line, the next entry's `prev`: what `--anchor`
+    // takes.
+    let first = lines(&p).remove(0);
+    assert_eq!(
+        list[0]["hash"],
+        sha256_hex_python(first.as_bytes()).as_str()
+    );
+    assert_eq!(list[0]["hash"], list[1]["prev"]);
     let head: serde_json::Value =
         serde_json::from_str(&ok(&p, &["ledger", "head", "--json"]).stdout).unwrap();
     assert_eq!(head["entries"], 3);
@@ -632,6 +640,13 @@ fn ledger_list_and_head_print_json() {
     assert_eq!(text.lines().count(), 3);
     assert!(
         text.lines().nth(1).unwrap().contains("amend       late"),
+        "{text}"
+    );
+    assert!(
+        text.lines()
+            .next()
+            .unwrap()
+            .ends_with(&format!("hash {}", list[0]["hash"].as_str().unwrap())),
         "{text}"
     );
 }
