@@ -1043,8 +1043,9 @@ pub fn plan_findings(
                     let Some(key) = plan_key(counted, &vars) else {
                         continue;
                     };
-                    // Other keys' values → the values of `key` that succeeded.
-                    let mut groups: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+                    // Other keys' values → the values of `key` that succeeded, and those that
+                    // did not, in declaration order.
+                    let mut groups: BTreeMap<String, (Vec<String>, Vec<String>)> = BTreeMap::new();
                     for s in &stages {
                         let rest: Vec<String> = s
                             .vars
@@ -1052,14 +1053,20 @@ pub fn plan_findings(
                             .filter(|(k, _)| k.as_str() != key)
                             .map(|(k, v)| format!("{k}={v}"))
                             .collect();
-                        let got = groups.entry(rest.join(",")).or_default();
-                        if succeeded(&s.id)
-                            && let Some(v) = s.vars.get(key)
-                        {
-                            got.insert(v.to_string());
+                        let (got, not) = groups.entry(rest.join(",")).or_default();
+                        if let Some(v) = s.vars.get(key) {
+                            let v = v.to_string();
+                            let list = if succeeded(&s.id) {
+                                &mut *got
+                            } else {
+                                &mut *not
+                            };
+                            if !list.contains(&v) {
+                                list.push(v);
+                            }
                         }
                     }
-                    for (rest, got) in &groups {
+                    for (rest, (got, not)) in &groups {
                         if got.len() as u64 == n {
                             continue;
                         }
@@ -1068,13 +1075,17 @@ pub fn plan_findings(
                         } else {
                             format!(" for `{decl}@{rest}`")
                         };
-                        let which = if got.is_empty() {
+                        let mut said = Vec::new();
+                        if !got.is_empty() {
+                            said.push(format!("{key} {}", got.join(", ")));
+                        }
+                        if !not.is_empty() {
+                            said.push(format!("not {key} {}", not.join(", ")));
+                        }
+                        let which = if said.is_empty() {
                             String::new()
                         } else {
-                            format!(
-                                " ({key} {})",
-                                got.iter().cloned().collect::<Vec<_>>().join(", ")
-                            )
+                            format!(" ({})", said.join("; "))
                         };
                         findings.push(Finding {
                             rule: "R7",
@@ -1584,7 +1595,7 @@ runs:
         assert_eq!(rules_of(&findings), vec![("R5", "trials"), ("R7", "train")]);
         assert_eq!(
             findings[1].message,
-            "`plan` plans 2 seeds of `train`; 1 succeeded (seed 1)"
+            "`plan` plans 2 seeds of `train`; 1 succeeded (seed 1; not seed 2)"
         );
     }
 

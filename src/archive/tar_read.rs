@@ -608,7 +608,11 @@ pub fn unsafe_path(path: &str) -> Option<&'static str> {
     for c in path.split('/') {
         match c {
             "" => return Some("an empty path component"),
-            "." => return Some("a `.` component"),
+            "." => {
+                return Some(
+                    "a `.` component (a tar of a release is made from the bag's parent: `tar -C PARENT -cf ARCHIVE NAME-VERSION`, not with `./` or from inside the bag)",
+                );
+            }
             ".." => return Some("a `..` component"),
             _ => {}
         }
@@ -650,6 +654,13 @@ impl Header {
             })
             .sum();
         if sum != stored {
+            if at == 0 {
+                return reject(
+                    "bad-checksum",
+                    "",
+                    "not a tar archive (nor a gzipped one): its first header's checksum does not match",
+                );
+            }
             return reject(
                 "bad-checksum",
                 &shown,

@@ -1073,8 +1073,19 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
         }
     }
     let governed = crate::frozen::governed(c, ledger, None);
-    for diag in crate::rules::check_committed(c, ledger, &governed, &|_| false) {
-        out.push(finding("frozen-edited", "declaration", diag.message));
+    let committed = crate::rules::check_committed(c, ledger, &governed, &|_| false);
+    if !committed.is_empty() {
+        // Named where the archived manifests declare it, as `validate` names it.
+        let sources =
+            crate::loader::load_memory(&Path::new(&a.top).join("data"), memory_files(a)).sources;
+        for diag in committed {
+            let subject = diag
+                .render(&sources)
+                .lines()
+                .find_map(|l| l.trim_start().strip_prefix("--> "))
+                .map_or_else(|| "declaration".to_owned(), |s| format!("data/{s}"));
+            out.push(finding("frozen-edited", &subject, diag.message));
+        }
     }
     for diag in crate::rules::check_blind(c) {
         out.push(finding("rule-R6", "blind run", diag.message));

@@ -555,10 +555,12 @@ fn tampering_is_named_with_its_own_code_and_file() {
     rebag(&mut f);
     let (out, json) = verify(&tar_of(&f), &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
+    // Named where the archived manifest declares it.
     assert!(
         findings(&json)
             .iter()
-            .any(|(code, _)| code == "frozen-edited"),
+            .any(|(code, subject)| code == "frozen-edited"
+                && subject.starts_with("data/manifests/main.yaml:")),
         "{:?}",
         findings(&json)
     );

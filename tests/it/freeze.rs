@@ -375,7 +375,9 @@ fn a_plan_counts_the_distinct_values_of_the_matrix_key_it_names() {
         .collect();
     assert_eq!(
         plan,
-        ["R7  `plan` plans 3 seeds of `train`; 2 succeeded for `train@data=b` (seed 1, 2)"],
+        [
+            "R7  `plan` plans 3 seeds of `train`; 2 succeeded for `train@data=b` (seed 1, 2; not seed 3)"
+        ],
         "{}\n{}",
         out.stdout,
         out.stderr
