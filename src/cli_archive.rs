@@ -26,7 +26,7 @@ pub struct VerifyArgs {
     pub anchors: Vec<String>,
     /// With `--recompute`: most bytes copied into a private temporary directory (the files an
     /// audit reads that are too large to hold in memory; removed afterwards, and on Ctrl-C).
-    #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL)]
+    #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL, requires = "recompute")]
     pub max_spool: u64,
     /// Largest file accepted, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_entry)]
@@ -195,11 +195,13 @@ fn human(path: &Path, r: &verifier::Report) -> String {
     let mut s = String::new();
     if r.checked_semantics {
         s.push_str(&format!(
-            "read `{}`: {} files, {} bytes in `{}/`{}\n",
+            "read `{}`: {} files, {} bytes in `{}/` (payload: {} files, {} bytes){}\n",
             path.display(),
             r.files,
             r.bytes,
             r.top,
+            r.payload_files,
+            r.payload_bytes,
             if r.gzip { " (gzip)" } else { "" }
         ));
         if let Some(head) = &r.ledger_head {

@@ -208,8 +208,12 @@ pub struct Report {
     pub ok: bool,
     pub top: String,
     pub gzip: bool,
+    /// Every file of the bag (tag files too), and their bytes.
     pub files: usize,
     pub bytes: u64,
+    /// The files under `data/` (what `pack` counts), and their bytes.
+    pub payload_files: usize,
+    pub payload_bytes: u64,
     pub ledger_head: Option<String>,
     pub findings: Vec<Finding>,
     /// The failed and killed executions the archived records disclose (R7): reported, not
@@ -409,6 +413,14 @@ fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> Report {
     report.gzip = archived.gzip;
     report.files = archived.files.len();
     report.bytes = archived.files.values().map(|f| f.sums.size).sum();
+    let payload = || {
+        archived
+            .files
+            .iter()
+            .filter(|(p, _)| p.starts_with("data/"))
+    };
+    report.payload_files = payload().count();
+    report.payload_bytes = payload().map(|(_, f)| f.sums.size).sum();
     report.findings.extend(bag_checks(&archived));
     semantics(&mut archived, opts, reopen, &mut report);
     report.checked_semantics = true;
