@@ -131,13 +131,6 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
             return exit_code::USAGE;
         }
     }
-    let file = match std::fs::File::open(&args.archive) {
-        Ok(f) => f,
-        Err(e) => {
-            printer.error(&format!("cannot read `{}`: {e}", args.archive.display()));
-            return exit_code::USAGE;
-        }
-    };
     let opts = verifier::Options {
         limits: Limits {
             max_entry: args.max_entry,
@@ -150,8 +143,13 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
         recompute: args.recompute,
         max_spool: args.max_spool,
     };
-    drop(file);
-    let report = verifier::verify_file(&args.archive, &opts);
+    let report = match verifier::verify_file(&args.archive, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            printer.error(&format!("cannot read `{}`: {e}", args.archive.display()));
+            return exit_code::USAGE;
+        }
+    };
     eprint!("{}", human(&args.archive, &report));
     if args.json {
         let mut text = serde_json::to_string_pretty(&report).unwrap_or_default();

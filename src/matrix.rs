@@ -14,13 +14,19 @@ use crate::source::{FileId, Sp};
 /// Names a matrix variable may not take, because templates define them.
 pub const RESERVED: [&str; 7] = ["params", "outs", "deps", "split", "out", "artifact", "loop"];
 
-/// Expands `matrix` of declaration `what` (e.g. "run `retrain`"). Without a matrix there is one
-/// stage with no variables. On any problem, returns no stage and reports every problem.
+/// The most stages a campaign expands to, in all (the benchmark validates 20,000 in well under
+/// a second; a million stages take about a gigabyte).
+pub const MAX_STAGES: usize = 1_000_000;
+
+/// Expands `matrix` of declaration `what` (e.g. "run `retrain`") into at most `room` stages.
+/// Without a matrix there is one stage with no variables. On any problem, returns no stage and
+/// reports every problem.
 pub fn expand(
     matrix: Option<&Sp<Matrix>>,
     what: &str,
     file: FileId,
     diags: &mut Vec<Diagnostic>,
+    room: usize,
 ) -> Option<Vec<BTreeMap<String, MatrixValue>>> {
     let Some(matrix) = matrix else {
         return Some(vec![BTreeMap::new()]);
@@ -104,6 +110,25 @@ pub fn expand(
         }
     }
     if !ok {
+        return None;
+    }
+    // Counted before anything is expanded: a few lines of YAML can ask for billions.
+    let count = matrix
+        .value
+        .iter()
+        .try_fold(1usize, |n, (_, values)| n.checked_mul(values.value.len()));
+    if count.is_none_or(|n| n > room) {
+        let n = count.map_or_else(|| "more than 2^64".to_owned(), |n| n.to_string());
+        diags.push(
+            Diagnostic::at(
+                format!(
+                    "the matrix of {what} expands to {n} stages, more than the {MAX_STAGES} a campaign may have in all"
+                ),
+                file,
+                matrix.loc,
+            )
+            .with_hint("split the study into campaigns, or list fewer values"),
+        );
         return None;
     }
     let mut out: Vec<BTreeMap<String, MatrixValue>> = vec![BTreeMap::new()];

@@ -394,6 +394,15 @@ pub fn pack(
         return Err(vec![e.to_string()]);
     }
     let lock = crate::lockfile::Lock::load(root).map_err(|e| vec![e.to_string()])?;
+    // The archived lock is `dossier.lock` as it is on disk: what an interrupted run left in the
+    // journal would be missing from it, and the verifier would find those stages unlocked.
+    if lock.pending {
+        return Err(vec![format!(
+            "an interrupted run left successes in `{}` that `{}` does not hold yet; run `dossier run` to settle them, then pack",
+            crate::lockfile::JOURNAL,
+            crate::lockfile::LOCK_FILE
+        )]);
+    }
     // What is stale would be released as it was last computed: refused, but the archive is
     // still written to a temp file and verified below, so every refusal is named at once.
     let stale = if opts.allow_stale {

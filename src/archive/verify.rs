@@ -39,6 +39,9 @@ const HOLD_CONTROL: u64 = 256 << 20;
 const HOLD_SMALL: u64 = 1 << 20;
 /// At most this much is held in all.
 const HOLD_TOTAL: u64 = 2 << 30;
+/// A records file larger than this is not held (and is a `bad-record` finding): executions
+/// take a few hundred bytes a line, so this is millions of them.
+pub const HOLD_RECORDS: u64 = 64 << 20;
 
 /// One problem: a stable code, the file or entry it concerns, and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -290,12 +293,15 @@ impl tar_read::Sink for Collector {
             .split_once('/')
             .map(|(_, r)| r.to_owned())
             .unwrap_or_default();
-        let limit = if is_control(&rel) || self.hold_all {
+        let limit = if rel.starts_with("data/records/") {
+            HOLD_RECORDS
+        } else if is_control(&rel) || self.hold_all {
             HOLD_CONTROL
         } else {
             HOLD_SMALL
         };
-        let hold = self.hold_all || (e.size <= limit && self.held + e.size <= HOLD_TOTAL);
+        let hold = (self.hold_all && limit != HOLD_RECORDS)
+            || (e.size <= limit && self.held + e.size <= HOLD_TOTAL);
         if hold {
             self.held += e.size;
         }
@@ -380,20 +386,27 @@ pub fn verify(input: impl Read, opts: &Options) -> Report {
 /// checks read, and a second pass over the file fetches only what the audits and tables read
 /// besides (checked against the first pass's hashes), so memory is bounded by what an audit
 /// needs, never by the archive. Nothing is ever written to disk.
-pub fn verify_file(path: &Path, opts: &Options) -> Report {
-    let open = || std::fs::File::open(path).map(std::io::BufReader::new);
-    match open() {
-        Ok(f) => run(f, opts, Some(&|| Ok(Box::new(open()?) as Box<dyn Read>))),
-        Err(e) => {
-            let mut report = Report::default();
-            report.findings.push(finding(
-                "unreadable",
-                &path.display().to_string(),
-                format!("cannot read the archive: {e}"),
-            ));
-            report
+pub fn verify_file(path: &Path, opts: &Options) -> std::io::Result<Report> {
+    let file = std::fs::File::open(path)?;
+    // A pipe or a FIFO cannot be read twice: one pass then holds every file (within the caps).
+    let regular = file.metadata().is_ok_and(|m| m.is_file());
+    let first = std::io::BufReader::new(file);
+    if !regular {
+        let mut report = run(first, opts, None);
+        if opts.recompute {
+            report.warnings.push(
+                "the archive is not a regular file, so `--recompute` held every file in memory"
+                    .to_owned(),
+            );
         }
+        return Ok(report);
     }
+    let reopen = || -> std::io::Result<Box<dyn Read>> {
+        Ok(Box::new(std::io::BufReader::new(std::fs::File::open(
+            path,
+        )?)))
+    };
+    Ok(run(first, opts, Some(&reopen)))
 }
 
 /// Opens the archive again for a second pass.
@@ -954,8 +967,17 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     if let Some(c) = &campaign {
         out.extend(decision_checks(c, &ledger, a));
         out.extend(rule_checks(c, &ledger, a));
-        if let Some(lock) = &lock {
-            let keys = key_checks(c, lock, &ledger, a);
+        if lock.is_none() && a.files.keys().any(|p| p.starts_with("data/records/")) {
+            out.push(finding(
+                "missing-file",
+                &format!("data/{}", crate::lockfile::LOCK_FILE),
+                "the release has records of executions but no lock: nothing ties its outputs to them",
+            ));
+        }
+        out.extend(result_input_checks(c, a));
+        {
+            let empty = Lock::default();
+            let keys = key_checks(c, lock.as_ref().unwrap_or(&empty), &ledger, a);
             report.checked.stage_keys = keys.checked;
             out.extend(keys.findings);
             report.warnings.extend(keys.warnings);
@@ -1337,6 +1359,37 @@ fn disclosure_count(a: &Archived, n: usize) -> Option<Finding> {
 /// version 1; also `result_sha256`) must be the sha256 of the archived result file.
 fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
     let mut out = Vec::new();
+    // A rendered table (its sidecar) that no declared table renders cannot be re-rendered,
+    // so it is not released as if it were checked.
+    let declared: BTreeSet<&str> = c
+        .stages
+        .iter()
+        .filter(|s| s.kind == StageKind::Table)
+        .filter_map(|s| s.outs.get("sidecar").map(String::as_str))
+        .collect();
+    for (path, f) in &a.files {
+        let Some(rel) = path.strip_prefix("data/") else {
+            continue;
+        };
+        if !rel.ends_with(".tex.json") || declared.contains(rel) {
+            continue;
+        }
+        let is_sidecar = f
+            .bytes
+            .as_ref()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(b).ok())
+            .is_some_and(|v| v.get("cells").is_some() && v.get("template").is_some());
+        if is_sidecar {
+            out.push(finding(
+                "undeclared-table",
+                path,
+                format!(
+                    "a rendered table's sidecar, but no declared table renders `{}`: it cannot be re-rendered, so it is not checked",
+                    rel.trim_end_matches(".json")
+                ),
+            ));
+        }
+    }
     for s in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
         let (Some(tex), Some(sidecar)) = (s.outs.get("tex"), s.outs.get("sidecar")) else {
             continue;
@@ -1507,7 +1560,8 @@ fn unheld_inputs(c: &Campaign, a: &Archived) -> BTreeSet<String> {
 /// Copies the wanted files into the spool on a second pass, hashing each (sha256) to compare
 /// with the first pass.
 struct Fetcher<'a> {
-    want: BTreeSet<String>,
+    /// Path inside the bag → its size on the first pass (no more is written).
+    want: BTreeMap<String, u64>,
     spool: &'a Path,
     got: BTreeMap<String, Sha256>,
     current: Option<(String, std::io::BufWriter<std::fs::File>)>,
@@ -1517,7 +1571,7 @@ struct Fetcher<'a> {
 impl tar_read::Sink for Fetcher<'_> {
     fn entry(&mut self, e: &Entry) -> Result<(), Reject> {
         let rel = e.path.split_once('/').map(|(_, r)| r).unwrap_or_default();
-        if e.kind == Kind::Dir || !self.want.contains(rel) || self.failed.is_some() {
+        if e.kind == Kind::Dir || !self.want.contains_key(rel) || self.failed.is_some() {
             return Ok(());
         }
         // `rel` passed the reader's path checks: relative, no `..`, no link.
@@ -1541,6 +1595,21 @@ impl tar_read::Sink for Fetcher<'_> {
         let Some((rel, w)) = &mut self.current else {
             return;
         };
+        // Never more than the first pass saw: an archive swapped between the passes cannot
+        // fill the disk.
+        let left = self.want.get_mut(rel.as_str()).map_or(0, |n| {
+            let ok = *n >= chunk.len() as u64;
+            *n = n.saturating_sub(chunk.len() as u64);
+            u64::from(ok)
+        });
+        if left == 0 {
+            self.failed = Some((
+                rel.clone(),
+                std::io::Error::other("it is larger than on the first pass over the archive"),
+            ));
+            self.current = None;
+            return;
+        }
         if let Some(sha) = self.got.get_mut(rel.as_str()) {
             sha.update(chunk);
         }
@@ -1671,7 +1740,10 @@ fn fetch_needed(
         }
     };
     let mut fetcher = Fetcher {
-        want,
+        want: want
+            .iter()
+            .map(|p| (p.clone(), a.files.get(p).map_or(0, |f| f.sums.size)))
+            .collect(),
         spool: spool.path(),
         got: BTreeMap::new(),
         current: None,
@@ -1972,8 +2044,40 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         .map(|c| c.env.iter().map(|e| e.value.clone()).collect())
         .unwrap_or_default();
     let markers = config.map(|c| c.markers).unwrap_or_default();
-    let sealed = super::pack::still_sealed(c, ledger);
+    // Still sealed: declared, sealed in the ledger, and not opened (a seal declared without a
+    // ledger entry seals nothing).
+    let sealed: Vec<String> = c
+        .decisions
+        .seals
+        .iter()
+        .filter(|(id, _)| ledger.find(LedgerKind::Seal, id).is_some())
+        .filter(|(id, _)| ledger.find(LedgerKind::Unseal, id).is_none())
+        .filter_map(|(_, d)| d.files.first().map(|f| crate::validator::normalize(f)))
+        .collect();
     let mut versions = BTreeSet::new();
+    // (b) Every declared stage that succeeded on record is in the lock: a release cannot drop
+    // a stage's lock entry (or the whole lock) to escape the checks below.
+    for stage in &c.stages {
+        if lock.stages.contains_key(&stage.id) {
+            continue;
+        }
+        let records = stage_records(a, &stage.id);
+        if let Some(e) = records.iter().find_map(|l| match l {
+            crate::record::Line::Ended(e) if e.outcome == crate::record::Outcome::Succeeded => {
+                Some(e)
+            }
+            _ => None,
+        }) {
+            v.findings.push(finding(
+                "stale-stage",
+                &format!("data/{}", crate::lockfile::LOCK_FILE),
+                format!(
+                    "`{}` succeeded on record (execution {}) but the lock does not record it, so nothing ties its archived outputs to an execution",
+                    stage.id, e.execution
+                ),
+            ));
+        }
+    }
     for (id, entry) in &lock.stages {
         let Some(i) = c.stages.iter().position(|s| &s.id == id) else {
             continue; // a stage the manifests no longer declare is not part of the release
@@ -2055,6 +2159,13 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         .key();
         v.checked += 1;
         if key == entry.key {
+            v.findings.extend(record_agreement(
+                a,
+                stage,
+                entry,
+                statuses.stages[i],
+                prereg.as_deref(),
+            ));
             continue;
         }
         let why = if cmd != entry.cmd {
@@ -2094,6 +2205,107 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         ));
     }
     v
+}
+
+/// The lines of the archived record of stage `id` (none when absent or unreadable: those are
+/// findings of their own).
+fn stage_records(a: &Archived, id: &str) -> Vec<crate::record::Line> {
+    let rel = crate::record::path(Path::new(""), id)
+        .to_string_lossy()
+        .replace('\\', "/");
+    crate::record::parse(&a.text(&rel).ok().flatten().unwrap_or_default())
+}
+
+/// The successful execution on record with the lock's key and outputs says what the lock and
+/// the key say: its command, environment, effective status and preregistration digest.
+fn record_agreement(
+    a: &Archived,
+    stage: &crate::campaign::Stage,
+    entry: &crate::lockfile::LockEntry,
+    status: crate::manifest::Status,
+    prereg: Option<&str>,
+) -> Vec<Finding> {
+    let rel = crate::record::path(Path::new(""), &stage.id)
+        .to_string_lossy()
+        .replace('\\', "/");
+    let Some(e) = stage_records(a, &stage.id)
+        .into_iter()
+        .rev()
+        .find_map(|l| match l {
+            crate::record::Line::Ended(e)
+                if e.key == entry.key
+                    && e.outcome == crate::record::Outcome::Succeeded
+                    && e.products == entry.outs =>
+            {
+                Some(e)
+            }
+            _ => None,
+        })
+    else {
+        return Vec::new(); // the file drawer reports a locked stage without its record
+    };
+    let mut why = Vec::new();
+    if e.command != entry.cmd {
+        why.push("its command is not the lock's");
+    }
+    if e.env != entry.env {
+        why.push("its environment is not the lock's");
+    }
+    // A run's key has no status (an invalidation after it ran changes its status, not it).
+    if stage.kind != StageKind::Run && e.status.is_some_and(|s| s != status) {
+        why.push("its effective status is not the one its key was computed with");
+    }
+    if e.prereg_digest.as_deref() != prereg {
+        why.push("its preregistration digest is not the archived ledger's");
+    }
+    if why.is_empty() {
+        return Vec::new();
+    }
+    vec![finding(
+        "bad-record",
+        &format!("data/{rel}"),
+        format!(
+            "the successful execution {} of `{}` that the lock relies on disagrees: {}",
+            e.execution,
+            stage.id,
+            why.join("; ")
+        ),
+    )]
+}
+
+/// Every archived audit result names the sha256 of each file it read (`inputs`): each must be
+/// the archived file's, or the result was computed from something the release does not hold.
+fn result_input_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
+    let mut out = Vec::new();
+    for s in c.stages.iter().filter(|s| s.kind == StageKind::Audit) {
+        let rel = crate::campaign::audit_result_path(&s.id);
+        let Ok(Some(text)) = a.text(&rel) else {
+            continue;
+        };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+            continue;
+        };
+        let Some(inputs) = v.get("inputs").and_then(|i| i.as_object()) else {
+            continue;
+        };
+        for (path, sha) in inputs {
+            let Some(sha) = sha.as_str() else { continue };
+            let now = a.payload(&crate::validator::normalize(path));
+            if now.is_none_or(|f| !f.sums.sha256.eq_ignore_ascii_case(sha)) {
+                out.push(finding(
+                    "stale-stage",
+                    &format!("data/{rel}"),
+                    format!(
+                        "audit `{}` was computed from a `{path}` with sha256 {}…, not the one archived{}",
+                        s.id,
+                        &sha[..sha.len().min(16)],
+                        if now.is_none() { " (it is not archived)" } else { "" }
+                    ),
+                ));
+            }
+        }
+    }
+    out
 }
 
 /// What differs from the successful execution on record with the lock's key, of what the lock

@@ -96,9 +96,13 @@ impl Validator<'_> {
                     );
                 }
             }
-            let Some(expansions) =
-                matrix::expand(d.matrix.as_ref(), &what, e.file, &mut self.diags)
-            else {
+            let Some(expansions) = matrix::expand(
+                d.matrix.as_ref(),
+                &what,
+                e.file,
+                &mut self.diags,
+                matrix::MAX_STAGES.saturating_sub(stages.len()),
+            ) else {
                 ranges.push(None);
                 continue;
             };

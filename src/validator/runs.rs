@@ -24,9 +24,13 @@ impl Validator<'_> {
             for (name, _) in d.outs.iter() {
                 self.check_id_chars(name, e.file, "output name");
             }
-            let Some(expansions) =
-                matrix::expand(d.matrix.as_ref(), &what, e.file, &mut self.diags)
-            else {
+            let Some(expansions) = matrix::expand(
+                d.matrix.as_ref(),
+                &what,
+                e.file,
+                &mut self.diags,
+                matrix::MAX_STAGES.saturating_sub(stages.len()),
+            ) else {
                 ranges.push(None);
                 continue;
             };

@@ -60,9 +60,13 @@ impl Validator<'_> {
                     ),
                 );
             }
-            let Some(expansions) =
-                matrix::expand(d.matrix.as_ref(), &what, e.file, &mut self.diags)
-            else {
+            let Some(expansions) = matrix::expand(
+                d.matrix.as_ref(),
+                &what,
+                e.file,
+                &mut self.diags,
+                matrix::MAX_STAGES.saturating_sub(stages.len()),
+            ) else {
                 continue;
             };
             let vars = matrix_keys(d.matrix.as_ref());

@@ -1864,3 +1864,197 @@ fn a_bag_renamed_or_a_project_version_edited_is_a_finding() {
         findings(&json)
     );
 }
+
+#[test]
+fn a_release_without_its_lock_or_one_of_its_entries_is_found() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    // The whole lock left out.
+    let mut f = files_of(&bytes);
+    f.retain(|e| !e.0.ends_with("data/dossier.lock"));
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "missing-file", "data/dossier.lock"),
+        "{:?}",
+        findings(&json)
+    );
+    assert!(
+        out.stderr.contains("`train@seed=1` succeeded on record")
+            && out.stderr.contains("but the lock does not record it"),
+        "{}",
+        out.stderr
+    );
+    // One entry dropped from the lock.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/dossier.lock", |b| {
+        let mut lock: serde_json::Value = serde_json::from_slice(b).unwrap();
+        lock["stages"]
+            .as_object_mut()
+            .unwrap()
+            .remove("train@seed=2");
+        *b = serde_json::to_vec_pretty(&lock).unwrap();
+    });
+    rebag(&mut f);
+    let (out, _) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("`train@seed=2` succeeded on record"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn a_seal_declared_without_its_ledger_entry_does_not_excuse_a_missing_dependency() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    let top = f[0].0.split('/').next().unwrap().to_owned();
+    f.push((
+        format!("{top}/data/manifests/zz.yaml"),
+        b"sealed:\n  mat:\n    path: scripts/train.sh\n".to_vec(),
+        0o644,
+    ));
+    f.retain(|e| !e.0.ends_with("data/scripts/train.sh"));
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "missing-file", "data/scripts/train.sh"),
+        "{:?}\n{}",
+        findings(&json),
+        out.stderr
+    );
+    assert!(!out.stderr.contains("still sealed"), "{}", out.stderr);
+}
+
+#[test]
+fn an_audit_result_computed_from_another_input_and_a_record_that_disagrees_are_found() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    // The run's output edited with the lock and the record: the audit's result names the
+    // sha256 of the output it read.
+    let mut f = files_of(&bytes);
+    let old = archived(&f, "data/out/train1.txt").to_vec();
+    let new = b"forged\n".to_vec();
+    edit(&mut f, "data/out/train1.txt", |b| *b = new.clone());
+    for (from, to) in [
+        (sha256_hex(&old), sha256_hex(&new)),
+        (
+            blake3::hash(&old).to_hex().to_string(),
+            blake3::hash(&new).to_hex().to_string(),
+        ),
+    ] {
+        replace_in(&mut f, "data/dossier.lock", &from, &to);
+        replace_in(&mut f, "data/records/train@seed=1.jsonl", &from, &to);
+    }
+    replace_in(
+        &mut f,
+        "data/dossier.lock",
+        &format!("\"size\": {}", old.len()),
+        &format!("\"size\": {}", new.len()),
+    );
+    replace_in(
+        &mut f,
+        "data/records/train@seed=1.jsonl",
+        &format!("\"size\":{}", old.len()),
+        &format!("\"size\":{}", new.len()),
+    );
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "stale-stage", "data/results/audits/summary.json"),
+        "{:?}\n{}",
+        findings(&json),
+        out.stderr
+    );
+    assert!(
+        out.stderr
+            .contains("audit `summary` was computed from a `out/train1.txt`"),
+        "{}",
+        out.stderr
+    );
+
+    // The successful execution the lock relies on, with another command.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/records/train@seed=1.jsonl", |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        let lines: Vec<String> = text
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                if v["_type"] == "ended" {
+                    v["command"] = serde_json::json!("sh scripts/other.sh");
+                }
+                serde_json::to_string(&v).unwrap()
+            })
+            .collect();
+        *b = (lines.join("\n") + "\n").into_bytes();
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "bad-record", "data/records/train@seed=1.jsonl"),
+        "{:?}\n{}",
+        findings(&json),
+        out.stderr
+    );
+    assert!(
+        out.stderr.contains("its command is not the lock's"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn a_rendered_table_no_declared_table_renders_is_a_finding() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    let top = f[0].0.split('/').next().unwrap().to_owned();
+    let sidecar = archived(&f, "data/tables/main.tex.json").to_vec();
+    let tex = archived(&f, "data/tables/main.tex").to_vec();
+    f.push((format!("{top}/data/tables/old.tex.json"), sidecar, 0o644));
+    f.push((format!("{top}/data/tables/old.tex"), tex, 0o644));
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "undeclared-table", "data/tables/old.tex.json"),
+        "{:?}",
+        findings(&json)
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn recompute_of_an_archive_that_is_not_a_regular_file_holds_it_in_one_pass() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("a.tar");
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::write(fifo, bytes).unwrap())
+    };
+    let out = Command::new(env!("CARGO_BIN_EXE_dossier"))
+        .args(["verify", fifo.to_str().unwrap(), "--recompute"])
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    writer.join().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("not a regular file"), "{stderr}");
+}

@@ -486,3 +486,17 @@ error: validation found 1 problem
     );
     assert!(err.contains("did you mean `deps`?"), "{err}");
 }
+
+#[test]
+fn a_matrix_that_would_expand_past_the_cap_is_refused_before_it_is_expanded() {
+    let values: Vec<String> = (0..150).map(|i| i.to_string()).collect();
+    let list = values.join(", ");
+    let p = crate::harness::Project::with_manifest(&format!(
+        "runs:\n  r:\n    matrix: {{a: [{list}], b: [{list}], c: [{list}]}}\n    cmd: echo {{{{ a }}}}\n    outs: {{o: \"o/{{{{ a }}}}-{{{{ b }}}}-{{{{ c }}}}\"}}\n    status: exploratory\n"
+    ));
+    let err = p.validate_err();
+    assert!(
+        err.contains("the matrix of run `r` expands to 3375000 stages, more than the 1000000"),
+        "{err}"
+    );
+}
