@@ -99,6 +99,24 @@ fn entries<'a, T>(
 }
 
 impl<'a> Validator<'a> {
+    /// The expansions of a declaration's matrix, within what is left of the campaign's
+    /// [`matrix::MAX_STAGES`] once `so_far` stages exist.
+    fn expand(
+        &mut self,
+        matrix: Option<&crate::source::Sp<crate::manifest::Matrix>>,
+        what: &str,
+        file: FileId,
+        so_far: usize,
+    ) -> Option<Vec<BTreeMap<String, crate::manifest::MatrixValue>>> {
+        matrix::expand(
+            matrix,
+            what,
+            file,
+            &mut self.diags,
+            matrix::MAX_STAGES.saturating_sub(so_far),
+        )
+    }
+
     fn push(&mut self, d: Diagnostic) {
         self.diags.push(d);
     }

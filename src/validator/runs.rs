@@ -24,13 +24,8 @@ impl Validator<'_> {
             for (name, _) in d.outs.iter() {
                 self.check_id_chars(name, e.file, "output name");
             }
-            let Some(expansions) = matrix::expand(
-                d.matrix.as_ref(),
-                &what,
-                e.file,
-                &mut self.diags,
-                matrix::MAX_STAGES.saturating_sub(stages.len()),
-            ) else {
+            let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
+            else {
                 ranges.push(None);
                 continue;
             };

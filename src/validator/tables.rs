@@ -60,13 +60,8 @@ impl Validator<'_> {
                     ),
                 );
             }
-            let Some(expansions) = matrix::expand(
-                d.matrix.as_ref(),
-                &what,
-                e.file,
-                &mut self.diags,
-                matrix::MAX_STAGES.saturating_sub(stages.len()),
-            ) else {
+            let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
+            else {
                 continue;
             };
             let vars = matrix_keys(d.matrix.as_ref());

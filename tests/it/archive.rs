@@ -1542,6 +1542,21 @@ fn a_release_packed_with_allow_flags_says_so_to_its_reviewer() {
     );
 }
 
+/// What a forger does after editing an output from `old` to `new`: its sha256 and blake3
+/// rewritten in the lock and in the stage's record.
+fn rehash(files: &mut [(String, Vec<u8>, u32)], old: &[u8], new: &[u8], record: &str) {
+    for (from, to) in [
+        (sha256_hex(old), sha256_hex(new)),
+        (
+            blake3::hash(old).to_hex().to_string(),
+            blake3::hash(new).to_hex().to_string(),
+        ),
+    ] {
+        replace_in(files, "data/dossier.lock", &from, &to);
+        replace_in(files, record, &from, &to);
+    }
+}
+
 /// Replaces every occurrence of `from` by `to` in the archived file ending in `suffix`.
 fn replace_in(files: &mut [(String, Vec<u8>, u32)], suffix: &str, from: &str, to: &str) {
     edit(files, suffix, |b| {
@@ -1644,16 +1659,7 @@ fn a_table_edited_with_its_lock_and_record_is_found_by_plain_verify() {
     new[at] = if digit == b'9' { b'1' } else { digit + 1 };
     edit(&mut f, "data/tables/main.tex", |b| *b = new.clone());
     // The forger rewrites the lock and the record to the new hashes.
-    for (from, to) in [
-        (sha256_hex(&old), sha256_hex(&new)),
-        (
-            blake3::hash(&old).to_hex().to_string(),
-            blake3::hash(&new).to_hex().to_string(),
-        ),
-    ] {
-        replace_in(&mut f, "data/dossier.lock", &from, &to);
-        replace_in(&mut f, "data/records/main.jsonl", &from, &to);
-    }
+    rehash(&mut f, &old, &new, "data/records/main.jsonl");
     rebag(&mut f);
     let (out, json) = verify(&tar_of(&f), &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
@@ -1724,16 +1730,7 @@ fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
     let mut new = old.clone();
     new[0] = b'7';
     edit(&mut f, "data/out/big.txt", |b| *b = new.clone());
-    for (from, to) in [
-        (sha256_hex(&old), sha256_hex(&new)),
-        (
-            blake3::hash(&old).to_hex().to_string(),
-            blake3::hash(&new).to_hex().to_string(),
-        ),
-    ] {
-        replace_in(&mut f, "data/dossier.lock", &from, &to);
-        replace_in(&mut f, "data/records/big.jsonl", &from, &to);
-    }
+    rehash(&mut f, &old, &new, "data/records/big.jsonl");
     rebag(&mut f);
     let forged = p.join("forged.tar");
     std::fs::write(&forged, tar_of(&f)).unwrap();
@@ -1940,16 +1937,7 @@ fn an_audit_result_computed_from_another_input_and_a_record_that_disagrees_are_f
     let old = archived(&f, "data/out/train1.txt").to_vec();
     let new = b"forged\n".to_vec();
     edit(&mut f, "data/out/train1.txt", |b| *b = new.clone());
-    for (from, to) in [
-        (sha256_hex(&old), sha256_hex(&new)),
-        (
-            blake3::hash(&old).to_hex().to_string(),
-            blake3::hash(&new).to_hex().to_string(),
-        ),
-    ] {
-        replace_in(&mut f, "data/dossier.lock", &from, &to);
-        replace_in(&mut f, "data/records/train@seed=1.jsonl", &from, &to);
-    }
+    rehash(&mut f, &old, &new, "data/records/train@seed=1.jsonl");
     replace_in(
         &mut f,
         "data/dossier.lock",
