@@ -2055,6 +2055,36 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         .filter_map(|(_, d)| d.files.first().map(|f| crate::validator::normalize(f)))
         .collect();
     let mut versions = BTreeSet::new();
+    // A dependency that a declared stage produces was produced by a success the lock records:
+    // an output whose producer has no success on record is nobody's result.
+    let producers: BTreeMap<String, &str> = c
+        .stages
+        .iter()
+        .flat_map(|s| {
+            s.outs
+                .values()
+                .map(move |o| (crate::validator::normalize(o), s.id.as_str()))
+        })
+        .collect();
+    for id in lock.stages.keys() {
+        let Some(stage) = c.stages.iter().find(|s| &s.id == id) else {
+            continue;
+        };
+        for dep in &stage.deps {
+            let dep = crate::validator::normalize(dep);
+            if let Some(&producer) = producers.get(&dep)
+                && !lock.stages.contains_key(producer)
+            {
+                v.findings.push(finding(
+                    "stale-stage",
+                    &format!("data/{}", crate::lockfile::LOCK_FILE),
+                    format!(
+                        "`{id}` read `{dep}`, an output of `{producer}`, which the lock does not record: no successful execution on record produced it"
+                    ),
+                ));
+            }
+        }
+    }
     // (b) Every declared stage that succeeded on record is in the lock: a release cannot drop
     // a stage's lock entry (or the whole lock) to escape the checks below.
     for stage in &c.stages {
@@ -2228,22 +2258,31 @@ fn record_agreement(
     let rel = crate::record::path(Path::new(""), &stage.id)
         .to_string_lossy()
         .replace('\\', "/");
-    let Some(e) = stage_records(a, &stage.id)
-        .into_iter()
-        .rev()
-        .find_map(|l| match l {
-            crate::record::Line::Ended(e)
-                if e.key == entry.key
-                    && e.outcome == crate::record::Outcome::Succeeded
-                    && e.products == entry.outs =>
-            {
-                Some(e)
-            }
-            _ => None,
-        })
-    else {
-        return Vec::new(); // the file drawer reports a locked stage without its record
-    };
+    // Every success of the lock's key: the key fixes the command, environment, status and
+    // digest, so any of them that says otherwise is forged. (A locked stage without a success
+    // on record is the file drawer's finding.)
+    let mut out = Vec::new();
+    for l in stage_records(a, &stage.id) {
+        let crate::record::Line::Ended(e) = l else {
+            continue;
+        };
+        if e.key != entry.key || e.outcome != crate::record::Outcome::Succeeded {
+            continue;
+        }
+        out.extend(disagreement(&rel, stage, entry, &e, status, prereg));
+    }
+    out
+}
+
+/// What the successful execution `e` of the lock's key says otherwise than the lock and the key.
+fn disagreement(
+    rel: &str,
+    stage: &crate::campaign::Stage,
+    entry: &crate::lockfile::LockEntry,
+    e: &crate::record::Ended,
+    status: crate::manifest::Status,
+    prereg: Option<&str>,
+) -> Option<Finding> {
     let mut why = Vec::new();
     if e.command != entry.cmd {
         why.push("its command is not the lock's");
@@ -2251,26 +2290,29 @@ fn record_agreement(
     if e.env != entry.env {
         why.push("its environment is not the lock's");
     }
-    // A run's key has no status (an invalidation after it ran changes its status, not it).
-    if stage.kind != StageKind::Run && e.status.is_some_and(|s| s != status) {
+    // A run's key has no status: an invalidation after it ran changes its status, not its key;
+    // anything else it was then (an amendment precedes what it affects), it still is.
+    let said = e.status.is_some_and(|s| s != status);
+    if said && stage.kind != StageKind::Run {
         why.push("its effective status is not the one its key was computed with");
+    } else if said && status != crate::manifest::Status::Invalidated {
+        why.push("its effective status is not the run's under the archived ledger");
     }
     if e.prereg_digest.as_deref() != prereg {
         why.push("its preregistration digest is not the archived ledger's");
     }
-    if why.is_empty() {
-        return Vec::new();
-    }
-    vec![finding(
-        "bad-record",
-        &format!("data/{rel}"),
-        format!(
-            "the successful execution {} of `{}` that the lock relies on disagrees: {}",
-            e.execution,
-            stage.id,
-            why.join("; ")
-        ),
-    )]
+    (!why.is_empty()).then(|| {
+        finding(
+            "bad-record",
+            &format!("data/{rel}"),
+            format!(
+                "the successful execution {} of `{}`, of the key the lock relies on, disagrees: {}",
+                e.execution,
+                stage.id,
+                why.join("; ")
+            ),
+        )
+    })
 }
 
 /// Every archived audit result names the sha256 of each file it read (`inputs`): each must be
@@ -2384,9 +2426,8 @@ fn result_difference(archived: &serde_json::Value, now: &serde_json::Value) -> O
         }
         v
     };
-    let at = first_difference(&strip(archived), &strip(now), "")
-        .or_else(|| first_difference(archived, now, ""))?;
-    let pointer = pointer_of(&at);
+    let (at, pointer) = first_difference(&strip(archived), &strip(now), "", "")
+        .or_else(|| first_difference(archived, now, "", ""))?;
     let show = |v: &serde_json::Value| {
         let text = v
             .pointer(&pointer)
@@ -2404,36 +2445,18 @@ fn result_difference(archived: &serde_json::Value, now: &serde_json::Value) -> O
     ))
 }
 
-/// The JSON pointer of a path as [`first_difference`] names it (`a.b[2].c`).
-fn pointer_of(at: &str) -> String {
-    if at == "(the result)" {
-        return String::new();
-    }
-    let mut p = String::new();
-    for part in at.split('.') {
-        let (key, idx) = match part.find('[') {
-            Some(i) => (&part[..i], &part[i..]),
-            None => (part, ""),
-        };
-        p.push('/');
-        p.push_str(&key.replace('~', "~0").replace('/', "~1"));
-        for i in idx.split(['[', ']']).filter(|x| !x.is_empty()) {
-            p.push('/');
-            p.push_str(i);
-        }
-    }
-    p
-}
-
-/// The first path at which two results differ (numbers within 1e-12 relative), if any.
-fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+/// The first path at which two results differ (numbers within 1e-12 relative), if any: as
+/// shown (`a.b[2]`) and as a JSON pointer (`/a/b/2`, which keys with dots or slashes need).
+fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    at: &str,
+    ptr: &str,
+) -> Option<(String, String)> {
     use serde_json::Value as V;
     let here = || {
-        if at.is_empty() {
-            "(the result)".to_owned()
-        } else {
-            at.to_owned()
-        }
+        let shown = if at.is_empty() { "(the result)" } else { at };
+        (shown.to_owned(), ptr.to_owned())
     };
     match (a, b) {
         (V::Number(x), V::Number(y)) => {
@@ -2448,13 +2471,14 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> O
                 } else {
                     format!("{at}.{k}")
                 };
+                let pointer = format!("{ptr}/{}", k.replace('~', "~0").replace('/', "~1"));
                 match (x.get(k), y.get(k)) {
                     (Some(p), Some(q)) => {
-                        if let Some(d) = first_difference(p, q, &path) {
+                        if let Some(d) = first_difference(p, q, &path, &pointer) {
                             return Some(d);
                         }
                     }
-                    _ => return Some(path),
+                    _ => return Some((path, pointer)),
                 }
             }
             None
@@ -2463,10 +2487,9 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> O
             if x.len() != y.len() {
                 return Some(here());
             }
-            x.iter()
-                .zip(y)
-                .enumerate()
-                .find_map(|(i, (p, q))| first_difference(p, q, &format!("{}[{i}]", here())))
+            x.iter().zip(y).enumerate().find_map(|(i, (p, q))| {
+                first_difference(p, q, &format!("{}[{i}]", here().0), &format!("{ptr}/{i}"))
+            })
         }
         _ => (a != b).then(here),
     }

@@ -2046,3 +2046,112 @@ fn recompute_of_an_archive_that_is_not_a_regular_file_holds_it_in_one_pass() {
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("not a regular file"), "{stderr}");
 }
+
+/// Rewrites every `ended` line of the archived record ending in `suffix` with `f`.
+fn edit_ended(
+    files: &mut [(String, Vec<u8>, u32)],
+    suffix: &str,
+    f: impl Fn(&mut serde_json::Value),
+) {
+    edit(files, suffix, |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        let lines: Vec<String> = text
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                if v["_type"] == "ended" {
+                    f(&mut v);
+                }
+                serde_json::to_string(&v).unwrap()
+            })
+            .collect();
+        *b = (lines.join("\n") + "\n").into_bytes();
+    });
+}
+
+#[test]
+fn an_output_read_downstream_whose_producer_did_not_succeed_on_record_is_found() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let mut f = files_of(&bytes);
+    // The producer's lock entry dropped and its success turned into a failure (disclosed).
+    edit(&mut f, "data/dossier.lock", |b| {
+        let mut lock: serde_json::Value = serde_json::from_slice(b).unwrap();
+        lock["stages"]
+            .as_object_mut()
+            .unwrap()
+            .remove("train@seed=1");
+        *b = serde_json::to_vec_pretty(&lock).unwrap();
+    });
+    edit_ended(&mut f, "data/records/train@seed=1.jsonl", |v| {
+        v["outcome"] = serde_json::json!("failed");
+        v["exit_code"] = serde_json::json!(1);
+    });
+    replace_in(
+        &mut f,
+        "bag-info.txt",
+        "Dossier-Disclosed-Executions: 0",
+        "Dossier-Disclosed-Executions: 1",
+    );
+    rebag(&mut f);
+    let (out, _) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("`summary` read `out/train1.txt`, an output of `train@seed=1`, which the lock does not record"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn every_success_of_the_locked_key_must_agree_with_the_lock_runs_too() {
+    let p = campaign();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    // A run's recorded status changed (promoted, or demoted).
+    let mut f = files_of(&bytes);
+    edit_ended(&mut f, "data/records/train@seed=1.jsonl", |v| {
+        v["status"] = if v["status"] == "confirmatory" {
+            serde_json::json!("exploratory")
+        } else {
+            serde_json::json!("confirmatory")
+        };
+    });
+    rebag(&mut f);
+    let (out, _) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("its effective status is not the run's under the archived ledger"),
+        "{}",
+        out.stderr
+    );
+    // A forged second success of the locked key placed before the genuine one.
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/records/summary.jsonl", |b| {
+        let text = String::from_utf8(b.clone()).unwrap();
+        let ended = text
+            .lines()
+            .find(|l| l.contains("\"_type\":\"ended\""))
+            .unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(ended).unwrap();
+        v["status"] = serde_json::json!("confirmatory");
+        v["execution"] = serde_json::json!("0000000000000000");
+        let started = text
+            .lines()
+            .find(|l| l.contains("\"_type\":\"started\""))
+            .unwrap();
+        let mut s: serde_json::Value = serde_json::from_str(started).unwrap();
+        s["execution"] = serde_json::json!("0000000000000000");
+        *b = format!("{s}\n{v}\n{text}").into_bytes();
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "bad-record", "data/records/summary.jsonl"),
+        "{:?}\n{}",
+        findings(&json),
+        out.stderr
+    );
+}
