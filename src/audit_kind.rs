@@ -1,4 +1,4 @@
-//! The audit kinds and the fields each takes (SPEC §6).
+//! The audit kinds and the fields each takes.
 //!
 //! One table drives both validation (unknown, missing and mistyped fields, references to splits,
 //! audits and files) and the JSON Schema of audits, so the two cannot drift apart. The
@@ -222,7 +222,7 @@ const fn opt(name: &'static str, ty: FieldType, doc: &'static str) -> FieldSpec 
 
 use FieldType::*;
 
-/// Every audit kind, in the order of SPEC §6.1.
+/// Every audit kind, in the order the README lists them.
 pub const KINDS: &[KindSpec] = &[
     KindSpec {
         name: "wilson",

@@ -1,4 +1,4 @@
-//! The auditor: computes audit stages in-process (SPEC §6) from their resolved fields, and
+//! The auditor: computes audit stages in-process from their resolved fields, and
 //! writes each result as JSON at `campaign::audit_result_path`.
 //!
 //! A [`Job`] is built on the scheduler's thread with everything it needs (fields, split ids,
@@ -12,7 +12,7 @@
 //! a `.npy` array, a JSON number or array (or, with `field`, the value of that key of a JSON
 //! object), a CSV with a header (the `field` column, else the last one), or numbers separated by
 //! commas and whitespace. Scores and losses (`auc`, `permutation`, `mia`, `lira`) are the JSON
-//! or CSV score files of SPEC §6.1; banks are `.npy`; region labels a JSON array or one label
+//! or CSV score files; banks are `.npy`; region labels a JSON array or one label
 //! per line. An audit id field reads that audit's result.
 
 use std::collections::BTreeMap;
@@ -45,7 +45,7 @@ pub fn supports(kind: &str) -> bool {
     KINDS.contains(&kind)
 }
 
-/// The kinds computed (every kind of SPEC §6.1).
+/// The kinds computed (every kind).
 const KINDS: &[&str] = &[
     "wilson",
     "mcnemar",
@@ -709,7 +709,7 @@ impl Job {
                     })
                     .collect(),
                 (Losses::Episodes(_), Some(_)) => {
-                    Err("`frames` is given but the losses are per episode (SPEC §6.1)".to_owned())
+                    Err("`frames` is given but the losses are per episode".to_owned())
                 }
                 (l, None) => Ok(vec![l.per_episode()]),
             }

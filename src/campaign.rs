@@ -106,7 +106,7 @@ pub struct Campaign {
     pub decisions: Decisions,
 }
 
-/// What the ledger freezes, records and seals (SPEC §4).
+/// What the ledger freezes, records and seals.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Decisions {
     pub preregs: BTreeMap<String, Decision>,

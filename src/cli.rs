@@ -1,5 +1,5 @@
 //! The command line: clap parses raw arguments, [`main`] resolves them into a project root and
-//! dispatches. Data goes to stdout, progress and diagnostics to stderr (SPEC §9).
+//! dispatches. Data goes to stdout, progress and diagnostics to stderr.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! `dossier stats KIND ...`: one audit statistic on inline numbers (SPEC §6), so that a
+//! `dossier stats KIND ...`: one audit statistic on inline numbers, so that a
 //! reviewer can recompute a published number by hand.
 //!
 //! Raw arguments (clap) are resolved into numbers first — a list is comma- or

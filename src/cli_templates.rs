@@ -1,5 +1,5 @@
 //! `dossier templates`: list the built-in table templates, or print one to copy and adapt
-//! (SPEC §7). The templates are those of `templates/`, embedded in the binary.
+//!. The templates are those of `templates/`, embedded in the binary.
 
 use std::io::Write;
 

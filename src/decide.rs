@@ -1,4 +1,4 @@
-//! The commands that write the ledger: `freeze`, `record`, `seal` and `unseal` (SPEC §4.1).
+//! The commands that write the ledger: `freeze`, `record`, `seal` and `unseal`.
 //!
 //! Each one checks what it can of the rules first (R3 at `freeze` of an amendment, R5 at
 //! `record`, R6 at `unseal`), says exactly what it commits to, and appends one entry. Doing the

@@ -1,4 +1,4 @@
-//! The executor: decides what is stale, runs it, and records everything (SPEC §5).
+//! The executor: decides what is stale, runs it, and records everything.
 //!
 //! Only this module and its launchers ([`crate::launcher`], [`crate::slurm`]) spawn processes
 //! (stage commands through `sh -c`, Slurm's commands, and `git` and the declared tools'

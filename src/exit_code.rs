@@ -1,4 +1,4 @@
-//! Exit codes (SPEC §9): documented constants, the same for every command.
+//! Exit codes: documented constants, the same for every command.
 
 /// Everything is fine.
 pub const OK: i32 = 0;

@@ -1,4 +1,4 @@
-//! Content hashing of files and directories (SPEC §5 "Hashing").
+//! Content hashing of files and directories.
 //!
 //! blake3 is the hash of keys and of the cache; sha256 is computed beside it, in the same read,
 //! for outputs, because the release bag (BagIt) needs it and the verifier then needs no third

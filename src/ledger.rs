@@ -1,4 +1,4 @@
-//! The ledger: `dossier.ledger`, the append-only, hash-chained timeline of decisions (SPEC §4.1).
+//! The ledger: `dossier.ledger`, the append-only, hash-chained timeline of decisions.
 //!
 //! One entry per line. Each line is the entry's **canonical bytes** — RFC 8785 JSON
 //! ([`crate::canonical`]) — so the hash of an entry is simply `sha256` of its line (without the

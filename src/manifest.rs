@@ -1,4 +1,4 @@
-//! The manifest format: typed serde models of `dossier.yaml` and of manifest files (SPEC §2).
+//! The manifest format: typed serde models of `dossier.yaml` and of manifest files.
 //!
 //! These types are the format: they are what the loader deserializes, what `dossier schema`
 //! describes and what the validator turns into a campaign. Unknown keys are refused
@@ -199,7 +199,7 @@ impl<'de> Deserialize<'de> for Node {
     }
 }
 
-/// A matrix value: an integer or a string in the id character set (SPEC §2).
+/// A matrix value: an integer or a string in the id character set.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 #[serde(untagged)]
 pub enum MatrixValue {
@@ -268,7 +268,7 @@ impl JsonSchema for MatrixValue {
 /// A matrix: variable name → the values it takes, in declaration order.
 pub type Matrix = Decls<Sp<Vec<Sp<MatrixValue>>>>;
 
-/// The status a run or artifact declares (its effective status is computed, SPEC §4.2).
+/// The status a run or artifact declares (its effective status is computed).
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, JsonSchema,
 )]
@@ -348,7 +348,7 @@ pub struct ManifestFile {
     pub release: Option<Sp<ReleaseDecl>>,
 }
 
-/// A split: exactly one operation, then optional assertions (SPEC §3).
+/// A split: exactly one operation, then optional assertions.
 #[derive(Debug, Default, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SplitDecl {

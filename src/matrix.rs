@@ -1,4 +1,4 @@
-//! Matrix expansion: one declaration, many stages (SPEC §2).
+//! Matrix expansion: one declaration, many stages.
 //!
 //! Stages are produced as the cartesian product of the value lists, the first-declared variable
 //! varying slowest and each list in its declared order; that order is the "matrix-declaration

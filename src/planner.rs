@@ -1,4 +1,4 @@
-//! The planner: the DAG of expanded stages (SPEC §5 "Graph").
+//! The planner: the DAG of expanded stages.
 //!
 //! Edges run from the stage that declares an output to every stage that reads it: through
 //! `out()`, an audit reference, or a dependency path equal to (or inside) a declared output.

@@ -1,4 +1,4 @@
-//! Predictions (SPEC §4.4): the frozen rules of a preregistration, evaluated over audit results.
+//! Predictions: the frozen rules of a preregistration, evaluated over audit results.
 //!
 //! A prediction's text and rule are those frozen with its preregistration (never the manifest's
 //! current ones, which R2 keeps equal anyway); a frozen amendment may declare it

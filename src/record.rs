@@ -87,7 +87,7 @@ pub struct Ended {
     pub host: String,
     pub dossier_version: String,
     pub git: Option<Git>,
-    /// The effective status (SPEC §4.2) when it ran.
+    /// The effective status when it ran.
     pub status: Option<crate::manifest::Status>,
     pub prereg: Option<String>,
     pub prereg_digest: Option<String>,

@@ -1,4 +1,4 @@
-//! The project's portable random numbers (SPEC §6.0).
+//! The project's portable random numbers.
 //!
 //! ChaCha20 keyed by the seed, with index sampling written here (Lemire's nearly divisionless
 //! method) so that no dependency upgrade can change a sample: the ChaCha20 stream is fixed by

@@ -1,4 +1,4 @@
-//! Effective statuses (SPEC §4.2) and the rules R1–R7 (SPEC §4.3).
+//! Effective statuses and the rules R1–R7.
 //!
 //! Statuses are computed, never typed: a stage selected by a frozen invalidation is
 //! `invalidated`; else a confirmatory run selected by a frozen amendment of its

@@ -1,4 +1,4 @@
-//! Selectors: names for sets of expanded stage ids (SPEC §2).
+//! Selectors: names for sets of expanded stage ids.
 //!
 //! `name@k=PATTERN,...` matches an expanded id key by key; each PATTERN is a glob on that key's
 //! value (`{1,2,3}` alternation allowed); keys left out match any value; `name@*` or `name`
@@ -103,7 +103,7 @@ impl Selector {
     }
 
     /// Whether the selector contains a glob character: then `out()` returns a list, otherwise
-    /// it must match exactly one stage and returns a path (SPEC §2).
+    /// it must match exactly one stage and returns a path.
     pub fn is_multi(&self) -> bool {
         has_glob_chars(&self.text)
     }

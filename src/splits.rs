@@ -1,4 +1,4 @@
-//! Splits: episode identity sets, by value (SPEC §3).
+//! Splits: episode identity sets, by value.
 //!
 //! Episode ids are non-negative integers, kept sorted and unique; a split's hash is the blake3
 //! of its ids in ascending numeric order, as canonical decimal strings joined by `\n`.

@@ -1,4 +1,4 @@
-//! The tabler: renders table stages in-process (SPEC §7) with [`crate::latex`], from the
+//! The tabler: renders table stages in-process with [`crate::latex`], from the
 //! results of the audits they read, and writes the `.tex` and its `.tex.json` sidecar.
 //!
 //! A [`Job`] is built on the scheduler's thread once the table's inputs are done: the

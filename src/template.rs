@@ -1,4 +1,4 @@
-//! Templating of manifest string fields (SPEC §2 "Templating").
+//! Templating of manifest string fields.
 //!
 //! String fields of runs, audits and tables are minijinja templates rendered strictly: an
 //! undefined variable is an error. Templates see the matrix variables, `params`, `outs`,

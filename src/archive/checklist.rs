@@ -1,4 +1,4 @@
-//! `archive/checklist.yaml`: the reproducibility statement as checkable items (SPEC §8).
+//! `archive/checklist.yaml`: the reproducibility statement as checkable items.
 //!
 //! Format:
 //!

@@ -1,4 +1,4 @@
-//! The release archive (SPEC §8): the packer ([`pack`]) writes a deterministic BagIt bag in a
+//! The release archive: the packer ([`pack`]) writes a deterministic BagIt bag in a
 //! tar; the verifier ([`verify`]) checks one in a single streaming pass through the hardened
 //! reader ([`tar_read`]), with the BagIt rules in [`bagit`] and the reproducibility checklist
 //! in [`checklist`].

@@ -1,6 +1,6 @@
 //! The packer: `dossier pack` writes the release archive, a BagIt bag in a deterministic tar.
 //!
-//! What goes in `data/` (SPEC §8), every path relative to the project root: `dossier.yaml`,
+//! What goes in `data/`, every path relative to the project root: `dossier.yaml`,
 //! the manifests, `templates/` and `schemas/`, the ledger, the lock, `records/`, every output
 //! the lock records, every external artifact, every file a preregistration, amendment or
 //! invalidation names, split `file:` sources and the generated split lists
@@ -32,7 +32,7 @@ use crate::loader::Project;
 
 /// The mtime of every entry when `SOURCE_DATE_EPOCH` is unset: 1980-01-01T00:00:00Z.
 pub const DEFAULT_EPOCH: u64 = 315_532_800;
-/// What an unfilled table cell renders (SPEC §7).
+/// What an unfilled table cell renders.
 pub const PLACEHOLDER: &str = "\\textcolor{red}{\\textbf{??}}";
 const CHUNK: usize = 1 << 20;
 
@@ -183,7 +183,7 @@ fn under(path: &str, dir: &str) -> bool {
     path == dir || path.starts_with(&format!("{dir}/"))
 }
 
-/// Collects the payload of the project (SPEC §8's list); returns it with the problems.
+/// Collects the payload of the project (the release's list); returns it with the problems.
 /// Where the payload keeps a built-in template the tables used.
 pub fn builtin_template_path(name: &str) -> String {
     format!(".dossier/templates/{name}.tex.j2")

@@ -1,4 +1,4 @@
-//! The hardened streaming tar reader of `dossier verify` (SPEC §8 step 1).
+//! The hardened streaming tar reader of `dossier verify`.
 //!
 //! It parses the 512-byte headers itself — the `tar` crate's reader is forgiving where this
 //! one must not be — and hands every regular file's bytes to a [`Sink`] as they stream, so

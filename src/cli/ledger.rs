@@ -1,5 +1,5 @@
 //! The commands of the ledger: `freeze`, `record`, `seal`, `unseal`, `ledger list|verify|head`
-//! and `show` (SPEC §4, §9).
+//! and `show`.
 
 use std::path::Path;
 

@@ -1,4 +1,4 @@
-//! The table filters (SPEC §7): `num`, `pct`, `signed`, `ci`, `pm`, `p`, `frac`, and the
+//! The table filters: `num`, `pct`, `signed`, `ci`, `pm`, `p`, `frac`, and the
 //! helpers `yesno`, `at`, `label`, `raw`.
 //!
 //! A filter applied to a [`Cell`] reads one or more fields relative to it and returns a cell

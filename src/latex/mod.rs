@@ -1,4 +1,4 @@
-//! The renderer (SPEC §7): LaTeX tables from audit results, through a LaTeX-aware minijinja
+//! The renderer: LaTeX tables from audit results, through a LaTeX-aware minijinja
 //! environment. Pure: the caller reads the result files, the template and the configuration
 //! and writes the outputs; [`render`] takes values and returns values.
 //!

@@ -1,5 +1,5 @@
 //! The `.tex.json` sidecar: every cell of a rendered table, in output order, with its position
-//! and provenance (SPEC §7).
+//! and provenance.
 //!
 //! While rendering, the formatter writes each cell as `U+E000 index U+E001 text`, and keeps
 //! what it knows of the cell under that index. Afterwards [`finish`] walks the output once,

@@ -1,4 +1,4 @@
-//! `dossier run --executor slurm`: run stages as Slurm batch jobs (SPEC §10).
+//! `dossier run --executor slurm`: run stages as Slurm batch jobs.
 //!
 //! The scheduler is the local one ([`crate::executor`]): it plans, computes keys, checks the
 //! rules, clears and stashes outputs, writes the `started` line and records successes in the

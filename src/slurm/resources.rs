@@ -1,4 +1,4 @@
-//! A run's `resources:` (SPEC §2.1): the checks the validator applies to each value, and the
+//! A run's `resources:`: the checks the validator applies to each value, and the
 //! `sbatch` options they become.
 
 use crate::campaign::Resources;

@@ -1,4 +1,4 @@
-//! Reading the measured artifacts audits are computed from (SPEC §6.1, "Artifact formats").
+//! Reading the measured artifacts audits are computed from.
 //!
 //! - Losses or scores, per episode or per frame, as JSON — `{"scores": {"<episode>": x}}` or
 //!   `{"frames": [{"episode", "frame", "region", "loss"}]}` — or as CSV with a header row —
@@ -124,8 +124,8 @@ pub enum Losses {
 }
 
 impl Losses {
-    /// One number per episode: the scores as given, or each episode's mean frame loss (SPEC
-    /// §6.2: "per-episode loss = mean of its frames' losses").
+    /// One number per episode: the scores as given, or each episode's mean frame loss (an
+    /// episode's loss is the mean of its frames' losses).
     pub fn per_episode(&self) -> BTreeMap<u64, f64> {
         match self {
             Losses::Episodes(scores) => scores.clone(),

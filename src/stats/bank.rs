@@ -1,4 +1,4 @@
-//! Action-bank divergence, the retrain floor and gap closure (SPEC §6.1, §6.2).
+//! Action-bank divergence, the retrain floor and gap closure.
 //!
 //! A bank holds sampled action chunks at matched observations, shape
 //! `[obs, samples, horizon, dim]`, with common random numbers across models, so sample s of

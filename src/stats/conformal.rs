@@ -1,4 +1,4 @@
-//! The joint retrain-consistency test (SPEC §6.1 `conformal`; the paper's appendix "The joint
+//! The joint retrain-consistency test (`conformal`; the paper's appendix "The joint
 //! test"): is a candidate's audit vector as typical of the retrain fleet as the fleet's own
 //! members are?
 //!

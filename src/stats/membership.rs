@@ -1,4 +1,4 @@
-//! Membership audits (SPEC §6.1 `mia`, `lira`; §6.2 definitions): the loss-based membership
+//! Membership audits (`mia`, `lira`): the loss-based membership
 //! inference audit against a retrain null, and per-episode z-scores against reference
 //! retrains.
 //!
@@ -171,7 +171,7 @@ pub fn by_region(
     Ok(out)
 }
 
-/// The membership inference audit's result (SPEC §6.2 `mia`).
+/// The membership inference audit's result (`mia`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Mia {
     /// Mean over the model's draws.

@@ -1,9 +1,9 @@
-//! The audit statistics (SPEC §6): pure functions from numbers to serializable results.
+//! The audit statistics: pure functions from numbers to serializable results.
 //!
 //! Every function here takes values and returns a result struct whose field names are part of
 //! the interface (`dossier stats KIND --json` prints them; templates and reviewers read them),
 //! or a [`StatsError`] saying what was wrong with the input; nothing panics on user input.
-//! The conventions of SPEC §6.0 hold throughout: seeded resampling uses
+//! The audit conventions hold throughout: seeded resampling uses
 //! [`crate::rng::PortableRng`] only, with one stream per resample so that a result never
 //! depends on how the work is scheduled; percentile intervals interpolate linearly between
 //! order statistics exactly as numpy's default `percentile` does; SDs are sample SDs (n − 1);

@@ -1,4 +1,4 @@
-//! Proportions: the Wilson score interval and the exact McNemar test (SPEC §6.1).
+//! Proportions: the Wilson score interval and the exact McNemar test.
 
 use serde::Serialize;
 use statrs::distribution::{Binomial, ContinuousCDF, DiscreteCDF, Normal};

@@ -1,4 +1,4 @@
-//! The release archive (SPEC §8): `dossier pack` is deterministic and writes a bag the Library
+//! The release archive: `dossier pack` is deterministic and writes a bag the Library
 //! of Congress `bagit` tool accepts; `dossier verify` passes it, names each tampering with its
 //! own code and file, and rejects adversarial tars built here header by header — never writing
 //! anything, never panicking.

@@ -1,4 +1,4 @@
-//! The command line: init, graph, completions, exit codes and the conventions of SPEC §9.
+//! The command line: init, graph, completions, exit codes and the command-line conventions.
 
 use crate::harness::{Project, run_in};
 

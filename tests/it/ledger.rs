@@ -1,4 +1,4 @@
-//! The ledger and the rules (SPEC §4): freeze, amend, invalidate, record, seal/unseal, the
+//! The ledger and the rules: freeze, amend, invalidate, record, seal/unseal, the
 //! chain's verification, effective statuses, and one test per rule violation with its exact
 //! message.
 

@@ -1,4 +1,4 @@
-//! Tables (SPEC §7): every built-in template rendered from realistic synthetic audit results
+//! Tables: every built-in template rendered from realistic synthetic audit results
 //! (numbers after the paper's tables in ../shared/paper), snapshotted and compiled with
 //! pdflatex; and `dossier templates`.
 //!
