@@ -820,9 +820,44 @@ fn memory_files(a: &Archived) -> crate::loader::Files {
 
 /// Loads and validates the archived project from memory.
 pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
+    load(a).campaign
+}
+
+/// The archived project, loaded from memory once for every check that reads it.
+struct ArchivedProject {
+    /// `dossier.yaml` and the manifests, when they load.
+    project: Option<crate::loader::Project>,
+    /// What positions in the archived manifests point into.
+    sources: crate::source::SourceMap,
+    /// The validated campaign, or why it does not validate.
+    campaign: Result<Campaign, Vec<Finding>>,
+}
+
+impl ArchivedProject {
+    /// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
+    fn markers(&self) -> BTreeMap<crate::manifest::Status, String> {
+        self.project
+            .as_ref()
+            .map(|p| p.config.markers.clone())
+            .unwrap_or_default()
+    }
+}
+
+/// `data/FILE:LINE:COL` of where diagnostic `d` points in the archived manifests.
+fn located(
+    d: &crate::diagnostic::Diagnostic,
+    sources: &crate::source::SourceMap,
+) -> Option<String> {
+    d.render(sources)
+        .lines()
+        .find_map(|l| l.trim_start().strip_prefix("--> "))
+        .map(|s| format!("data/{s}"))
+}
+
+fn load(a: &Archived) -> ArchivedProject {
     let root = Path::new(&a.top).join("data");
     let mut loaded = crate::loader::load_memory(&root, memory_files(a));
-    let mut diags = loaded.diagnostics;
+    let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(p) if diags.is_empty() => {
             let (c, more) = crate::validator::validate(p, &mut loaded.sources);
@@ -831,20 +866,25 @@ pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
         }
         _ => None,
     };
-    match campaign {
+    let campaign = match campaign {
         Some(c) if diags.is_empty() => Ok(c),
         _ => Err(diags
             .iter()
             .map(|d| {
-                let text = d.render(&loaded.sources);
-                let subject = text
-                    .lines()
-                    .find_map(|l| l.trim_start().strip_prefix("--> "))
-                    .map(|s| format!("data/{s}"))
+                let subject = located(d, &loaded.sources)
                     .unwrap_or_else(|| format!("data/{}", crate::loader::ROOT_FILE));
-                finding("invalid-project", &subject, text.trim_end())
+                finding(
+                    "invalid-project",
+                    &subject,
+                    d.render(&loaded.sources).trim_end(),
+                )
             })
             .collect()),
+    };
+    ArchivedProject {
+        project: loaded.project,
+        sources: loaded.sources,
+        campaign,
     }
 }
 
@@ -923,8 +963,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
             ),
         ));
     }
-    if let Some(project) = archived_project(a) {
-        let base = super::pack::base_name(&project);
+    let archived = load(a);
+    if let Some(project) = &archived.project {
+        let base = super::pack::base_name(project);
         if base != a.top {
             out.push(finding(
                 "bag-info-mismatch",
@@ -957,15 +998,18 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         Ok(None) => {}
         Err(f) => out.push(f),
     }
-    let campaign = match campaign(a) {
+    let markers = archived.markers();
+    let campaign = match archived.campaign {
         Ok(c) => Some(c),
         Err(f) => {
             out.extend(f);
             None
         }
     };
+    let config = archived.project.as_ref().map(|p| &p.config);
     if let Some(c) = &campaign {
-        out.extend(decision_checks(c, &ledger, a));
+        let statuses = crate::rules::effective(c, &ledger);
+        out.extend(decision_checks(c, &ledger, a, &archived.sources));
         out.extend(rule_checks(c, &ledger, a));
         if lock.is_none() && a.files.keys().any(|p| p.starts_with("data/records/")) {
             out.push(finding(
@@ -977,7 +1021,17 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         out.extend(result_input_checks(c, a));
         {
             let empty = Lock::default();
-            let keys = key_checks(c, lock.as_ref().unwrap_or(&empty), &ledger, a);
+            let keys = key_checks(
+                c,
+                lock.as_ref().unwrap_or(&empty),
+                &ledger,
+                a,
+                &Judged {
+                    statuses: &statuses,
+                    markers: &markers,
+                    env: config.map(|c| c.env.as_slice()).unwrap_or_default(),
+                },
+            );
             report.checked.stage_keys = keys.checked;
             out.extend(keys.findings);
             report.warnings.extend(keys.warnings);
@@ -1002,9 +1056,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
                 .filter(|s| s.kind == StageKind::Audit)
                 .count();
             out.extend(fetch_needed(c, a, opts, reopen));
-            out.extend(recompute(c, a, &ledger));
+            out.extend(recompute(c, a, &ledger, &statuses, &markers));
         } else {
-            out.extend(rerender_checks(c, a, &ledger));
+            out.extend(rerender_checks(c, a, &ledger, &statuses, &markers));
         }
     } else if opts.recompute {
         out.push(finding(
@@ -1083,7 +1137,12 @@ fn plural(n: usize) -> &'static str {
 }
 
 /// R2 over the archive (frozen declarations unchanged), R6's static half, and sealed files.
-fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
+fn decision_checks(
+    c: &Campaign,
+    ledger: &Ledger,
+    a: &Archived,
+    sources: &crate::source::SourceMap,
+) -> Vec<Finding> {
     let mut out = Vec::new();
     let d = &c.decisions;
     for (what, section) in [
@@ -1107,19 +1166,10 @@ fn decision_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> 
         }
     }
     let governed = crate::frozen::governed(c, ledger, None);
-    let committed = crate::rules::check_committed(c, ledger, &governed, &|_| false);
-    if !committed.is_empty() {
-        // Named where the archived manifests declare it, as `validate` names it.
-        let sources =
-            crate::loader::load_memory(&Path::new(&a.top).join("data"), memory_files(a)).sources;
-        for diag in committed {
-            let subject = diag
-                .render(&sources)
-                .lines()
-                .find_map(|l| l.trim_start().strip_prefix("--> "))
-                .map_or_else(|| "declaration".to_owned(), |s| format!("data/{s}"));
-            out.push(finding("frozen-edited", &subject, diag.message));
-        }
+    // Named where the archived manifests declare it, as `validate` names it.
+    for diag in crate::rules::check_committed(c, ledger, &governed, &|_| false) {
+        let subject = located(&diag, sources).unwrap_or_else(|| "declaration".to_owned());
+        out.push(finding("frozen-edited", &subject, diag.message));
     }
     for diag in crate::rules::check_blind(c) {
         out.push(finding("rule-R6", "blind run", diag.message));
@@ -1269,9 +1319,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
 /// Rules R1, R3, R5, R6 and R7 over the archived ledger and records.
 fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
     let records = |stage: &str| -> Vec<crate::record::Line> {
-        let rel = crate::record::path(Path::new(""), stage)
-            .to_string_lossy()
-            .replace('\\', "/");
+        let rel = record_rel(stage);
         match a.text(&rel) {
             Ok(Some(t)) => crate::record::parse(&t),
             _ => Vec::new(),
@@ -1311,9 +1359,7 @@ fn record_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
 /// errors (in an archive no execution is in progress, so every `started` needs its `ended`).
 fn drawer_checks(c: &Campaign, lock: Option<&Lock>, a: &Archived) -> Disclosed {
     let records = |stage: &str| -> Option<Vec<crate::record::Line>> {
-        let rel = crate::record::path(Path::new(""), stage)
-            .to_string_lossy()
-            .replace('\\', "/");
+        let rel = record_rel(stage);
         a.payload(&rel)?;
         Some(match a.text(&rel) {
             Ok(Some(t)) => crate::record::parse(&t),
@@ -1817,9 +1863,13 @@ fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
 /// Plain verify: every archived table re-rendered in memory from the archived results (with
 /// this build's own copy of a built-in template) must equal the archived `.tex` and sidecar
 /// byte for byte (`table-mismatch`).
-fn rerender_checks(c: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> {
-    let markers = archived_markers(a);
-    let statuses = crate::rules::effective(c, ledger);
+fn rerender_checks(
+    c: &Campaign,
+    a: &Archived,
+    ledger: &Ledger,
+    statuses: &crate::rules::Statuses,
+    markers: &BTreeMap<crate::manifest::Status, String>,
+) -> Vec<Finding> {
     let mut out = Vec::new();
     for stage in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
         if stage
@@ -1831,9 +1881,9 @@ fn rerender_checks(c: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> 
                 a,
                 c,
                 stage,
-                &statuses,
+                statuses,
                 ledger,
-                &markers,
+                markers,
                 a,
                 "the archived results",
             ));
@@ -1929,10 +1979,14 @@ fn first_line_difference(archived: &str, now: &str) -> String {
 /// every table is re-rendered from the recomputed results and must equal the archived `.tex`
 /// and sidecar byte for byte (`table-mismatch`). Everything is computed in memory: a
 /// recomputed result stands in for the archived one for what reads it next.
-pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Finding> {
+pub fn recompute(
+    campaign: &Campaign,
+    a: &Archived,
+    ledger: &Ledger,
+    statuses: &crate::rules::Statuses,
+    markers: &BTreeMap<crate::manifest::Status, String>,
+) -> Vec<Finding> {
     let mut out = Vec::new();
-    let markers = archived_markers(a);
-    let statuses = crate::rules::effective(campaign, ledger);
     let mut tree = crate::tree::Overlay::new(a);
     for &i in &campaign.order {
         let stage = &campaign.stages[i];
@@ -1981,31 +2035,15 @@ pub fn recompute(campaign: &Campaign, a: &Archived, ledger: &Ledger) -> Vec<Find
                 &tree,
                 campaign,
                 stage,
-                &statuses,
+                statuses,
                 ledger,
-                &markers,
+                markers,
                 a,
                 "recomputed results",
             )),
         }
     }
     out
-}
-
-/// The archived project (`dossier.yaml` and the manifests), when it loads.
-fn archived_project(a: &Archived) -> Option<crate::loader::Project> {
-    let root = Path::new(&a.top).join("data");
-    crate::loader::load_memory(&root, memory_files(a)).project
-}
-
-/// The archived `dossier.yaml`, when it loads.
-fn archived_config(a: &Archived) -> Option<crate::manifest::RootConfig> {
-    archived_project(a).map(|p| p.config)
-}
-
-/// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
-fn archived_markers(a: &Archived) -> BTreeMap<crate::manifest::Status, String> {
-    archived_config(a).map(|c| c.markers).unwrap_or_default()
 }
 
 /// `dossier X audit KIND rN` less the version and the revision (what one build of dossier
@@ -2035,15 +2073,31 @@ struct KeyVerdicts {
 /// means the archived results were not produced from the archived inputs: the release is stale,
 /// or something it holds was edited. The lock's key is the one its successful `ended` record
 /// carries (checked with the file drawer).
-fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVerdicts {
+/// What the semantic checks judge the archived campaign by: the effective statuses under the
+/// archived ledger, and what the archived `dossier.yaml` declares.
+struct Judged<'a> {
+    statuses: &'a crate::rules::Statuses,
+    markers: &'a BTreeMap<crate::manifest::Status, String>,
+    /// The declared `env:` variables.
+    env: &'a [crate::source::Sp<String>],
+}
+
+fn key_checks(
+    c: &Campaign,
+    lock: &Lock,
+    ledger: &Ledger,
+    a: &Archived,
+    j: &Judged<'_>,
+) -> KeyVerdicts {
     let mut v = KeyVerdicts::default();
-    let statuses = crate::rules::effective(c, ledger);
-    let config = archived_config(a);
-    let declared_env: BTreeSet<String> = config
-        .as_ref()
-        .map(|c| c.env.iter().map(|e| e.value.clone()).collect())
-        .unwrap_or_default();
-    let markers = config.map(|c| c.markers).unwrap_or_default();
+    let (statuses, markers) = (j.statuses, j.markers);
+    let declared_env: BTreeSet<&str> = j.env.iter().map(|e| e.value.as_str()).collect();
+    let index: BTreeMap<&str, usize> = c
+        .stages
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.id.as_str(), i))
+        .collect();
     // Still sealed: declared, sealed in the ledger, and not opened (a seal declared without a
     // ledger entry seals nothing).
     let sealed: Vec<String> = c
@@ -2067,7 +2121,7 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         })
         .collect();
     for id in lock.stages.keys() {
-        let Some(stage) = c.stages.iter().find(|s| &s.id == id) else {
+        let Some(stage) = index.get(id.as_str()).map(|&i| &c.stages[i]) else {
             continue;
         };
         for dep in &stage.deps {
@@ -2091,13 +2145,7 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         if lock.stages.contains_key(&stage.id) {
             continue;
         }
-        let records = stage_records(a, &stage.id);
-        if let Some(e) = records.iter().find_map(|l| match l {
-            crate::record::Line::Ended(e) if e.outcome == crate::record::Outcome::Succeeded => {
-                Some(e)
-            }
-            _ => None,
-        }) {
+        if let Some(e) = successes(a, &stage.id).next() {
             v.findings.push(finding(
                 "stale-stage",
                 &format!("data/{}", crate::lockfile::LOCK_FILE),
@@ -2109,7 +2157,7 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         }
     }
     for (id, entry) in &lock.stages {
-        let Some(i) = c.stages.iter().position(|s| &s.id == id) else {
+        let Some(&i) = index.get(id.as_str()) else {
             continue; // a stage the manifests no longer declare is not part of the release
         };
         let stage = &c.stages[i];
@@ -2148,15 +2196,13 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
             .filter_map(|s| c.splits.get(s).map(|x| (s.clone(), x.hash.clone())))
             .collect();
         let params = match stage.kind {
-            StageKind::Table => {
-                crate::tabler::shown_params(a, c, stage, &statuses, ledger, &markers)
-            }
+            StageKind::Table => crate::tabler::shown_params(a, c, stage, statuses, ledger, markers),
             _ => stage.params.clone().unwrap_or(serde_json::Value::Null),
         };
         let env: BTreeMap<String, String> = entry
             .env
             .iter()
-            .filter(|(k, _)| declared_env.contains(*k))
+            .filter(|(k, _)| declared_env.contains(k.as_str()))
             .map(|(k, x)| (k.clone(), x.clone()))
             .collect();
         let mut cmd = stage.cmd.clone().unwrap_or_default();
@@ -2200,19 +2246,9 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
         }
         let why = if cmd != entry.cmd {
             "its command differs".to_owned()
-        } else if let Some(p) = deps
-            .iter()
-            .find(|(p, h)| entry.deps.get(*p) != Some(*h))
-            .map(|(p, _)| p)
-            .or_else(|| entry.deps.keys().find(|p| !deps.contains_key(*p)))
-        {
+        } else if let Some(p) = first_changed(&deps, &entry.deps) {
             format!("dependency `{p}` differs")
-        } else if let Some(s) = splits
-            .iter()
-            .find(|(s, h)| entry.splits.get(*s) != Some(*h))
-            .map(|(s, _)| s)
-            .or_else(|| entry.splits.keys().find(|s| !splits.contains_key(*s)))
-        {
+        } else if let Some(s) = first_changed(&splits, &entry.splits) {
             format!("split `{s}` differs")
         } else if params != entry.params {
             "its parameters differ".to_owned()
@@ -2237,12 +2273,25 @@ fn key_checks(c: &Campaign, lock: &Lock, ledger: &Ledger, a: &Archived) -> KeyVe
     v
 }
 
+/// The successful executions in the archived record of stage `id`, in order.
+fn successes(a: &Archived, id: &str) -> impl Iterator<Item = Box<crate::record::Ended>> {
+    stage_records(a, id).into_iter().filter_map(|l| match l {
+        crate::record::Line::Ended(e) if e.outcome == crate::record::Outcome::Succeeded => Some(e),
+        _ => None,
+    })
+}
+
+/// The project-relative path of stage `id`'s records file, with `/`.
+fn record_rel(id: &str) -> String {
+    crate::record::path(Path::new(""), id)
+        .to_string_lossy()
+        .replace('\\', "/")
+}
+
 /// The lines of the archived record of stage `id` (none when absent or unreadable: those are
 /// findings of their own).
 fn stage_records(a: &Archived, id: &str) -> Vec<crate::record::Line> {
-    let rel = crate::record::path(Path::new(""), id)
-        .to_string_lossy()
-        .replace('\\', "/");
+    let rel = record_rel(id);
     crate::record::parse(&a.text(&rel).ok().flatten().unwrap_or_default())
 }
 
@@ -2255,20 +2304,12 @@ fn record_agreement(
     status: crate::manifest::Status,
     prereg: Option<&str>,
 ) -> Vec<Finding> {
-    let rel = crate::record::path(Path::new(""), &stage.id)
-        .to_string_lossy()
-        .replace('\\', "/");
+    let rel = record_rel(&stage.id);
     // Every success of the lock's key: the key fixes the command, environment, status and
     // digest, so any of them that says otherwise is forged. (A locked stage without a success
     // on record is the file drawer's finding.)
     let mut out = Vec::new();
-    for l in stage_records(a, &stage.id) {
-        let crate::record::Line::Ended(e) = l else {
-            continue;
-        };
-        if e.key != entry.key || e.outcome != crate::record::Outcome::Succeeded {
-            continue;
-        }
+    for e in successes(a, &stage.id).filter(|e| e.key == entry.key) {
         out.extend(disagreement(&rel, stage, entry, &e, status, prereg));
     }
     out
@@ -2360,22 +2401,7 @@ fn recorded_difference(
     status: crate::manifest::Status,
     prereg: Option<&str>,
 ) -> String {
-    let rel = crate::record::path(Path::new(""), &stage.id)
-        .to_string_lossy()
-        .replace('\\', "/");
-    let text = a.text(&rel).ok().flatten().unwrap_or_default();
-    let ended = crate::record::parse(&text)
-        .into_iter()
-        .rev()
-        .find_map(|l| match l {
-            crate::record::Line::Ended(e)
-                if e.key == key && e.outcome == crate::record::Outcome::Succeeded =>
-            {
-                Some(e)
-            }
-            _ => None,
-        });
-    if let Some(e) = ended {
+    if let Some(e) = successes(a, &stage.id).filter(|e| e.key == key).last() {
         if let Some(then) = e.status
             && then != status
         {
@@ -2393,6 +2419,17 @@ fn recorded_difference(
         }
     }
     "its declared outputs or environment differ".to_owned()
+}
+
+/// The first name whose hash differs between `now` and `was`, or that only one of them has.
+fn first_changed<'m>(
+    now: &'m BTreeMap<String, String>,
+    was: &'m BTreeMap<String, String>,
+) -> Option<&'m String> {
+    now.iter()
+        .find(|(k, h)| was.get(*k) != Some(*h))
+        .map(|(k, _)| k)
+        .or_else(|| was.keys().find(|k| !now.contains_key(*k)))
 }
 
 /// The blake3 of an archived file, or of a directory (over the files under it, as

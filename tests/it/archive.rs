@@ -1557,6 +1557,15 @@ fn rehash(files: &mut [(String, Vec<u8>, u32)], old: &[u8], new: &[u8], record: 
     }
 }
 
+/// Removes stage `id` from the archived lock.
+fn drop_lock_entry(files: &mut [(String, Vec<u8>, u32)], id: &str) {
+    edit(files, "data/dossier.lock", |b| {
+        let mut lock: serde_json::Value = serde_json::from_slice(b).unwrap();
+        lock["stages"].as_object_mut().unwrap().remove(id);
+        *b = serde_json::to_vec_pretty(&lock).unwrap();
+    });
+}
+
 /// Replaces every occurrence of `from` by `to` in the archived file ending in `suffix`.
 fn replace_in(files: &mut [(String, Vec<u8>, u32)], suffix: &str, from: &str, to: &str) {
     edit(files, suffix, |b| {
@@ -1885,14 +1894,7 @@ fn a_release_without_its_lock_or_one_of_its_entries_is_found() {
     );
     // One entry dropped from the lock.
     let mut f = files_of(&bytes);
-    edit(&mut f, "data/dossier.lock", |b| {
-        let mut lock: serde_json::Value = serde_json::from_slice(b).unwrap();
-        lock["stages"]
-            .as_object_mut()
-            .unwrap()
-            .remove("train@seed=2");
-        *b = serde_json::to_vec_pretty(&lock).unwrap();
-    });
+    drop_lock_entry(&mut f, "train@seed=2");
     rebag(&mut f);
     let (out, _) = verify(&tar_of(&f), &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
@@ -1968,19 +1970,8 @@ fn an_audit_result_computed_from_another_input_and_a_record_that_disagrees_are_f
 
     // The successful execution the lock relies on, with another command.
     let mut f = files_of(&bytes);
-    edit(&mut f, "data/records/train@seed=1.jsonl", |b| {
-        let text = String::from_utf8(b.clone()).unwrap();
-        let lines: Vec<String> = text
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                if v["_type"] == "ended" {
-                    v["command"] = serde_json::json!("sh scripts/other.sh");
-                }
-                serde_json::to_string(&v).unwrap()
-            })
-            .collect();
-        *b = (lines.join("\n") + "\n").into_bytes();
+    edit_ended(&mut f, "data/records/train@seed=1.jsonl", |v| {
+        v["command"] = serde_json::json!("sh scripts/other.sh");
     });
     rebag(&mut f);
     let (out, json) = verify(&tar_of(&f), &[]);
@@ -2075,14 +2066,7 @@ fn an_output_read_downstream_whose_producer_did_not_succeed_on_record_is_found()
     let (bytes, _, _) = pack(&p, "1700000000", None);
     let mut f = files_of(&bytes);
     // The producer's lock entry dropped and its success turned into a failure (disclosed).
-    edit(&mut f, "data/dossier.lock", |b| {
-        let mut lock: serde_json::Value = serde_json::from_slice(b).unwrap();
-        lock["stages"]
-            .as_object_mut()
-            .unwrap()
-            .remove("train@seed=1");
-        *b = serde_json::to_vec_pretty(&lock).unwrap();
-    });
+    drop_lock_entry(&mut f, "train@seed=1");
     edit_ended(&mut f, "data/records/train@seed=1.jsonl", |v| {
         v["outcome"] = serde_json::json!("failed");
         v["exit_code"] = serde_json::json!(1);
