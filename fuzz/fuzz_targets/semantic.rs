@@ -34,7 +34,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use dossier::archive::bagit::{self, collision_key};
 use dossier::archive::tar_read::{Limits, unsafe_path};
 use dossier::archive::verify::{Options, Report, verify};
-use dossier::hashing::hex;
+use hex::encode as hex;
 use libfuzzer_sys::fuzz_target;
 use sha2::{Digest as _, Sha256, Sha512};
 
@@ -151,10 +151,10 @@ fn build(d: &Description<'_>) -> Option<Vec<u8>> {
         .collect();
     let octets: usize = payload.values().map(|b| b.len()).sum();
     let mut info = format!("External-Identifier: {TOP}\n");
-    if let Some(ledger) = d.payload.get(dossier::ledger::LEDGER_FILE)
+    if let Some(ledger) = d.payload.get(dossier::ledger::chain::LEDGER_FILE)
         && let Ok(text) = std::str::from_utf8(ledger)
     {
-        let head = dossier::ledger::Ledger::parse(text).head();
+        let head = dossier::ledger::chain::Ledger::parse(text).head();
         info.push_str(&format!("Dossier-Ledger-Head: {head}\n"));
     }
     info.push_str(&d.bag_info_extra);

@@ -64,7 +64,7 @@ pub struct Verdict {
 
 /// Parses the checklist; checks ids are unique and every glob compiles.
 pub fn parse(text: &str) -> Result<Checklist, String> {
-    let list: Checklist = crate::yaml::parse(text).map_err(|e| match e.loc {
+    let list: Checklist = crate::project::yaml::parse(text).map_err(|e| match e.loc {
         Some(loc) => format!("{CHECKLIST}:{}:{}: {}", loc.line, loc.col, e.message),
         None => format!("{CHECKLIST}: {}", e.message),
     })?;

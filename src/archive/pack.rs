@@ -26,9 +26,9 @@ use sha2::{Digest as _, Sha256, Sha512};
 
 use super::bagit::{self, Sums};
 use super::checklist;
-use crate::campaign::{Campaign, StageKind};
-use crate::ledger::{Kind, Ledger};
-use crate::loader::Project;
+use crate::ledger::chain::{Kind, Ledger};
+use crate::project::campaign::{Campaign, StageKind};
+use crate::project::loader::Project;
 
 /// The mtime of every entry when `SOURCE_DATE_EPOCH` is unset: 1980-01-01T00:00:00Z.
 pub const DEFAULT_EPOCH: u64 = 315_532_800;
@@ -93,7 +93,7 @@ impl Payload<'_> {
     /// Adds `rel` if it is a regular file or a directory (every file under it); `required`:
     /// its absence is a problem.
     fn add(&mut self, rel: &str, required: Option<&str>) {
-        let rel = crate::validator::normalize(rel);
+        let rel = crate::project::validator::normalize(rel);
         if rel.is_empty() || self.skip.contains(&rel) {
             return;
         }
@@ -118,7 +118,7 @@ impl Payload<'_> {
                 },
             );
         } else if meta.is_dir() {
-            match crate::hashing::list_tree(&full) {
+            match crate::store::hashing::list_tree(&full) {
                 Ok(list) => {
                     for f in list {
                         let child = format!("{rel}/{f}");
@@ -175,7 +175,11 @@ pub(crate) fn still_sealed(c: &Campaign, ledger: &Ledger) -> Vec<String> {
         .seals
         .iter()
         .filter(|(id, _)| ledger.find(Kind::Unseal, id).is_none())
-        .filter_map(|(_, d)| d.files.first().map(|f| crate::validator::normalize(f)))
+        .filter_map(|(_, d)| {
+            d.files
+                .first()
+                .map(|f| crate::project::validator::normalize(f))
+        })
         .collect()
 }
 
@@ -183,18 +187,12 @@ fn under(path: &str, dir: &str) -> bool {
     path == dir || path.starts_with(&format!("{dir}/"))
 }
 
-/// Collects the payload of the project (the release's list); returns it with the problems.
-/// Where the payload keeps a built-in template the tables used.
-pub fn builtin_template_path(name: &str) -> String {
-    format!(".dossier/templates/{name}.tex.j2")
-}
-
 fn collect(
     root: &Path,
     project: &Project,
     c: &Campaign,
     ledger: &Ledger,
-    lock: &crate::lockfile::Lock,
+    lock: &crate::store::lockfile::Lock,
     skip: BTreeSet<String>,
 ) -> (BTreeMap<String, Source>, Vec<String>, Vec<String>) {
     let mut p = Payload {
@@ -204,15 +202,15 @@ fn collect(
         skip,
     };
     let mut warnings = Vec::new();
-    p.add(crate::loader::ROOT_FILE, Some("the project file"));
-    for (_, f) in crate::loader::read(root).sources.files() {
+    p.add(crate::project::loader::ROOT_FILE, Some("the project file"));
+    for (_, f) in crate::project::loader::read(root).sources.files() {
         p.add(&f.display, Some("a manifest"));
     }
-    for dir in ["templates", "schemas", crate::record::RECORDS_DIR] {
+    for dir in ["templates", "schemas", crate::store::record::RECORDS_DIR] {
         p.add(dir, None);
     }
-    p.add(crate::ledger::LEDGER_FILE, None);
-    p.add(crate::lockfile::LOCK_FILE, None);
+    p.add(crate::ledger::chain::LEDGER_FILE, None);
+    p.add(crate::store::lockfile::LOCK_FILE, None);
     p.add(checklist::CHECKLIST, None);
     for (stage, entry) in &lock.stages {
         for out in entry.outs.values() {
@@ -262,23 +260,23 @@ fn collect(
         p.add(path, None);
     }
     for s in &c.stages {
-        match s.kind {
+        match s.kind() {
             StageKind::Run => {
                 for d in &s.deps {
-                    let d = crate::validator::normalize(d);
+                    let d = crate::project::validator::normalize(d);
                     if !d.starts_with(".dossier/") && !d.is_empty() {
                         p.add(&d, None);
                     }
                 }
             }
             StageKind::Audit => {
-                p.add(&crate::campaign::audit_result_path(&s.id), None);
+                p.add(&crate::project::campaign::audit_result_path(&s.id), None);
                 for d in &s.deps {
                     p.add(d, None);
                 }
             }
             StageKind::Table => {
-                if let Some(t) = &s.detail {
+                if let Some(t) = s.template() {
                     p.add(t, None);
                 }
                 for key in ["tex", "sidecar"] {
@@ -296,7 +294,7 @@ fn collect(
     if let Some(r) = release
         && !r.value.include.is_empty()
     {
-        let build = |globs: &[crate::source::Sp<String>]| {
+        let build = |globs: &[crate::base::source::Sp<String>]| {
             let mut set = globset::GlobSetBuilder::new();
             for g in globs {
                 if let Ok(g) = globset::GlobBuilder::new(&g.value)
@@ -319,18 +317,18 @@ fn collect(
     // Generated split lists, exactly as `split()` hands them to commands.
     for (name, split) in &c.splits {
         p.files.insert(
-            crate::template::split_path(name),
+            crate::project::template::split_path(name),
             Source::Generated(split.listing().into_bytes()),
         );
     }
     // The built-in templates the tables used, as this build of dossier has them.
     for s in &c.stages {
-        if s.kind == crate::campaign::StageKind::Table
-            && let Some(name) = s.detail.as_deref()
-            && let Some(source) = crate::latex::builtin(name)
+        if s.kind() == crate::project::campaign::StageKind::Table
+            && let Some(name) = s.template()
+            && let Some(source) = crate::project::builtins::builtin(name)
         {
             p.files.insert(
-                builtin_template_path(name),
+                crate::project::builtins::archived_path(name),
                 Source::Generated(source.as_bytes().to_vec()),
             );
         }
@@ -389,18 +387,18 @@ pub fn pack(
     c: &Campaign,
     opts: &Options,
 ) -> Result<Packed, Vec<String>> {
-    let ledger = crate::ledger::Ledger::load(root).map_err(|e| vec![e.to_string()])?;
+    let ledger = crate::ledger::chain::Ledger::load(root).map_err(|e| vec![e.to_string()])?;
     if let Err(e) = ledger.verify() {
         return Err(vec![e.to_string()]);
     }
-    let lock = crate::lockfile::Lock::load(root).map_err(|e| vec![e.to_string()])?;
+    let lock = crate::store::lockfile::Lock::load(root).map_err(|e| vec![e.to_string()])?;
     // The archived lock is `dossier.lock` as it is on disk: what an interrupted run left in the
     // journal would be missing from it, and the verifier would find those stages unlocked.
     if lock.pending {
         return Err(vec![format!(
             "an interrupted run left successes in `{}` that `{}` does not hold yet; run `dossier run` to settle them, then pack",
-            crate::lockfile::JOURNAL,
-            crate::lockfile::LOCK_FILE
+            crate::store::lockfile::JOURNAL,
+            crate::store::lockfile::LOCK_FILE
         )]);
     }
     // What is stale would be released as it was last computed: refused, but the archive is
@@ -430,11 +428,11 @@ pub fn pack(
     // R7: the failed and killed executions the records disclose are counted in bag-info.txt;
     // a record the verifier will find hidden or missing is said now.
     let records = |stage: &str| {
-        crate::record::path(root, stage)
+        crate::store::record::path(root, stage)
             .exists()
-            .then(|| crate::record::read(root, stage).unwrap_or_default())
+            .then(|| crate::store::record::read(root, stage).unwrap_or_default())
     };
-    let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &|_, _| false);
+    let drawer = crate::ledger::rules::file_drawer(c, Some(&lock), &records, &|_, _| false);
     for f in &drawer.errors {
         warnings.push(format!(
             "{} (R7); `dossier verify` will report it",
@@ -457,7 +455,7 @@ pub fn pack(
         ));
     }
     // Placeholders.
-    for s in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
+    for s in c.stages.iter().filter(|s| s.kind() == StageKind::Table) {
         if let Some(tex) = s.outs.get("tex")
             && let Ok(text) = std::fs::read_to_string(root.join(tex))
         {
@@ -586,7 +584,7 @@ pub fn pack(
                 .map(|s| format!("{s}.tar"))
         })
         .unwrap_or(archive_name);
-    crate::atomic::write(
+    crate::base::atomic::write(
         &identity_file,
         format!("{}  {tar_name}\n", written.identity).as_bytes(),
     )
@@ -608,10 +606,10 @@ pub fn pack(
 
 /// Every stale stage, as `dossier status` judges it, with its reasons.
 fn stale_stages(root: &Path, project: &Project, c: &Campaign) -> Result<Vec<String>, String> {
-    let state = crate::executor::State::load(root);
-    let clock = std::sync::Arc::new(crate::clock::SystemClock);
-    let mut ex =
-        crate::executor::Executor::new(root, c, &project.config, clock, state).map_err(|p| p.0)?;
+    let state = crate::run::executor::State::load(root);
+    let clock = std::sync::Arc::new(crate::base::clock::SystemClock);
+    let mut ex = crate::run::executor::Executor::new(root, c, &project.config, clock, state)
+        .map_err(|p| p.0)?;
     let status = ex.status(&[]).map_err(|p| p.0)?;
     Ok(status
         .into_iter()
@@ -721,8 +719,8 @@ impl<R: Read> SumReader<R> {
 
     fn sums(self) -> Sums {
         Sums {
-            sha256: crate::hashing::hex(&self.sha256.finalize()),
-            sha512: crate::hashing::hex(&self.sha512.finalize()),
+            sha256: hex::encode(self.sha256.finalize()),
+            sha512: hex::encode(self.sha512.finalize()),
             size: self.size,
         }
     }
@@ -938,7 +936,7 @@ fn write(
         (bagit::MANIFEST_SHA512, m512.as_bytes()),
     ]
     .into_iter()
-    .map(|(n, b)| (n, crate::hashing::hex(&Sha256::digest(b))))
+    .map(|(n, b)| (n, hex::encode(Sha256::digest(b))))
     .collect();
     let tagm = bagit::manifest(tags.iter().map(|(n, h)| (*n, h.as_str())));
     file_entry(
@@ -947,7 +945,7 @@ fn write(
         tagm.as_bytes(),
     )?;
     let hashing = builder.into_inner()?;
-    let identity = crate::hashing::hex(&hashing.sha.finalize());
+    let identity = hex::encode(hashing.sha.finalize());
     hashing.inner.finish()?;
     temp.as_file().sync_all()?;
     Ok(Written {

@@ -10,7 +10,7 @@
 //! the archived artifacts and records, every locked stage's key recomputed ([`key_checks`]),
 //! every table re-rendered in memory, recorded artifacts, placeholders, sidecars, and the
 //! checklist item by item. (4) With `--recompute`, [`recompute`], in memory through
-//! [`crate::tree::Tree`]; what an audit reads that the first pass did not hold is copied by a
+//! [`crate::base::tree::Tree`]; what an audit reads that the first pass did not hold is copied by a
 //! second pass into a private [`Spool`] (removed on drop and on interrupt).
 //!
 //! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
@@ -28,10 +28,10 @@ use super::bagit::{self, Sums};
 use super::checklist;
 use super::pack::PLACEHOLDER;
 use super::tar_read::{self, Entry, Kind, Limits, Reject};
-use crate::campaign::{Campaign, StageKind};
-use crate::ledger::{Kind as LedgerKind, Ledger};
-use crate::lockfile::Lock;
-use crate::tree::Tree;
+use crate::base::tree::Tree;
+use crate::ledger::chain::{Kind as LedgerKind, Ledger};
+use crate::project::campaign::{Campaign, StageKind};
+use crate::store::lockfile::Lock;
 
 /// Tag files and control files up to this size are held in memory.
 const HOLD_CONTROL: u64 = 256 << 20;
@@ -176,7 +176,7 @@ impl Archived {
 
 /// The held payload, as the auditor and the tabler read it (a file not held reads as an
 /// error, so what depends on it is reported, never computed from nothing).
-impl crate::tree::Tree for Archived {
+impl crate::base::tree::Tree for Archived {
     fn read(&self, rel: &str) -> std::io::Result<Vec<u8>> {
         match self.payload(rel) {
             Some(ArchivedFile { bytes: Some(b), .. }) => Ok(b.as_ref().clone()),
@@ -221,7 +221,7 @@ pub struct Report {
     pub findings: Vec<Finding>,
     /// The failed and killed executions the archived records disclose (R7): reported, not
     /// findings.
-    pub disclosed: Vec<crate::rules::Disclosure>,
+    pub disclosed: Vec<crate::ledger::rules::Disclosure>,
     /// `None` when the archive has no checklist.
     pub checklist: Option<Vec<ItemReport>>,
     pub warnings: Vec<String>,
@@ -271,8 +271,8 @@ fn is_control(rel_in_bag: &str) -> bool {
     let Some(rel) = rel_in_bag.strip_prefix("data/") else {
         return true; // a tag file
     };
-    rel == crate::ledger::LEDGER_FILE
-        || rel == crate::lockfile::LOCK_FILE
+    rel == crate::ledger::chain::LEDGER_FILE
+        || rel == crate::store::lockfile::LOCK_FILE
         || rel.starts_with("records/")
         || rel.starts_with("results/audits/")
         || rel.ends_with(".yaml")
@@ -348,8 +348,8 @@ impl tar_read::Sink for Collector {
                 c.path,
                 ArchivedFile {
                     sums: Sums {
-                        sha256: crate::hashing::hex(&c.sha256.finalize()),
-                        sha512: crate::hashing::hex(&c.sha512.finalize()),
+                        sha256: hex::encode(c.sha256.finalize()),
+                        sha512: hex::encode(c.sha512.finalize()),
                         size: c.size,
                     },
                     blake3: c.blake3.finalize().to_hex().to_string(),
@@ -669,7 +669,7 @@ pub(crate) fn lock_mismatches(lock: &Lock, sums: &BTreeMap<String, Sums>) -> Vec
     let mut out = Vec::new();
     for (stage, entry) in &lock.stages {
         for (name, o) in &entry.outs {
-            let path = crate::validator::normalize(&o.path);
+            let path = crate::project::validator::normalize(&o.path);
             let subject = format!("data/{path}");
             let got = if o.dir {
                 dir_digest(sums, &path)
@@ -715,8 +715,8 @@ fn dir_digest(sums: &BTreeMap<String, Sums>, dir: &str) -> Option<(String, u64)>
         .take_while(|(p, _)| p.starts_with(&prefix))
         .map(|(_, s)| s.size)
         .sum();
-    let listing = crate::hashing::listing(&pairs);
-    Some((crate::hashing::hex(&Sha256::digest(&listing)), size))
+    let listing = crate::store::hashing::listing(&pairs);
+    Some((hex::encode(Sha256::digest(&listing)), size))
 }
 
 /// Every frozen document's digest against the files. A path that an amendment committed again
@@ -725,7 +725,8 @@ fn dir_digest(sums: &BTreeMap<String, Sums>, dir: &str) -> Option<(String, u64)>
 pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
     let mut out = Vec::new();
     // (preregistration or decision, path) → the last entry committing it and its sha256.
-    let mut last: BTreeMap<(String, String), (&crate::ledger::Entry, String)> = BTreeMap::new();
+    let mut last: BTreeMap<(String, String), (&crate::ledger::chain::Entry, String)> =
+        BTreeMap::new();
     for e in &ledger.entries {
         let family = match e.kind {
             LedgerKind::Freeze | LedgerKind::Invalidate => e.id.clone(),
@@ -744,7 +745,7 @@ pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) 
     }
     for ((_, path), (e, sha)) in last {
         let subject = format!("data/{path}");
-        match sums.get(&crate::validator::normalize(&path)) {
+        match sums.get(&crate::project::validator::normalize(&path)) {
             None => out.push(finding(
                 "frozen-missing",
                 &subject,
@@ -770,7 +771,7 @@ pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) 
 /// Recorded external artifacts against the files.
 pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
     let mut out = Vec::new();
-    let mut latest: BTreeMap<&str, &crate::ledger::Entry> = BTreeMap::new();
+    let mut latest: BTreeMap<&str, &crate::ledger::chain::Entry> = BTreeMap::new();
     for e in ledger
         .entries
         .iter()
@@ -782,7 +783,7 @@ pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>
         let Some(path) = e.body.get("path").and_then(|p| p.as_str()) else {
             continue;
         };
-        let path = crate::validator::normalize(path);
+        let path = crate::project::validator::normalize(path);
         let subject = format!("data/{path}");
         let got = sums
             .get(&path)
@@ -806,7 +807,7 @@ pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>
 }
 
 /// The archived project's files, for the loader and validator to read from memory.
-fn memory_files(a: &Archived) -> crate::loader::Files {
+fn memory_files(a: &Archived) -> crate::project::loader::Files {
     let map: BTreeMap<String, Option<Arc<Vec<u8>>>> = a
         .files
         .iter()
@@ -815,7 +816,7 @@ fn memory_files(a: &Archived) -> crate::loader::Files {
                 .map(|r| (r.to_owned(), f.bytes.clone()))
         })
         .collect();
-    crate::loader::Files::Memory(Arc::new(map))
+    crate::project::loader::Files::Memory(Arc::new(map))
 }
 
 /// Loads and validates the archived project from memory.
@@ -826,16 +827,16 @@ pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
 /// The archived project, loaded from memory once for every check that reads it.
 struct ArchivedProject {
     /// `dossier.yaml` and the manifests, when they load.
-    project: Option<crate::loader::Project>,
+    project: Option<crate::project::loader::Project>,
     /// What positions in the archived manifests point into.
-    sources: crate::source::SourceMap,
+    sources: crate::base::source::SourceMap,
     /// The validated campaign, or why it does not validate.
     campaign: Result<Campaign, Vec<Finding>>,
 }
 
 impl ArchivedProject {
     /// The `markers:` of the archived `dossier.yaml` (the defaults when it has none).
-    fn markers(&self) -> BTreeMap<crate::manifest::Status, String> {
+    fn markers(&self) -> BTreeMap<crate::project::manifest::Status, String> {
         self.project
             .as_ref()
             .map(|p| p.config.markers.clone())
@@ -845,8 +846,8 @@ impl ArchivedProject {
 
 /// `data/FILE:LINE:COL` of where diagnostic `d` points in the archived manifests.
 fn located(
-    d: &crate::diagnostic::Diagnostic,
-    sources: &crate::source::SourceMap,
+    d: &crate::base::diagnostic::Diagnostic,
+    sources: &crate::base::source::SourceMap,
 ) -> Option<String> {
     d.render(sources)
         .lines()
@@ -856,11 +857,11 @@ fn located(
 
 fn load(a: &Archived) -> ArchivedProject {
     let root = Path::new(&a.top).join("data");
-    let mut loaded = crate::loader::load_memory(&root, memory_files(a));
+    let mut loaded = crate::project::loader::load_memory(&root, memory_files(a));
     let mut diags = std::mem::take(&mut loaded.diagnostics);
     let campaign = match &loaded.project {
         Some(p) if diags.is_empty() => {
-            let (c, more) = crate::validator::validate(p, &mut loaded.sources);
+            let (c, more) = crate::project::validator::validate(p, &mut loaded.sources);
             diags.extend(more);
             c
         }
@@ -872,7 +873,7 @@ fn load(a: &Archived) -> ArchivedProject {
             .iter()
             .map(|d| {
                 let subject = located(d, &loaded.sources)
-                    .unwrap_or_else(|| format!("data/{}", crate::loader::ROOT_FILE));
+                    .unwrap_or_else(|| format!("data/{}", crate::project::loader::ROOT_FILE));
                 finding(
                     "invalid-project",
                     &subject,
@@ -892,12 +893,12 @@ fn load(a: &Archived) -> ArchivedProject {
 fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, report: &mut Report) {
     let sums = a.payload_sums();
     let mut out = Vec::new();
-    let ledger = match a.text(crate::ledger::LEDGER_FILE) {
+    let ledger = match a.text(crate::ledger::chain::LEDGER_FILE) {
         Ok(Some(t)) => Ledger::parse(&t),
         Ok(None) => {
             report.warnings.push(format!(
                 "the archive has no `{}`: nothing was frozen, recorded or sealed",
-                crate::ledger::LEDGER_FILE
+                crate::ledger::chain::LEDGER_FILE
             ));
             Ledger::default()
         }
@@ -906,7 +907,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
             Ledger::default()
         }
     };
-    let ledger_subject = format!("data/{}", crate::ledger::LEDGER_FILE);
+    let ledger_subject = format!("data/{}", crate::ledger::chain::LEDGER_FILE);
     if let Err(e) = ledger.verify() {
         out.push(finding("ledger-chain", &ledger_subject, e.to_string()));
     }
@@ -969,7 +970,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         if base != a.top {
             out.push(finding(
                 "bag-info-mismatch",
-                &format!("data/{}", crate::loader::ROOT_FILE),
+                &format!("data/{}", crate::project::loader::ROOT_FILE),
                 format!(
                     "the archived project is `{base}`, but the bag's directory is `{}/`",
                     a.top
@@ -983,7 +984,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     out.extend(frozen_mismatches(&ledger, &sums));
     out.extend(artifact_mismatches(&ledger, &sums));
     let mut lock = None;
-    match a.text(crate::lockfile::LOCK_FILE) {
+    match a.text(crate::store::lockfile::LOCK_FILE) {
         Ok(Some(t)) => match serde_json::from_str::<Lock>(&t) {
             Ok(l) => {
                 out.extend(lock_mismatches(&l, &sums));
@@ -991,7 +992,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
             }
             Err(e) => out.push(finding(
                 "bad-lock",
-                &format!("data/{}", crate::lockfile::LOCK_FILE),
+                &format!("data/{}", crate::store::lockfile::LOCK_FILE),
                 format!("not a lock file: {e}"),
             )),
         },
@@ -1008,13 +1009,13 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     };
     let config = archived.project.as_ref().map(|p| &p.config);
     if let Some(c) = &campaign {
-        let statuses = crate::rules::effective(c, &ledger);
+        let statuses = crate::ledger::rules::effective(c, &ledger);
         out.extend(decision_checks(c, &ledger, a, &archived.sources));
         out.extend(rule_checks(c, &ledger, a));
         if lock.is_none() && a.files.keys().any(|p| p.starts_with("data/records/")) {
             out.push(finding(
                 "missing-file",
-                &format!("data/{}", crate::lockfile::LOCK_FILE),
+                &format!("data/{}", crate::store::lockfile::LOCK_FILE),
                 "the release has records of executions but no lock: nothing ties its outputs to them",
             ));
         }
@@ -1046,14 +1047,14 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         report.checked.tables = c
             .stages
             .iter()
-            .filter(|s| s.kind == StageKind::Table)
+            .filter(|s| s.kind() == StageKind::Table)
             .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
             .count();
         if opts.recompute {
             report.checked.audits = c
                 .stages
                 .iter()
-                .filter(|s| s.kind == StageKind::Audit)
+                .filter(|s| s.kind() == StageKind::Audit)
                 .count();
             out.extend(fetch_needed(c, a, opts, reopen));
             out.extend(recompute(c, a, &ledger, &statuses, &markers));
@@ -1063,7 +1064,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     } else if opts.recompute {
         out.push(finding(
             "recompute-unavailable",
-            &format!("data/{}", crate::loader::ROOT_FILE),
+            &format!("data/{}", crate::project::loader::ROOT_FILE),
             "the archived project does not validate, so nothing can be recomputed",
         ));
     }
@@ -1141,7 +1142,7 @@ fn decision_checks(
     c: &Campaign,
     ledger: &Ledger,
     a: &Archived,
-    sources: &crate::source::SourceMap,
+    sources: &crate::base::source::SourceMap,
 ) -> Vec<Finding> {
     let mut out = Vec::new();
     let d = &c.decisions;
@@ -1165,13 +1166,13 @@ fn decision_checks(
             }
         }
     }
-    let governed = crate::frozen::governed(c, ledger, None);
+    let governed = crate::ledger::frozen::governed(c, ledger, None);
     // Named where the archived manifests declare it, as `validate` names it.
-    for diag in crate::rules::check_committed(c, ledger, &governed, &|_| false) {
+    for diag in crate::ledger::rules::check_committed(c, ledger, &governed, &|_| false) {
         let subject = located(&diag, sources).unwrap_or_else(|| "declaration".to_owned());
         out.push(finding("frozen-edited", &subject, diag.message));
     }
-    for diag in crate::rules::check_blind(c) {
+    for diag in crate::ledger::rules::check_blind(c) {
         out.push(finding("rule-R6", "blind run", diag.message));
     }
     out.extend(seal_checks(ledger, a));
@@ -1181,7 +1182,7 @@ fn decision_checks(
             continue;
         }
         if let Some(path) = s.files.first() {
-            let path = crate::validator::normalize(path);
+            let path = crate::project::validator::normalize(path);
             let prefix = format!("data/{path}/");
             let leaked =
                 a.payload(&path).is_some() || a.files.keys().any(|p| p.starts_with(&prefix));
@@ -1200,7 +1201,7 @@ fn decision_checks(
 /// Every archived built-in template against this dossier's own copy of it: a table is only as
 /// trustworthy as the template that drew it, and re-rendering with a forged copy would "match".
 fn template_checks(a: &Archived) -> Vec<Finding> {
-    let prefix = format!("data/{}", super::pack::builtin_template_path(""));
+    let prefix = format!("data/{}", crate::project::builtins::archived_path(""));
     let prefix = prefix.trim_end_matches(".tex.j2");
     let mut out = Vec::new();
     for (path, f) in &a.files {
@@ -1211,7 +1212,7 @@ fn template_checks(a: &Archived) -> Vec<Finding> {
             continue;
         };
         let version = env!("CARGO_PKG_VERSION");
-        match (crate::latex::builtin(name), f.bytes.as_deref()) {
+        match (crate::project::builtins::builtin(name), f.bytes.as_deref()) {
             (None, _) => out.push(finding(
                 "template-mismatch",
                 path,
@@ -1248,13 +1249,13 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
             continue; // the chain's own check names an unseal without a seal
         };
         let path = seal.body.get("path").and_then(|p| p.as_str()).unwrap_or("");
-        let path = crate::validator::normalize(path);
+        let path = crate::project::validator::normalize(path);
         let subject = format!("data/{path}");
         let nonce = unseal
             .body
             .get("nonce")
             .and_then(|n| n.as_str())
-            .and_then(crate::decide::decode_hex);
+            .and_then(crate::ledger::decide::decode_hex);
         let Some(nonce) = nonce else {
             out.push(finding(
                 "seal-mismatch",
@@ -1290,7 +1291,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
                             .map(|rel| (rel.to_owned(), f.sums.sha256.clone()))
                     })
                     .collect();
-                (!pairs.is_empty()).then(|| crate::hashing::listing(&pairs))
+                (!pairs.is_empty()).then(|| crate::store::hashing::listing(&pairs))
             }
         };
         match bytes {
@@ -1302,7 +1303,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
                     unseal.seq
                 ),
             )),
-            Some(b) if crate::ledger::seal_commitment(&nonce, &b) != seal.digest => out.push(finding(
+            Some(b) if crate::ledger::chain::seal_commitment(&nonce, &b) != seal.digest => out.push(finding(
                 "seal-mismatch",
                 &subject,
                 format!(
@@ -1318,14 +1319,14 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
 
 /// Rules R1, R3, R5, R6 and R7 over the archived ledger and records.
 fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
-    let records = |stage: &str| -> Vec<crate::record::Line> {
+    let records = |stage: &str| -> Vec<crate::store::record::Line> {
         let rel = record_rel(stage);
         match a.text(&rel) {
-            Ok(Some(t)) => crate::record::parse(&t),
+            Ok(Some(t)) => crate::store::record::parse(&t),
             _ => Vec::new(),
         }
     };
-    let mut out: Vec<Finding> = crate::rules::audit_records(c, ledger, &records)
+    let mut out: Vec<Finding> = crate::ledger::rules::audit_records(c, ledger, &records)
         .into_iter()
         // The chain is judged once, above.
         .filter(|f| f.rule != "ledger")
@@ -1335,7 +1336,7 @@ fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
     out
 }
 
-/// Every archived records file reads ([`crate::rules::record_findings`]).
+/// Every archived records file reads ([`crate::ledger::rules::record_findings`]).
 fn record_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
     let files = a
         .files
@@ -1349,7 +1350,7 @@ fn record_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             };
             (rel.to_owned(), text)
         });
-    crate::rules::record_findings(c, files)
+    crate::ledger::rules::record_findings(c, files)
         .into_iter()
         .map(|(subject, why)| finding("bad-record", &format!("data/{subject}"), why))
         .collect()
@@ -1358,15 +1359,15 @@ fn record_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
 /// R7's file drawer over the archived records and lock: the disclosed executions, and the
 /// errors (in an archive no execution is in progress, so every `started` needs its `ended`).
 fn drawer_checks(c: &Campaign, lock: Option<&Lock>, a: &Archived) -> Disclosed {
-    let records = |stage: &str| -> Option<Vec<crate::record::Line>> {
+    let records = |stage: &str| -> Option<Vec<crate::store::record::Line>> {
         let rel = record_rel(stage);
         a.payload(&rel)?;
         Some(match a.text(&rel) {
-            Ok(Some(t)) => crate::record::parse(&t),
+            Ok(Some(t)) => crate::store::record::parse(&t),
             _ => Vec::new(),
         })
     };
-    let drawer = crate::rules::file_drawer(c, lock, &records, &|_, _| false);
+    let drawer = crate::ledger::rules::file_drawer(c, lock, &records, &|_, _| false);
     Disclosed {
         errors: drawer
             .errors
@@ -1379,7 +1380,7 @@ fn drawer_checks(c: &Campaign, lock: Option<&Lock>, a: &Archived) -> Disclosed {
 
 struct Disclosed {
     errors: Vec<Finding>,
-    disclosed: Vec<crate::rules::Disclosure>,
+    disclosed: Vec<crate::ledger::rules::Disclosure>,
 }
 
 /// The count of disclosed executions `bag-info.txt` states (`Dossier-Disclosed-Executions`,
@@ -1410,7 +1411,7 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
     let declared: BTreeSet<&str> = c
         .stages
         .iter()
-        .filter(|s| s.kind == StageKind::Table)
+        .filter(|s| s.kind() == StageKind::Table)
         .filter_map(|s| s.outs.get("sidecar").map(String::as_str))
         .collect();
     for (path, f) in &a.files {
@@ -1436,7 +1437,7 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             ));
         }
     }
-    for s in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
+    for s in c.stages.iter().filter(|s| s.kind() == StageKind::Table) {
         let (Some(tex), Some(sidecar)) = (s.outs.get("tex"), s.outs.get("sidecar")) else {
             continue;
         };
@@ -1476,7 +1477,7 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             if !seen.insert((audit.clone(), hash.clone())) {
                 continue;
             }
-            let result = crate::campaign::audit_result_path(&audit);
+            let result = crate::project::campaign::audit_result_path(&audit);
             match a.payload(&result) {
                 None => out.push(finding(
                     "unresolved-sidecar",
@@ -1549,7 +1550,7 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
             c.splits.len(),
             c.stages
                 .iter()
-                .filter(|s| s.kind == StageKind::Table)
+                .filter(|s| s.kind() == StageKind::Table)
                 .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
                 .count(),
         ),
@@ -1582,11 +1583,11 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
 fn unheld_inputs(c: &Campaign, a: &Archived) -> BTreeSet<String> {
     let mut want = BTreeSet::new();
     for s in &c.stages {
-        if s.kind == StageKind::Run {
+        if s.kind() == StageKind::Run {
             continue;
         }
         for dep in &s.deps {
-            let dep = crate::validator::normalize(dep);
+            let dep = crate::project::validator::normalize(dep);
             let file = format!("data/{dep}");
             let dir = format!("data/{dep}/");
             let under = a
@@ -1818,7 +1819,7 @@ fn fetch_needed(
     for (path, sha) in fetcher.got {
         if a.files
             .get(&path)
-            .is_some_and(|f| crate::hashing::hex(&sha.finalize()) != f.sums.sha256)
+            .is_some_and(|f| hex::encode(sha.finalize()) != f.sums.sha256)
         {
             out.push(finding(
                 "archive-changed",
@@ -1837,7 +1838,7 @@ fn fetch_needed(
 fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
     let mut out = Vec::new();
     for (name, split) in &campaign.splits {
-        let path = crate::template::split_path(name);
+        let path = crate::project::template::split_path(name);
         match a.payload(&path) {
             None => out.push(finding(
                 "missing-file",
@@ -1846,7 +1847,7 @@ fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
             )),
             Some(f) => {
                 let want = split.listing();
-                let want_sha = crate::hashing::hex(&Sha256::digest(want.as_bytes()));
+                let want_sha = hex::encode(Sha256::digest(want.as_bytes()));
                 if f.sums.sha256 != want_sha {
                     out.push(finding(
                         "split-mismatch",
@@ -1867,11 +1868,11 @@ fn rerender_checks(
     c: &Campaign,
     a: &Archived,
     ledger: &Ledger,
-    statuses: &crate::rules::Statuses,
-    markers: &BTreeMap<crate::manifest::Status, String>,
+    statuses: &crate::ledger::rules::Statuses,
+    markers: &BTreeMap<crate::project::manifest::Status, String>,
 ) -> Vec<Finding> {
     let mut out = Vec::new();
-    for stage in c.stages.iter().filter(|s| s.kind == StageKind::Table) {
+    for stage in c.stages.iter().filter(|s| s.kind() == StageKind::Table) {
         if stage
             .outs
             .get("tex")
@@ -1897,22 +1898,21 @@ fn rerender_checks(
 fn rerender<T: Tree + ?Sized>(
     tree: &T,
     c: &Campaign,
-    stage: &crate::campaign::Stage,
-    statuses: &crate::rules::Statuses,
+    stage: &crate::project::campaign::Stage,
+    statuses: &crate::ledger::rules::Statuses,
     ledger: &Ledger,
-    markers: &BTreeMap<crate::manifest::Status, String>,
+    markers: &BTreeMap<crate::project::manifest::Status, String>,
     a: &Archived,
     from: &str,
 ) -> Vec<Finding> {
-    let mut job = crate::tabler::Job::new(tree, c, stage, statuses, ledger, markers, false);
+    let mut job = crate::render::table::Job::new(tree, c, stage, statuses, ledger, markers, false);
     // A built-in template is re-rendered with this build's own copy; the archived copy only
     // stands in for one this build does not have (and that is a `template-mismatch` finding
     // already).
     let archived_builtin = stage
-        .detail
-        .as_deref()
-        .filter(|name| crate::latex::builtin(name).is_none())
-        .map(super::pack::builtin_template_path)
+        .template()
+        .filter(|name| crate::project::builtins::builtin(name).is_none())
+        .map(crate::project::builtins::archived_path)
         .and_then(|p| a.text(&p).ok().flatten());
     if let Some(text) = archived_builtin {
         job.source = Ok(text);
@@ -1983,17 +1983,17 @@ pub fn recompute(
     campaign: &Campaign,
     a: &Archived,
     ledger: &Ledger,
-    statuses: &crate::rules::Statuses,
-    markers: &BTreeMap<crate::manifest::Status, String>,
+    statuses: &crate::ledger::rules::Statuses,
+    markers: &BTreeMap<crate::project::manifest::Status, String>,
 ) -> Vec<Finding> {
     let mut out = Vec::new();
-    let mut tree = crate::tree::Overlay::new(a);
+    let mut tree = crate::base::tree::Overlay::new(a);
     for &i in &campaign.order {
         let stage = &campaign.stages[i];
-        match stage.kind {
+        match stage.kind() {
             StageKind::Run => {}
             StageKind::Audit => {
-                let job = crate::auditor::Job::new(campaign, stage, statuses.stages[i]);
+                let job = crate::audit::job::Job::new(campaign, stage, statuses.stages[i]);
                 let subject = format!("data/{}", job.result);
                 let archived: Option<serde_json::Value> = a
                     .payload(&job.result)
@@ -2076,10 +2076,10 @@ struct KeyVerdicts {
 /// What the semantic checks judge the archived campaign by: the effective statuses under the
 /// archived ledger, and what the archived `dossier.yaml` declares.
 struct Judged<'a> {
-    statuses: &'a crate::rules::Statuses,
-    markers: &'a BTreeMap<crate::manifest::Status, String>,
+    statuses: &'a crate::ledger::rules::Statuses,
+    markers: &'a BTreeMap<crate::project::manifest::Status, String>,
     /// The declared `env:` variables.
-    env: &'a [crate::source::Sp<String>],
+    env: &'a [crate::base::source::Sp<String>],
 }
 
 fn key_checks(
@@ -2106,7 +2106,11 @@ fn key_checks(
         .iter()
         .filter(|(id, _)| ledger.find(LedgerKind::Seal, id).is_some())
         .filter(|(id, _)| ledger.find(LedgerKind::Unseal, id).is_none())
-        .filter_map(|(_, d)| d.files.first().map(|f| crate::validator::normalize(f)))
+        .filter_map(|(_, d)| {
+            d.files
+                .first()
+                .map(|f| crate::project::validator::normalize(f))
+        })
         .collect();
     let mut versions = BTreeSet::new();
     // A dependency that a declared stage produces was produced by a success the lock records:
@@ -2117,7 +2121,7 @@ fn key_checks(
         .flat_map(|s| {
             s.outs
                 .values()
-                .map(move |o| (crate::validator::normalize(o), s.id.as_str()))
+                .map(move |o| (crate::project::validator::normalize(o), s.id.as_str()))
         })
         .collect();
     for id in lock.stages.keys() {
@@ -2125,13 +2129,13 @@ fn key_checks(
             continue;
         };
         for dep in &stage.deps {
-            let dep = crate::validator::normalize(dep);
+            let dep = crate::project::validator::normalize(dep);
             if let Some(&producer) = producers.get(&dep)
                 && !lock.stages.contains_key(producer)
             {
                 v.findings.push(finding(
                     "stale-stage",
-                    &format!("data/{}", crate::lockfile::LOCK_FILE),
+                    &format!("data/{}", crate::store::lockfile::LOCK_FILE),
                     format!(
                         "`{id}` read `{dep}`, an output of `{producer}`, which the lock does not record: no successful execution on record produced it"
                     ),
@@ -2148,7 +2152,7 @@ fn key_checks(
         if let Some(e) = successes(a, &stage.id).next() {
             v.findings.push(finding(
                 "stale-stage",
-                &format!("data/{}", crate::lockfile::LOCK_FILE),
+                &format!("data/{}", crate::store::lockfile::LOCK_FILE),
                 format!(
                     "`{}` succeeded on record (execution {}) but the lock does not record it, so nothing ties its archived outputs to an execution",
                     stage.id, e.execution
@@ -2161,11 +2165,11 @@ fn key_checks(
             continue; // a stage the manifests no longer declare is not part of the release
         };
         let stage = &c.stages[i];
-        let subject = format!("data/{}", crate::lockfile::LOCK_FILE);
+        let subject = format!("data/{}", crate::store::lockfile::LOCK_FILE);
         let mut deps = BTreeMap::new();
         let mut missing = None;
         for dep in &stage.deps {
-            let rel = crate::validator::normalize(dep);
+            let rel = crate::project::validator::normalize(dep);
             match blake3_of(a, &rel) {
                 Some(h) => {
                     deps.insert(dep.clone(), h);
@@ -2195,8 +2199,10 @@ fn key_checks(
             .iter()
             .filter_map(|s| c.splits.get(s).map(|x| (s.clone(), x.hash.clone())))
             .collect();
-        let params = match stage.kind {
-            StageKind::Table => crate::tabler::shown_params(a, c, stage, statuses, ledger, markers),
+        let params = match stage.kind() {
+            StageKind::Table => {
+                crate::render::table::shown_params(a, c, stage, statuses, ledger, markers)
+            }
             _ => stage.params.clone().unwrap_or(serde_json::Value::Null),
         };
         let env: BTreeMap<String, String> = entry
@@ -2205,10 +2211,10 @@ fn key_checks(
             .filter(|(k, _)| declared_env.contains(k.as_str()))
             .map(|(k, x)| (k.clone(), x.clone()))
             .collect();
-        let mut cmd = stage.cmd.clone().unwrap_or_default();
+        let mut cmd = crate::run::executor::command(stage);
         // Another build of dossier names its own version (and revision) in the commands of
         // audits and tables; the recorded one stands when only those differ.
-        if stage.kind != StageKind::Run
+        if stage.kind() != StageKind::Run
             && cmd != entry.cmd
             && builtin_command_shape(&cmd).is_some()
             && builtin_command_shape(&cmd) == builtin_command_shape(&entry.cmd)
@@ -2218,11 +2224,11 @@ fn key_checks(
             }
             cmd = entry.cmd.clone();
         }
-        let prereg = crate::executor::prereg_digest(stage, ledger);
-        let status =
-            (stage.kind != StageKind::Run).then(|| crate::rules::status_str(statuses.stages[i]));
-        let key = crate::executor::KeyInput {
-            format: crate::lockfile::FORMAT_VERSION,
+        let prereg = crate::run::executor::prereg_digest(stage, ledger);
+        let status = (stage.kind() != StageKind::Run)
+            .then(|| crate::ledger::rules::status_str(statuses.stages[i]));
+        let key = crate::run::executor::KeyInput {
+            format: crate::store::lockfile::FORMAT_VERSION,
             cmd: &cmd,
             params: &params,
             deps: &deps,
@@ -2274,34 +2280,38 @@ fn key_checks(
 }
 
 /// The successful executions in the archived record of stage `id`, in order.
-fn successes(a: &Archived, id: &str) -> impl Iterator<Item = Box<crate::record::Ended>> {
+fn successes(a: &Archived, id: &str) -> impl Iterator<Item = Box<crate::store::record::Ended>> {
     stage_records(a, id).into_iter().filter_map(|l| match l {
-        crate::record::Line::Ended(e) if e.outcome == crate::record::Outcome::Succeeded => Some(e),
+        crate::store::record::Line::Ended(e)
+            if e.outcome == crate::store::record::Outcome::Succeeded =>
+        {
+            Some(e)
+        }
         _ => None,
     })
 }
 
 /// The project-relative path of stage `id`'s records file, with `/`.
 fn record_rel(id: &str) -> String {
-    crate::record::path(Path::new(""), id)
+    crate::store::record::path(Path::new(""), id)
         .to_string_lossy()
         .replace('\\', "/")
 }
 
 /// The lines of the archived record of stage `id` (none when absent or unreadable: those are
 /// findings of their own).
-fn stage_records(a: &Archived, id: &str) -> Vec<crate::record::Line> {
+fn stage_records(a: &Archived, id: &str) -> Vec<crate::store::record::Line> {
     let rel = record_rel(id);
-    crate::record::parse(&a.text(&rel).ok().flatten().unwrap_or_default())
+    crate::store::record::parse(&a.text(&rel).ok().flatten().unwrap_or_default())
 }
 
 /// The successful execution on record with the lock's key and outputs says what the lock and
 /// the key say: its command, environment, effective status and preregistration digest.
 fn record_agreement(
     a: &Archived,
-    stage: &crate::campaign::Stage,
-    entry: &crate::lockfile::LockEntry,
-    status: crate::manifest::Status,
+    stage: &crate::project::campaign::Stage,
+    entry: &crate::store::lockfile::LockEntry,
+    status: crate::project::manifest::Status,
     prereg: Option<&str>,
 ) -> Vec<Finding> {
     let rel = record_rel(&stage.id);
@@ -2318,10 +2328,10 @@ fn record_agreement(
 /// What the successful execution `e` of the lock's key says otherwise than the lock and the key.
 fn disagreement(
     rel: &str,
-    stage: &crate::campaign::Stage,
-    entry: &crate::lockfile::LockEntry,
-    e: &crate::record::Ended,
-    status: crate::manifest::Status,
+    stage: &crate::project::campaign::Stage,
+    entry: &crate::store::lockfile::LockEntry,
+    e: &crate::store::record::Ended,
+    status: crate::project::manifest::Status,
     prereg: Option<&str>,
 ) -> Option<Finding> {
     let mut why = Vec::new();
@@ -2334,9 +2344,9 @@ fn disagreement(
     // A run's key has no status: an invalidation after it ran changes its status, not its key;
     // anything else it was then (an amendment precedes what it affects), it still is.
     let said = e.status.is_some_and(|s| s != status);
-    if said && stage.kind != StageKind::Run {
+    if said && stage.kind() != StageKind::Run {
         why.push("its effective status is not the one its key was computed with");
-    } else if said && status != crate::manifest::Status::Invalidated {
+    } else if said && status != crate::project::manifest::Status::Invalidated {
         why.push("its effective status is not the run's under the archived ledger");
     }
     if e.prereg_digest.as_deref() != prereg {
@@ -2360,8 +2370,8 @@ fn disagreement(
 /// the archived file's, or the result was computed from something the release does not hold.
 fn result_input_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
     let mut out = Vec::new();
-    for s in c.stages.iter().filter(|s| s.kind == StageKind::Audit) {
-        let rel = crate::campaign::audit_result_path(&s.id);
+    for s in c.stages.iter().filter(|s| s.kind() == StageKind::Audit) {
+        let rel = crate::project::campaign::audit_result_path(&s.id);
         let Ok(Some(text)) = a.text(&rel) else {
             continue;
         };
@@ -2373,7 +2383,7 @@ fn result_input_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
         };
         for (path, sha) in inputs {
             let Some(sha) = sha.as_str() else { continue };
-            let now = a.payload(&crate::validator::normalize(path));
+            let now = a.payload(&crate::project::validator::normalize(path));
             if now.is_none_or(|f| !f.sums.sha256.eq_ignore_ascii_case(sha)) {
                 out.push(finding(
                     "stale-stage",
@@ -2396,9 +2406,9 @@ fn result_input_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
 /// environment.
 fn recorded_difference(
     a: &Archived,
-    stage: &crate::campaign::Stage,
+    stage: &crate::project::campaign::Stage,
     key: &str,
-    status: crate::manifest::Status,
+    status: crate::project::manifest::Status,
     prereg: Option<&str>,
 ) -> String {
     if let Some(e) = successes(a, &stage.id).filter(|e| e.key == key).last() {
@@ -2407,8 +2417,8 @@ fn recorded_difference(
         {
             return format!(
                 "its effective status was {} when it ran and is {} under the archived ledger",
-                crate::rules::status_str(then),
-                crate::rules::status_str(status)
+                crate::ledger::rules::status_str(then),
+                crate::ledger::rules::status_str(status)
             );
         }
         if e.prereg_digest.as_deref() != prereg {
@@ -2433,7 +2443,7 @@ fn first_changed<'m>(
 }
 
 /// The blake3 of an archived file, or of a directory (over the files under it, as
-/// [`crate::hashing::hash_path`] hashes one).
+/// [`crate::store::hashing::hash_path`] hashes one).
 fn blake3_of(a: &Archived, rel: &str) -> Option<String> {
     if let Some(f) = a.payload(rel) {
         return Some(f.blake3.clone());
@@ -2446,7 +2456,7 @@ fn blake3_of(a: &Archived, rel: &str) -> Option<String> {
         .map(|(p, f)| (p[prefix.len()..].to_owned(), f.blake3.clone()))
         .collect();
     (!pairs.is_empty()).then(|| {
-        blake3::hash(&crate::hashing::listing(&pairs))
+        blake3::hash(&crate::store::hashing::listing(&pairs))
             .to_hex()
             .to_string()
     })

@@ -6,9 +6,9 @@ use std::path::Path;
 use clap::Subcommand;
 
 use super::{Printer, project_root, with_project, with_project_pending};
-use crate::decide::{Context, Done, Refusal};
-use crate::exit_code;
-use crate::ledger::Ledger;
+use crate::base::exit_code;
+use crate::ledger::chain::Ledger;
+use crate::ledger::decide::{Context, Done, Refusal};
 
 #[derive(Subcommand, Debug)]
 pub enum LedgerAction {
@@ -34,8 +34,9 @@ pub enum Write {
 
 /// `freeze`, `record`, `seal`, `unseal`: one entry, under the project lock.
 pub fn write(printer: &Printer, root: Option<&Path>, what: Write, id: &str) -> i32 {
-    let body = |project: &crate::loader::Project, c: &crate::campaign::Campaign| {
-        let _lock = match crate::executor::RunLock::acquire(&project.root, false, &mut |m| {
+    let body = |project: &crate::project::loader::Project,
+                c: &crate::project::campaign::Campaign| {
+        let _lock = match crate::run::executor::RunLock::acquire(&project.root, false, &mut |m| {
             eprintln!("{m}")
         }) {
             Ok(l) => l,
@@ -51,13 +52,13 @@ pub fn write(printer: &Printer, root: Option<&Path>, what: Write, id: &str) -> i
                 return exit_code::PROBLEMS;
             }
         };
-        let git = crate::git::SystemGit::new(&project.root);
+        let git = crate::ledger::git::SystemGit::new(&project.root);
         let mut say = |m: &str| eprintln!("{m}");
         let mut cx = Context {
             root: &project.root,
             campaign: c,
             ledger,
-            clock: &crate::clock::SystemClock,
+            clock: &crate::base::clock::SystemClock,
             git: &git,
             say: &mut say,
         };
@@ -148,9 +149,11 @@ pub fn ledger(printer: &Printer, root: Option<&Path>, action: &LedgerAction, jso
                     Ok(()) => serde_json::json!({
                         "ok": true, "entries": ledger.entries.len(), "head": ledger.head(),
                     }),
-                    Err(crate::ledger::LedgerError::Bad { entry, why }) => serde_json::json!({
-                        "ok": false, "entries": ledger.entries.len(), "bad_entry": entry, "why": why,
-                    }),
+                    Err(crate::ledger::chain::LedgerError::Bad { entry, why }) => {
+                        serde_json::json!({
+                            "ok": false, "entries": ledger.entries.len(), "bad_entry": entry, "why": why,
+                        })
+                    }
                     Err(e) => serde_json::json!({"ok": false, "why": e.to_string()}),
                 };
                 printer.out(&format!(
@@ -196,8 +199,8 @@ pub fn ledger(printer: &Printer, root: Option<&Path>, action: &LedgerAction, jso
     }
 }
 
-/// `dossier ledger rules`: every finding of [`crate::rules::audit`] and of R7's
-/// [`crate::rules::file_drawer`], then the disclosed (failed and killed) executions; exit 1
+/// `dossier ledger rules`: every finding of [`crate::ledger::rules::audit`] and of R7's
+/// [`crate::ledger::rules::file_drawer`], then the disclosed (failed and killed) executions; exit 1
 /// when a finding is a violation (a disclosure is not, nor is R7's planned sample size alone).
 fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
     with_project(printer, root, true, |project, c| {
@@ -208,7 +211,7 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
                 return exit_code::PROBLEMS;
             }
         };
-        let lock = match crate::lockfile::Lock::load(&project.root) {
+        let lock = match crate::store::lockfile::Lock::load(&project.root) {
             Ok(l) => l,
             Err(e) => {
                 printer.error(&e.to_string());
@@ -216,22 +219,23 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
             }
         };
         // Every finding is a problem (a planned sample not met included); a disclosure is not.
-        let mut findings = crate::rules::audit(&project.root, c, &ledger);
+        let mut findings = crate::ledger::rules::audit(&project.root, c, &ledger);
         // The newest execution of a stage may still be running: under a `dossier run` that
         // holds the project lock, or as a Slurm job the next `run --executor slurm` adopts.
-        let running = crate::executor::RunLock::held(&project.root);
-        let open: std::collections::BTreeSet<String> = crate::slurm::journal::read(&project.root)
-            .unwrap_or_default()
-            .into_iter()
-            .map(|o| o.launch.execution)
-            .collect();
+        let running = crate::run::executor::RunLock::held(&project.root);
+        let open: std::collections::BTreeSet<String> =
+            crate::run::slurm::journal::read(&project.root)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|o| o.launch.execution)
+                .collect();
         let in_progress = |_: &str, execution: &str| running || open.contains(execution);
         let records = |stage: &str| {
-            crate::record::path(&project.root, stage)
+            crate::store::record::path(&project.root, stage)
                 .exists()
-                .then(|| crate::record::read(&project.root, stage).unwrap_or_default())
+                .then(|| crate::store::record::read(&project.root, stage).unwrap_or_default())
         };
-        let drawer = crate::rules::file_drawer(c, Some(&lock), &records, &in_progress);
+        let drawer = crate::ledger::rules::file_drawer(c, Some(&lock), &records, &in_progress);
         // Every records file reads, and belongs to a declared stage.
         let dir = project.root.join("records");
         let mut names: Vec<String> = std::fs::read_dir(&dir)
@@ -249,8 +253,8 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
             };
             (format!("records/{n}"), text)
         });
-        for (subject, message) in crate::rules::record_findings(c, files) {
-            findings.push(crate::rules::Finding {
+        for (subject, message) in crate::ledger::rules::record_findings(c, files) {
+            findings.push(crate::ledger::rules::Finding {
                 rule: "record",
                 subject: subject.clone(),
                 message: format!("`{subject}`: {message}"),
@@ -305,7 +309,7 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
         };
         match args {
             [kind, id] if kind == "prediction" => {
-                let all = crate::predictions::evaluate_all(&project.root, c, &ledger);
+                let all = crate::audit::predictions::evaluate_all(&project.root, c, &ledger);
                 let hits: Vec<_> = all
                     .iter()
                     .filter(|p| p.id == *id || format!("{}.{}", p.prereg, p.id) == *id)
@@ -337,7 +341,7 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                             }
                             text.push_str(&format!(
                                 "  status: {} (the weakest of the results its rule reads)\n",
-                                crate::rules::status_str(p.status)
+                                crate::ledger::rules::status_str(p.status)
                             ));
                             printer.out(&text);
                         }
@@ -345,8 +349,10 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                     }
                     [] => {
                         let names: Vec<String> = all.iter().map(|p| p.id.clone()).collect();
-                        let hint =
-                            crate::diagnostic::did_you_mean(id, names.iter().map(String::as_str));
+                        let hint = crate::base::diagnostic::did_you_mean(
+                            id,
+                            names.iter().map(String::as_str),
+                        );
                         let mut msg = format!("no prediction `{id}` is declared");
                         if let Some(h) = hint {
                             msg.push_str(&format!("\n  = hint: {h}"));
@@ -363,10 +369,12 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                 }
             }
             [id] => {
-                let statuses = crate::rules::effective(c, &ledger);
+                let statuses = crate::ledger::rules::effective(c, &ledger);
                 let Some(i) = c.stages.iter().position(|s| s.id == *id) else {
-                    let hint =
-                        crate::diagnostic::did_you_mean(id, c.stages.iter().map(|s| s.id.as_str()));
+                    let hint = crate::base::diagnostic::did_you_mean(
+                        id,
+                        c.stages.iter().map(|s| s.id.as_str()),
+                    );
                     let mut msg = format!("no stage `{id}`");
                     if let Some(h) = hint {
                         msg.push_str(&format!("\n  = hint: {h}"));
@@ -375,12 +383,12 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                     return exit_code::PROBLEMS;
                 };
                 let s = &c.stages[i];
-                let result = (s.kind == crate::campaign::StageKind::Audit)
+                let result = (s.kind() == crate::project::campaign::StageKind::Audit)
                     .then(|| {
                         std::fs::read(
                             project
                                 .root
-                                .join(crate::predictions::audit_result_path(&s.id)),
+                                .join(crate::audit::predictions::audit_result_path(&s.id)),
                         )
                         .ok()
                         .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
@@ -388,12 +396,12 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                     .flatten();
                 let v = serde_json::json!({
                     "id": s.id,
-                    "kind": s.kind.as_str(),
+                    "kind": s.kind().as_str(),
                     "declared_status": s.status,
-                    "status": crate::rules::status_str(statuses.stages[i]),
+                    "status": crate::ledger::rules::status_str(statuses.stages[i]),
                     "prereg": s.prereg,
                     "prereg_frozen": s.prereg.as_ref().and_then(|p| ledger.frozen(p)).map(|e| &e.at),
-                    "cmd": s.cmd,
+                    "cmd": crate::run::executor::command(s),
                     "deps": s.deps,
                     "outs": s.outs,
                     "resources": s.resources,
@@ -407,9 +415,9 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                 } else {
                     let mut text = format!(
                         "{} `{}`: {}\n",
-                        s.kind.as_str(),
+                        s.kind().as_str(),
                         s.id,
-                        crate::rules::status_str(statuses.stages[i])
+                        crate::ledger::rules::status_str(statuses.stages[i])
                     );
                     if let Some(p) = &s.prereg {
                         let frozen = ledger
@@ -417,11 +425,10 @@ pub fn show(printer: &Printer, root: Option<&Path>, args: &[String], json: bool)
                             .map_or("not frozen".to_owned(), |e| format!("frozen at {}", e.at));
                         text.push_str(&format!("  prereg: {p} ({frozen})\n"));
                     }
-                    if let Some(cmd) = &s.cmd {
-                        text.push_str(&format!("  cmd: {cmd}\n"));
-                    }
+                    text.push_str(&format!("  cmd: {}\n", crate::run::executor::command(s)));
                     if s.resources.is_some() {
-                        let args = crate::slurm::resources::sbatch_args(s.resources.as_ref(), None);
+                        let args =
+                            crate::project::resources::sbatch_args(s.resources.as_ref(), None);
                         text.push_str(&format!("  resources (sbatch): {}\n", args.join(" ")));
                     }
                     printer.out(&text);

@@ -16,9 +16,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use super::{Array, rank::Bootstrap};
 use super::{StatsError, open_unit, percentile_interval, sample_sd};
-use super::{artifact::Array, rank::Bootstrap};
-use crate::rng::PortableRng;
+use crate::base::rng::PortableRng;
 
 /// A bank: `[obs, samples, horizon, dim]` in C order.
 #[derive(Debug, Clone, PartialEq)]

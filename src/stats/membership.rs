@@ -11,10 +11,10 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::artifact::Frame;
+use super::Frame;
 use super::rank::{Bootstrap, Ranked};
 use super::{StatsError, mean, open_unit, percentile_interval, sample_sd};
-use crate::rng::PortableRng;
+use crate::base::rng::PortableRng;
 
 /// The losses of `episodes` (a split) in split order; an episode without a loss is an error.
 pub fn align(

@@ -4,7 +4,7 @@
 //! the interface (`dossier stats KIND --json` prints them; templates and reviewers read them),
 //! or a [`StatsError`] saying what was wrong with the input; nothing panics on user input.
 //! The audit conventions hold throughout: seeded resampling uses
-//! [`crate::rng::PortableRng`] only, with one stream per resample so that a result never
+//! [`crate::base::rng::PortableRng`] only, with one stream per resample so that a result never
 //! depends on how the work is scheduled; percentile intervals interpolate linearly between
 //! order statistics exactly as numpy's default `percentile` does; SDs are sample SDs (n − 1);
 //! the normal, Student t and binomial distributions come from `statrs`.
@@ -15,7 +15,6 @@
 //! (action-bank divergence, the retrain floor, gap closure); [`artifact`] reads the files they
 //! are computed from.
 
-pub mod artifact;
 pub mod bank;
 pub mod combine;
 pub mod conformal;
@@ -23,6 +22,24 @@ pub mod location;
 pub mod membership;
 pub mod proportion;
 pub mod rank;
+
+/// One frame's loss (read by `audit::inputs`).
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Frame {
+    pub episode: u64,
+    pub frame: u64,
+    #[serde(default)]
+    pub region: Option<String>,
+    pub loss: f64,
+}
+
+/// A numeric array (read from `.npy` by `audit::inputs`), as f64 in C order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Array {
+    pub shape: Vec<usize>,
+    pub data: Vec<f64>,
+}
 
 pub use bank::{Bank, Closure, Divergence, Floor, closure, divergence, floor};
 pub use combine::{Stouffer, stouffer};

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{StatsError, finite, open_unit, percentile_interval};
-use crate::rng::PortableRng;
+use crate::base::rng::PortableRng;
 
 /// The stratified percentile bootstrap's parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]

@@ -783,7 +783,11 @@ fn recompute_reproduces_every_audit_and_table_and_names_what_differs() {
         .map(|(_, b, _)| b);
     assert_eq!(
         archived.as_deref(),
-        Some(dossier::latex::builtin("predictions").unwrap().as_bytes())
+        Some(
+            dossier::project::builtins::builtin("predictions")
+                .unwrap()
+                .as_bytes()
+        )
     );
 
     let mut f = files_of(&bytes);

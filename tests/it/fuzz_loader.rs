@@ -4,8 +4,8 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 
-use dossier::manifest::{ManifestFile, RootConfig};
-use dossier::rng::PortableRng;
+use dossier::base::rng::PortableRng;
+use dossier::project::manifest::{ManifestFile, RootConfig};
 
 fn seeds() -> Vec<String> {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
@@ -55,8 +55,8 @@ fn mutate(rng: &mut PortableRng, text: &str) -> String {
 }
 
 fn parse_all(text: &str) {
-    let _ = dossier::yaml::parse::<ManifestFile>(text);
-    let _ = dossier::yaml::parse::<RootConfig>(text);
+    let _ = dossier::project::yaml::parse::<ManifestFile>(text);
+    let _ = dossier::project::yaml::parse::<RootConfig>(text);
 }
 
 #[test]
@@ -137,11 +137,12 @@ fn mutated_projects_never_panic_in_validation() {
         let mutated = mutate(&mut rng, text);
         std::fs::write(dir.path().join("manifests").join(name), &mutated).unwrap();
         let r = catch_unwind(AssertUnwindSafe(|| {
-            let mut loaded = dossier::loader::load(dir.path());
+            let mut loaded = dossier::project::loader::load(dir.path());
             if let Some(project) = &loaded.project
                 && loaded.diagnostics.is_empty()
             {
-                let (campaign, diags) = dossier::validator::validate(project, &mut loaded.sources);
+                let (campaign, diags) =
+                    dossier::project::validator::validate(project, &mut loaded.sources);
                 for d in &diags {
                     let _ = d.render(&loaded.sources);
                 }

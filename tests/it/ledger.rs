@@ -441,7 +441,7 @@ fn a_blind_run_may_not_read_its_sealed_file() {
 
 /// A clock for entries written by the library directly.
 struct At(SystemTime);
-impl dossier::clock::Clock for At {
+impl dossier::base::clock::Clock for At {
     fn now(&self) -> SystemTime {
         self.0
     }
@@ -451,11 +451,11 @@ impl dossier::clock::Clock for At {
 fn a_clock_that_goes_backwards_is_refused() {
     let p = project();
     // An entry from the future, written through the library (a valid chain).
-    let mut ledger = dossier::ledger::Ledger::load(p.path()).unwrap();
+    let mut ledger = dossier::ledger::chain::Ledger::load(p.path()).unwrap();
     let future = SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(4_102_444_800); // 2100-01-01
     let decl = serde_json::json!({});
-    let digest = dossier::ledger::decision_digest(
-        dossier::ledger::Kind::Invalidate,
+    let digest = dossier::ledger::chain::decision_digest(
+        dossier::ledger::chain::Kind::Invalidate,
         "other",
         &decl,
         &Default::default(),
@@ -465,8 +465,8 @@ fn a_clock_that_goes_backwards_is_refused() {
         .append(
             p.path(),
             &At(future),
-            &dossier::git::NoGit,
-            dossier::ledger::Kind::Invalidate,
+            &dossier::ledger::git::NoGit,
+            dossier::ledger::chain::Kind::Invalidate,
             "other",
             digest,
             [("declaration".to_owned(), decl)].into_iter().collect(),

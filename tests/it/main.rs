@@ -22,4 +22,5 @@ mod stats;
 mod table_stages;
 mod tables;
 mod templating;
+mod tidy;
 mod validate;

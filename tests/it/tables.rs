@@ -10,8 +10,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
-use dossier::latex::{self, AuditInput, Rendered, Shown, TableInput};
-use dossier::manifest::Status;
+use dossier::project::manifest::Status;
+use dossier::render::latex::{self, AuditInput, Rendered, Shown, TableInput};
 use serde_json::{Value, json};
 
 use crate::harness::{Project, run_in};
@@ -33,7 +33,7 @@ impl Fixture {
     }
 
     fn add(&mut self, id: &str, status: Status, result: Value) {
-        let hash = dossier::canonical::sha256_hex(&serde_json::to_vec(&result).unwrap());
+        let hash = dossier::base::canonical::sha256_hex(&serde_json::to_vec(&result).unwrap());
         self.audits.insert(
             id.to_owned(),
             AuditInput {
@@ -46,7 +46,7 @@ impl Fixture {
 
     fn render(&self, name: &str) -> Rendered {
         let markers = BTreeMap::new();
-        let source = latex::builtin(name).expect("a built-in template");
+        let source = dossier::project::builtins::builtin(name).expect("a built-in template");
         let mut input = TableInput::new(name, source, &self.audits, &markers);
         input.context = self.context.clone();
         input.predictions = self.predictions.clone();
@@ -349,7 +349,10 @@ fn fixtures() -> Vec<(&'static str, Fixture)> {
 
 #[test]
 fn tables_every_builtin_has_a_fixture() {
-    let mut names: Vec<_> = latex::builtins().iter().map(|(n, _)| *n).collect();
+    let mut names: Vec<_> = dossier::project::builtins::builtins()
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
     let mut covered: Vec<_> = fixtures().into_iter().map(|(n, _)| n).collect();
     names.sort_unstable();
     covered.sort_unstable();
@@ -524,7 +527,7 @@ fn tables_templates_lists_every_builtin() {
 fn tables_templates_show_prints_the_embedded_file() {
     let dir = tempfile::tempdir().unwrap();
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for (name, _) in latex::builtins() {
+    for (name, _) in dossier::project::builtins::builtins() {
         let out = run_in(dir.path(), &["templates", "show", name]);
         assert_eq!(out.code, 0, "{}", out.stderr);
         let file = std::fs::read_to_string(repo.join(format!("templates/{name}.tex.j2"))).unwrap();

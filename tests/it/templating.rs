@@ -1,14 +1,14 @@
 //! Templating of commands, dependencies and outputs: what stages render to.
 
-use dossier::campaign::{Campaign, Stage};
+use dossier::project::campaign::{Campaign, Stage};
 
 use crate::harness::Project;
 
 fn campaign(p: &Project) -> Campaign {
-    let mut loaded = dossier::loader::load(p.path());
+    let mut loaded = dossier::project::loader::load(p.path());
     assert!(loaded.diagnostics.is_empty(), "{:?}", loaded.diagnostics);
     let project = loaded.project.take().expect("project");
-    let (c, diags) = dossier::validator::validate(&project, &mut loaded.sources);
+    let (c, diags) = dossier::project::validator::validate(&project, &mut loaded.sources);
     let rendered: Vec<String> = diags.iter().map(|d| d.render(&loaded.sources)).collect();
     c.unwrap_or_else(|| panic!("invalid:\n{}", rendered.join("\n")))
 }
@@ -66,7 +66,7 @@ fn commands_render_with_variables_params_splits_and_outputs() {
     let c = campaign(&Project::with_manifest(FLEET).file("notes.txt", ""));
     let s = stage(&c, "retrain@arm=dp,seed=1");
     assert_eq!(
-        s.cmd.as_deref(),
+        s.cmd(),
         Some(
             "train --episodes .dossier/splits/retain.txt --seed 1 --arm dp --lr 0.01 --out runs/dp/s1.json"
         )
@@ -80,11 +80,11 @@ fn out_lists_are_shell_quoted_and_follow_declaration_order() {
     let pool = stage(&c, "pool");
     // A glob selector gives a list, in declaration order; inserted, it renders as shell words.
     assert_eq!(
-        pool.cmd.as_deref(),
+        pool.cmd(),
         Some("pool 2 runs/act/s2.json runs/act/s1.json > runs/all act.json")
     );
     let report = stage(&c, "report");
-    assert_eq!(report.cmd.as_deref(), Some("report 'runs/all act.json' 3"));
+    assert_eq!(report.cmd(), Some("report 'runs/all act.json' 3"));
     // Declared dependencies first, then what the command reads through `out()`.
     assert_eq!(
         report.deps,

@@ -1,0 +1,261 @@
+//! `dossier pack` and `dossier verify`: the command-line side of [`crate::archive`].
+
+use std::path::{Path, PathBuf};
+
+use super::{Printer, with_project};
+use crate::archive::{pack as packer, tar_read::Limits, verify as verifier};
+use crate::base::exit_code;
+
+/// The arguments of `dossier verify`.
+#[derive(clap::Args, Debug)]
+pub struct VerifyArgs {
+    /// The archive (`.tar` or gzipped; detected from its first bytes).
+    pub archive: PathBuf,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Also recompute what can be recomputed from the archived artifacts.
+    #[arg(long)]
+    pub recompute: bool,
+    /// The ledger head hash the authors published; the archived ledger must end there.
+    #[arg(long, value_name = "HASH")]
+    pub expect_head: Option<String>,
+    /// A head hash published earlier (repeatable): the archived ledger must contain an entry
+    /// whose line hashes to it, so everything up to it is fixed.
+    #[arg(long = "anchor", value_name = "HASH")]
+    pub anchors: Vec<String>,
+    /// With `--recompute`: most bytes copied into a private temporary directory (the files an
+    /// audit reads that are too large to hold in memory; removed afterwards, and on Ctrl-C).
+    #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL, requires = "recompute")]
+    pub max_spool: u64,
+    /// Largest file accepted, in bytes.
+    #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_entry)]
+    pub max_entry: u64,
+    /// Largest total of file sizes accepted, in bytes.
+    #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_total)]
+    pub max_total: u64,
+    /// Most entries accepted.
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_entries)]
+    pub max_entries: u64,
+    /// Largest ratio of uncompressed to compressed size accepted (gzip).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_ratio)]
+    pub max_ratio: u64,
+}
+
+/// What `dossier pack` is told to pack although `verify` or `status` would object.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Allow {
+    pub placeholders: bool,
+    pub stale: bool,
+    pub findings: bool,
+}
+
+pub(super) fn pack(
+    printer: &Printer,
+    root: Option<&Path>,
+    out: Option<PathBuf>,
+    allow: Allow,
+) -> i32 {
+    let epoch = match packer::epoch_from_env() {
+        Ok(e) => e,
+        Err(e) => {
+            printer.error(&e);
+            return exit_code::USAGE;
+        }
+    };
+    // A relative `--out` is relative to where dossier was started, as usual for paths given
+    // on the command line.
+    let out = out.map(|o| {
+        if o.is_absolute() {
+            o
+        } else {
+            std::env::current_dir().map(|d| d.join(&o)).unwrap_or(o)
+        }
+    });
+    with_project(printer, root, false, |project, c| {
+        let opts = packer::Options {
+            out,
+            allow_placeholders: allow.placeholders,
+            allow_stale: allow.stale,
+            allow_findings: allow.findings,
+            epoch,
+        };
+        match packer::pack(&project.root, project, c, &opts) {
+            Ok(p) => {
+                for w in &p.warnings {
+                    eprintln!("warning: {w}");
+                }
+                if p.disclosed > 0 {
+                    eprintln!(
+                        "note: the records disclose {} failed or killed execution{} (R7; `dossier ledger rules` lists them)",
+                        p.disclosed,
+                        if p.disclosed == 1 { "" } else { "s" }
+                    );
+                }
+                eprintln!(
+                    "packed {} files ({} bytes) into `{}`; identity in `{}`",
+                    p.files,
+                    p.bytes,
+                    p.path.display(),
+                    p.identity_file.display()
+                );
+                printer.out(&format!("{}\n", p.identity));
+                exit_code::OK
+            }
+            Err(problems) => {
+                for p in &problems {
+                    printer.error(p);
+                }
+                printer.error(&format!(
+                    "nothing was packed: {} problem{}",
+                    problems.len(),
+                    if problems.len() == 1 { "" } else { "s" }
+                ));
+                exit_code::PROBLEMS
+            }
+        }
+    })
+}
+
+pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
+    let hashes = args
+        .expect_head
+        .iter()
+        .map(|h| ("--expect-head", h))
+        .chain(args.anchors.iter().map(|h| ("--anchor", h)));
+    for (flag, h) in hashes {
+        if h.len() != 64 || !h.bytes().all(|b| b.is_ascii_hexdigit()) {
+            printer.error(&format!(
+                "`{flag}` takes a 64-digit hex hash (`dossier ledger head`), not `{h}`"
+            ));
+            return exit_code::USAGE;
+        }
+    }
+    let opts = verifier::Options {
+        limits: Limits {
+            max_entry: args.max_entry,
+            max_total: args.max_total,
+            max_entries: args.max_entries,
+            max_ratio: args.max_ratio,
+        },
+        expect_head: args.expect_head.clone(),
+        anchors: args.anchors.clone(),
+        recompute: args.recompute,
+        max_spool: args.max_spool,
+    };
+    let report = match verifier::verify_file(&args.archive, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            printer.error(&format!("cannot read `{}`: {e}", args.archive.display()));
+            return exit_code::USAGE;
+        }
+    };
+    eprint!("{}", human(&args.archive, &report));
+    if args.json {
+        let mut text = serde_json::to_string_pretty(&report).unwrap_or_default();
+        text.push('\n');
+        printer.out(&text);
+    }
+    if report.ok {
+        exit_code::OK
+    } else {
+        exit_code::PROBLEMS
+    }
+}
+
+/// `checked: …`: what was recomputed and compared (a mismatch is a finding below).
+fn checked_line(c: &verifier::Checked) -> String {
+    let n = |k: usize, one: &str, many: &str| format!("{k} {}", if k == 1 { one } else { many });
+    let mut parts = vec![
+        n(
+            c.stage_keys,
+            "stage key recomputed",
+            "stage keys recomputed",
+        ),
+        n(c.tables, "table re-rendered", "tables re-rendered"),
+        n(c.split_lists, "split list", "split lists"),
+    ];
+    if c.audits > 0 {
+        parts.push(n(c.audits, "audit recomputed", "audits recomputed"));
+    }
+    if c.expect_head {
+        parts.push("the published head".to_owned());
+    }
+    if c.anchors > 0 {
+        parts.push(n(c.anchors, "anchor", "anchors"));
+    }
+    format!("checked: {}\n", parts.join(", "))
+}
+
+/// The summary on stderr: what was read, the checklist item by item, the disclosed executions,
+/// then every finding.
+fn human(path: &Path, r: &verifier::Report) -> String {
+    let mut s = String::new();
+    if r.checked_semantics {
+        s.push_str(&format!(
+            "read `{}`: {} files, {} bytes in `{}/` (payload: {} files, {} bytes){}\n",
+            path.display(),
+            r.files,
+            r.bytes,
+            r.top,
+            r.payload_files,
+            r.payload_bytes,
+            if r.gzip { " (gzip)" } else { "" }
+        ));
+        if let Some(head) = &r.ledger_head {
+            s.push_str(&format!("ledger head {head}\n"));
+        }
+        s.push_str(&checked_line(&r.checked));
+    }
+    match &r.checklist {
+        Some(items) => {
+            s.push_str("checklist:\n");
+            for i in items {
+                if i.satisfied {
+                    s.push_str(&format!("  ok    {}: {}\n", i.id, i.text.trim()));
+                } else {
+                    s.push_str(&format!(
+                        "  FAIL  {}: {} (missing: {})\n",
+                        i.id,
+                        i.text.trim(),
+                        i.missing.join(", ")
+                    ));
+                }
+            }
+        }
+        None if r.checked_semantics => {}
+        None => {}
+    }
+    if !r.disclosed.is_empty() {
+        s.push_str("disclosed (R7: failed and killed executions, kept in the record):\n");
+        for d in &r.disclosed {
+            s.push_str(&format!("  {}\n", d.line()));
+        }
+    }
+    for w in &r.warnings {
+        s.push_str(&format!("warning: {w}\n"));
+    }
+    for f in &r.findings {
+        let subject = if f.subject.is_empty() {
+            String::new()
+        } else {
+            format!(" `{}`", f.subject)
+        };
+        s.push_str(&format!("error[{}]{subject}: {}\n", f.code, f.message));
+    }
+    if r.ok {
+        s.push_str("verified: no finding\n");
+    } else {
+        let n = r.findings.len();
+        s.push_str(&format!(
+            "error: verification found {n} problem{}{}\n",
+            if n == 1 { "" } else { "s" },
+            if r.checked_semantics {
+                ""
+            } else {
+                "; the archive was rejected while reading it, and nothing else was checked"
+            }
+        ));
+    }
+    s
+}

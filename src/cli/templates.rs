@@ -1,0 +1,49 @@
+//! `dossier templates`: list the built-in table templates, or print one to copy and adapt
+//!. The templates are those of `templates/`, embedded in the binary.
+
+use std::io::Write;
+
+use clap::Subcommand;
+
+use crate::base::exit_code;
+use crate::project::builtins;
+
+#[derive(Subcommand, Debug)]
+pub enum TemplatesAction {
+    /// Print a built-in template's source.
+    Show { name: String },
+}
+
+/// Runs `dossier templates [show NAME]`; data goes to stdout, an unknown name to stderr.
+pub fn run(action: Option<TemplatesAction>) -> i32 {
+    let mut out = std::io::stdout().lock();
+    match action {
+        None => {
+            let width = builtins::builtins()
+                .iter()
+                .map(|(n, _)| n.len())
+                .max()
+                .unwrap_or(0);
+            for (name, source) in builtins::builtins() {
+                let _ = writeln!(out, "{name:width$}  {}", builtins::description(source));
+            }
+            exit_code::OK
+        }
+        Some(TemplatesAction::Show { name }) => match builtins::builtin(&name) {
+            Some(source) => {
+                let _ = out.write_all(source.as_bytes());
+                exit_code::OK
+            }
+            None => {
+                let names = builtins::builtins().iter().map(|(n, _)| *n);
+                let mut msg = format!("error: no built-in template `{name}`");
+                match crate::base::diagnostic::did_you_mean(&name, names) {
+                    Some(h) => msg.push_str(&format!("\n  = hint: {h}")),
+                    None => msg.push_str("\n  = hint: `dossier templates` lists them"),
+                }
+                eprintln!("{msg}");
+                exit_code::USAGE
+            }
+        },
+    }
+}

@@ -1,0 +1,250 @@
+//! The validated campaign: what the validator produces and every later stage consumes.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::{Deserialize, Serialize};
+
+use crate::base::source::{FileId, Loc};
+use crate::project::kinds::AuditKind;
+use crate::project::manifest::{DeclaredStatus, MatrixValue};
+use crate::project::splits::Split;
+
+/// What a stage is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StageKind {
+    Run,
+    Audit,
+    Table,
+}
+
+impl StageKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StageKind::Run => "run",
+            StageKind::Audit => "audit",
+            StageKind::Table => "table",
+        }
+    }
+}
+
+/// What a stage does, with what each kind of stage needs.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Work {
+    /// A shell command, rendered.
+    Run { cmd: String },
+    /// An audit dossier computes.
+    Audit { kind: AuditKind },
+    /// A table dossier renders from `template`: a built-in template's name or a project path.
+    Table { template: String },
+}
+
+impl Work {
+    pub fn kind(&self) -> StageKind {
+        match self {
+            Work::Run { .. } => StageKind::Run,
+            Work::Audit { .. } => StageKind::Audit,
+            Work::Table { .. } => StageKind::Table,
+        }
+    }
+}
+
+/// One expanded stage of the DAG.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Stage {
+    /// Expanded id (`name@k=v,...`).
+    pub id: String,
+    /// The declaration it expands.
+    pub decl: String,
+    /// What it does: a command, an audit kind, a table template.
+    pub work: Work,
+    pub vars: BTreeMap<String, MatrixValue>,
+    /// Where it is declared.
+    pub file: FileId,
+    pub loc: Loc,
+    pub status: Option<DeclaredStatus>,
+    pub prereg: Option<String>,
+    /// Rendered dependency paths (runs), file sources (audits).
+    pub deps: Vec<String>,
+    /// Output name → rendered path, and where each is declared.
+    pub outs: BTreeMap<String, String>,
+    pub out_locs: BTreeMap<String, Loc>,
+    /// Stages this one reads directly (through `out()` or an audit reference).
+    pub after: BTreeSet<usize>,
+    /// Splits its templates or fields use.
+    pub splits: BTreeSet<String>,
+    /// `params` of a run (plain data; part of its key).
+    pub params: Option<serde_json::Value>,
+    /// Resolved audit fields (paths of sources, split names, audit ids, numbers).
+    pub fields: BTreeMap<String, serde_json::Value>,
+    /// The seal a run is blind to.
+    #[serde(default)]
+    pub blind_to: Option<String>,
+    /// The template globals besides `audits` and `context` a table reads (`predictions`,
+    /// `runs`, `splits`): what they show is part of its key.
+    #[serde(default)]
+    pub globals: BTreeSet<String>,
+    /// A run's `resources:` for `run --executor slurm`, rendered and checked (never part of its
+    /// key: where a command runs does not change what it computes).
+    #[serde(default)]
+    pub resources: Option<Resources>,
+}
+
+/// What a run asks of a Slurm cluster; each maps to an `sbatch` option ([`crate::run::slurm`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Resources {
+    /// `--cpus-per-task`.
+    pub cpus: Option<u32>,
+    /// `--mem`: a size in megabytes, or with a `K`, `M`, `G` or `T` suffix.
+    pub mem: Option<String>,
+    /// `--time`: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M`, `D-H:M:S`, or `UNLIMITED`.
+    pub time: Option<String>,
+    /// `--gpus`.
+    pub gpus: Option<u32>,
+    /// `--partition` (overrides `run --partition`).
+    pub partition: Option<String>,
+    /// More `sbatch` arguments, passed as they are, after the others.
+    pub sbatch: Vec<String>,
+}
+
+impl Stage {
+    pub fn kind(&self) -> StageKind {
+        self.work.kind()
+    }
+
+    /// A run's shell command.
+    pub fn cmd(&self) -> Option<&str> {
+        match &self.work {
+            Work::Run { cmd } => Some(cmd),
+            _ => None,
+        }
+    }
+
+    /// An audit's kind.
+    pub fn audit_kind(&self) -> Option<AuditKind> {
+        match self.work {
+            Work::Audit { kind } => Some(kind),
+            _ => None,
+        }
+    }
+
+    /// A table's template.
+    pub fn template(&self) -> Option<&str> {
+        match &self.work {
+            Work::Table { template } => Some(template),
+            _ => None,
+        }
+    }
+}
+
+/// A validated campaign.
+#[derive(Debug, Default, Serialize, Deserialize)]
+pub struct Campaign {
+    pub splits: BTreeMap<String, Split>,
+    pub stages: Vec<Stage>,
+    /// Declaration counts per section, for summaries.
+    pub counts: BTreeMap<String, usize>,
+    /// Edges `(from, to)`: `to` reads what `from` produces. Sorted, unique.
+    pub edges: Vec<(usize, usize)>,
+    /// Stage numbers in a dependency-respecting order.
+    pub order: Vec<usize>,
+    /// Every file besides the manifests whose content or existence validation depended on
+    /// (split sources, preregistration texts, templates): what a cached plan must re-check.
+    pub consulted: BTreeMap<String, FileState>,
+    /// Preregistrations, amendments, invalidations, external artifacts and seals.
+    pub decisions: Decisions,
+}
+
+/// What the ledger freezes, records and seals.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Decisions {
+    pub preregs: BTreeMap<String, Decision>,
+    pub amendments: BTreeMap<String, Decision>,
+    pub invalidations: BTreeMap<String, Decision>,
+    pub artifacts: BTreeMap<String, Decision>,
+    pub seals: BTreeMap<String, Decision>,
+    /// Every run declaration (by name) as a freeze commits it: positions dropped.
+    #[serde(default)]
+    pub runs: BTreeMap<String, serde_json::Value>,
+    /// Every audit declaration (by name), the same way.
+    #[serde(default)]
+    pub audits: BTreeMap<String, serde_json::Value>,
+}
+
+/// One declaration of the decision sections.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Decision {
+    pub file: FileId,
+    pub loc: Loc,
+    /// The declaration without positions: what `freeze` commits to, with the files' bytes.
+    pub declaration: serde_json::Value,
+    /// Project-relative paths of the documents frozen with it (`text`, then `files`), or the
+    /// artifact's or sealed file's `path`.
+    pub files: Vec<String>,
+    /// An amendment's preregistration; an artifact's `prereg`.
+    pub prereg: Option<String>,
+    /// The stages an amendment `affects` or an invalidation's `runs` select.
+    pub selects: Vec<usize>,
+    /// An artifact's declared status.
+    pub status: Option<DeclaredStatus>,
+    /// An artifact's `blind_to`.
+    pub blind_to: Option<String>,
+    /// The audit declarations its prediction rules read (a preregistration's rules; an
+    /// amendment's replacement rules), by declaration name.
+    #[serde(default)]
+    pub rule_audits: BTreeSet<String>,
+}
+
+impl Decisions {
+    /// The decision `id` of any section that `freeze` takes, with the ledger kind.
+    pub fn freezable(&self, id: &str) -> Option<(&'static str, &Decision)> {
+        if let Some(d) = self.preregs.get(id) {
+            return Some(("freeze", d));
+        }
+        if let Some(d) = self.amendments.get(id) {
+            return Some(("amend", d));
+        }
+        self.invalidations.get(id).map(|d| ("invalidate", d))
+    }
+}
+
+impl Campaign {
+    /// For each stage, the stages it reads from directly (from `edges`, in edge order).
+    pub fn inputs_of(&self) -> Vec<Vec<usize>> {
+        let mut inputs = vec![Vec::new(); self.stages.len()];
+        for &(a, b) in &self.edges {
+            inputs[b].push(a);
+        }
+        inputs
+    }
+}
+
+/// What validation saw of a file.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FileState {
+    Missing,
+    Present,
+    /// Read: its blake3.
+    Content(String),
+}
+
+impl FileState {
+    /// The state of `path` now, observed the way `self` was.
+    pub fn now(&self, path: &std::path::Path) -> FileState {
+        match self {
+            FileState::Content(_) => match std::fs::read(path) {
+                Ok(bytes) => FileState::Content(blake3::hash(&bytes).to_hex().to_string()),
+                Err(_) => FileState::Missing,
+            },
+            _ if path.is_file() => FileState::Present,
+            _ => FileState::Missing,
+        }
+    }
+}
+
+/// Where the result of audit `id` is written (by the auditor; tables, predictions and
+/// `dossier show` read it). Long ids are shortened as record files are.
+pub fn audit_result_path(id: &str) -> String {
+    format!("results/audits/{}.json", crate::project::ids::file_stem(id))
+}

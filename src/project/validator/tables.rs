@@ -1,0 +1,284 @@
+//! Tables: their template, output path and the audits their context names.
+
+use super::*;
+
+impl Validator<'_> {
+    pub(super) fn expand_tables(
+        &mut self,
+        tables: &[Entry<'_, TableDecl>],
+        templates: &Templates,
+        rule_audits: &BTreeSet<String>,
+        stages: &mut Vec<Stage>,
+    ) {
+        // Audit ids named in a table's context are the audits it reads.
+        let mut audit_by_id: HashMap<String, usize> = HashMap::new();
+        let mut audit_by_decl: HashMap<String, Vec<usize>> = HashMap::new();
+        for (i, s) in stages.iter().enumerate() {
+            if s.kind() == StageKind::Audit {
+                audit_by_id.insert(s.id.clone(), i);
+                audit_by_decl.entry(s.decl.clone()).or_default().push(i);
+            }
+        }
+        for e in tables {
+            let d = &e.decl.value;
+            let what = format!("table `{}`", e.id.value);
+            let t = &d.template.value;
+            if t.contains('/') || t.ends_with(".j2") {
+                self.check_existing_file(
+                    t,
+                    e.file,
+                    d.template.loc,
+                    &format!("`template` of {what}"),
+                );
+            } else if crate::project::builtins::builtin(t).is_none() {
+                let names = crate::project::builtins::builtins().iter().map(|(n, _)| *n);
+                let hint = crate::base::diagnostic::did_you_mean(t, names).unwrap_or_else(|| {
+                    "`dossier templates` lists the built-in templates; or give the path of a \
+                     `.tex.j2` file of the project"
+                        .to_owned()
+                });
+                self.push(
+                    Diagnostic::at(
+                        format!("unknown built-in template `{t}` in {what}"),
+                        e.file,
+                        d.template.loc,
+                    )
+                    .with_hint(hint),
+                );
+            }
+            if let Some(req) = &d.require
+                && req.value == Status::Invalidated
+            {
+                self.push(
+                    Diagnostic::at(
+                        format!("{what} requires `invalidated`, which every cell satisfies"),
+                        e.file,
+                        req.loc,
+                    )
+                    .with_hint(
+                        "to show invalidated cells in an exhibit, write `allow: [invalidated]`",
+                    ),
+                );
+            }
+            let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
+            else {
+                continue;
+            };
+            let vars = matrix_keys(d.matrix.as_ref());
+            let Some(out_t) = self.compile(
+                templates,
+                &d.out.value,
+                d.out.loc,
+                e.file,
+                &what,
+                &vars,
+                None,
+                &[],
+                Scope::Outs,
+            ) else {
+                continue;
+            };
+            let mut reads = BTreeSet::new();
+            let mut globals = BTreeSet::new();
+            if let Some(r) = self.template_reads(e, &what, &audit_by_id, &audit_by_decl, stages) {
+                reads.extend(r.inputs);
+                if r.globals.contains("predictions") {
+                    // The predictions' outcomes are the rules' results over these audits.
+                    for name in rule_audits {
+                        if let Some(&i) = audit_by_id.get(name) {
+                            reads.insert(i);
+                        } else if let Some(list) = audit_by_decl.get(name) {
+                            reads.extend(list.iter().copied());
+                        }
+                    }
+                }
+                globals = r.globals;
+            }
+            if let Some(ctx) = &d.context {
+                collect_strings(&ctx.value, &mut |s| {
+                    if let Some(&i) = audit_by_id.get(s) {
+                        reads.insert(i);
+                    } else if let Some(list) = audit_by_decl.get(s) {
+                        reads.extend(list.iter().copied());
+                    }
+                });
+            }
+            let mut failures = FirstFailure::default();
+            for vars in expansions {
+                let work = Work::Table {
+                    template: t.clone(),
+                };
+                let mut s = new_stage(e.id, &vars, work, e.file, None, None);
+                s.after = reads.clone();
+                s.globals = globals.clone();
+                if let Some(c) = &d.context {
+                    s.fields.insert("context".to_owned(), c.value.clone());
+                }
+                if let Some(r) = &d.require {
+                    s.fields
+                        .insert("require".to_owned(), serde_json::json!(r.value));
+                }
+                if !d.allow.is_empty() {
+                    let allow: Vec<_> = d.allow.iter().map(|a| a.value).collect();
+                    s.fields
+                        .insert("allow".to_owned(), serde_json::json!(allow));
+                }
+                let ctx = context(&s.vars, None, None, None);
+                templates.take_log();
+                match out_t.render(&ctx) {
+                    Ok(path) => {
+                        templates.take_log();
+                        s.outs.insert("tex".to_owned(), path);
+                        s.out_locs.insert("tex".to_owned(), d.out.loc);
+                    }
+                    Err(err) => {
+                        failures.record(self, templates, &err, &d.out, e.file, &what, &s.id)
+                    }
+                }
+                stages.push(s);
+            }
+            failures.finish(self);
+        }
+    }
+}
+
+/// What validation learned of a table's template.
+pub(super) struct TemplateReads {
+    /// The audits it names literally.
+    pub inputs: BTreeSet<usize>,
+    /// The globals besides `audits` and `context` it uses (`predictions`, `runs`, `splits`).
+    pub globals: BTreeSet<String>,
+}
+
+impl Validator<'_> {
+    /// Reads the template of table `e` and checks what it looks up in `audits`: a literal id
+    /// must name an audit, and an id must be literal or come from `context`. `None` when the
+    /// template cannot be read or parsed (the renderer reports a syntax error).
+    fn template_reads(
+        &mut self,
+        e: &Entry<'_, TableDecl>,
+        what: &str,
+        audit_by_id: &HashMap<String, usize>,
+        audit_by_decl: &HashMap<String, Vec<usize>>,
+        stages: &[Stage],
+    ) -> Option<TemplateReads> {
+        let d = &e.decl.value;
+        let t = &d.template.value;
+        // Where a diagnostic about the template points: into the project's file, or (a
+        // built-in template) at the table's `template:`.
+        // A template shared by several tables is reported on once.
+        let mut report = true;
+        let (text, file) = match crate::project::builtins::builtin(t) {
+            Some(src) => (src.to_owned(), None),
+            None => {
+                let text = self
+                    .project
+                    .files
+                    .read_to_string(&self.project.root, t)
+                    .ok()?;
+                self.consulted.insert(
+                    t.clone(),
+                    FileState::Content(blake3::hash(text.as_bytes()).to_hex().to_string()),
+                );
+                let id = match self.template_files.get(t) {
+                    Some(&id) => {
+                        report = false;
+                        id
+                    }
+                    None => {
+                        let id =
+                            self.sources
+                                .add(t.clone(), self.project.root.join(t), text.clone());
+                        self.template_files.insert(t.clone(), id);
+                        id
+                    }
+                };
+                (text, Some(id))
+            }
+        };
+        let reads = crate::project::reads::template(&text).ok()?;
+        let place = |at: crate::project::reads::At| match file {
+            Some(f) => (f, loc_in(&text, at)),
+            None => (e.file, d.template.loc),
+        };
+        let mut inputs = BTreeSet::new();
+        let names = || {
+            stages
+                .iter()
+                .filter(|s| s.kind() == StageKind::Audit)
+                .flat_map(|s| [s.id.as_str(), s.decl.as_str()])
+                .collect::<BTreeSet<&str>>()
+        };
+        for (name, at) in &reads.audits {
+            if let Some(&i) = audit_by_id.get(name) {
+                inputs.insert(i);
+            } else if let Some(list) = audit_by_decl.get(name) {
+                inputs.extend(list.iter().copied());
+            } else if report {
+                let (f, loc) = place(*at);
+                let all = names();
+                self.push(
+                    Diagnostic::at(
+                        format!(
+                            "the template of {what} reads audit `{name}`, which is not declared"
+                        ),
+                        f,
+                        loc,
+                    )
+                    .with_hint_opt(did_you_mean(name, all.iter().copied())),
+                );
+            }
+        }
+        let kinds = audit_kinds(stages);
+        let mut told = BTreeSet::new();
+        for read in reads.fields.iter().filter(|_| report) {
+            let Some(u) = unknown_field(&kinds, read) else {
+                continue;
+            };
+            if !told.insert(u.at.offset) {
+                continue;
+            }
+            let (f, loc) = place(u.at);
+            self.push(
+                Diagnostic::at(
+                    format!("the template of {what} reads {}", u.message),
+                    f,
+                    loc,
+                )
+                .with_hint(u.hint),
+            );
+        }
+        for (at, why) in reads.unresolved.iter().filter(|_| report) {
+            let (f, loc) = place(*at);
+            self.push(
+                Diagnostic::at(
+                    format!(
+                        "the template of {what} looks up an audit that cannot be known before it renders: {why}"
+                    ),
+                    f,
+                    loc,
+                )
+                .with_hint(
+                    "name the audit literally (`audits[\"id\"]`), or give its id in the table's `context` (`audits[row.audit]`), so that it is an input of the table",
+                ),
+            );
+        }
+        Some(TemplateReads {
+            inputs,
+            globals: reads.globals,
+        })
+    }
+}
+
+/// The position of byte range `at` in `text`.
+fn loc_in(text: &str, at: crate::project::reads::At) -> Loc {
+    let offset = at.offset.min(text.len());
+    let before = text.get(..offset).unwrap_or("");
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    Loc {
+        line: before.matches('\n').count() as u32 + 1,
+        col: before[line_start..].chars().count() as u32 + 1,
+        offset: offset as u32,
+        len: at.len as u32,
+    }
+}
