@@ -64,6 +64,23 @@ pub fn stage_id(name: &str, vars: &BTreeMap<String, MatrixValue>) -> String {
     id
 }
 
+/// Longest file name most file systems accept, less room for an extension (`.jsonl`, `.json`).
+const MAX_NAME: usize = 240;
+
+/// A stage id as the stem of a file named after it (its records, an audit's result): the id
+/// itself, or, for an id too long for a file name, its first 200 bytes and a hash of the whole.
+pub fn file_stem(stage: &str) -> String {
+    if stage.len() <= MAX_NAME {
+        return stage.to_owned();
+    }
+    let mut cut = 200;
+    while !stage.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    let hash = blake3::hash(stage.as_bytes()).to_hex();
+    format!("{}-{}", &stage[..cut], &hash[..16])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,21 +105,4 @@ mod tests {
         assert_eq!(stage_id("retrain", &vars), "retrain@arm=act,seed=3");
         assert_eq!(stage_id("retrain", &BTreeMap::new()), "retrain");
     }
-}
-
-/// Longest file name most file systems accept, less room for an extension (`.jsonl`, `.json`).
-const MAX_NAME: usize = 240;
-
-/// A stage id as the stem of a file named after it (its records, an audit's result): the id
-/// itself, or, for an id too long for a file name, its first 200 bytes and a hash of the whole.
-pub fn file_stem(stage: &str) -> String {
-    if stage.len() <= MAX_NAME {
-        return stage.to_owned();
-    }
-    let mut cut = 200;
-    while !stage.is_char_boundary(cut) {
-        cut -= 1;
-    }
-    let hash = blake3::hash(stage.as_bytes()).to_hex();
-    format!("{}-{}", &stage[..cut], &hash[..16])
 }
