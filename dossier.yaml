@@ -1,6 +1,6 @@
 # yaml-language-server: $schema=schemas/dossier.schema.json
 # The example campaign shipped with dossier: a demonstration-unlearning study in miniature,
-# declared after the paper in ../shared/paper (five conditions, one audit, four statuses).
+# declared after the paper it was first built for (five conditions, one audit, four statuses).
 dossier: 1
 project: toy-unlearning
 version: "0.1.0"

@@ -1,4 +1,4 @@
-# The reproducibility statement of the example campaign, as checkable items (SPEC §8).
+# The reproducibility statement of the example campaign, as checkable items.
 # `dossier verify ARCHIVE` will report each item as satisfied or not; `require:` lists globs
 # that must match at least one archived file and kinds that must be present.
 items:

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The executor's overheads against its peers, measured in one run (issue 3):
+# The executor's overheads against its peers, measured in one run:
 #
 #   bash bench/noop.sh [N ...]        (default: 1000 5000)
 #

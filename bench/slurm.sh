@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The Slurm executor's controller overhead (issue 9):
+# The Slurm executor's controller overhead:
 #
 #   bash bench/slurm.sh [N]        (default: 200)
 #

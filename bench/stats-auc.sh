@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `dossier stats auc` with a stratified bootstrap against numpy + scikit-learn (issue 5):
+# `dossier stats auc` with a stratified bootstrap against numpy + scikit-learn:
 #
 #   bash bench/stats-auc.sh [N] [RESAMPLES]        (default: 10000 2000)
 #

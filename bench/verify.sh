@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `dossier verify` against `sha512sum` of the same archive, in one run (issue 7):
+# `dossier verify` against `sha512sum` of the same archive, in one run:
 #
 #   bash bench/verify.sh [GIB]        (default: 1)
 #

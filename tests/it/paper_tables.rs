@@ -1,6 +1,7 @@
 //! The `examples/paper-tables` fixture: copied to a temporary directory, run with the real
 //! binary, and its rendered tables compared with the paper's printed ones
-//! (`../shared/paper/demonstration-unlearning.tex`, cited below as `paper:LINE`), then compiled
+//! (`demonstration-unlearning.tex`, which this repository does not ship, cited below as
+//! `paper:LINE`), then compiled
 //! with pdflatex.
 //!
 //! Rows are compared as LaTeX text after a normalization that erases notation only: spaces

@@ -1,5 +1,5 @@
 //! Tables: every built-in template rendered from realistic synthetic audit results
-//! (numbers after the paper's tables in ../shared/paper), snapshotted and compiled with
+//! (numbers after the tables of the paper dossier was first built for), snapshotted and compiled with
 //! pdflatex; and `dossier templates`.
 //!
 //! Statuses are mixed on purpose (an exploratory PushT rung, an amended prediction's audit)

@@ -114,7 +114,7 @@ def auc():
 
 
 def conformal_scores(replicas, candidate):
-    """SPEC 6.1: candidate standardized by all K replicas, replica i by the other K - 1
+    """The conformal joint test: candidate standardized by all K replicas, replica i by the other K - 1
     (leave-one-out), sample SDs, sup-norm; p = (1 + #{replica scores >= candidate's})/(K + 1)."""
     R = np.array(replicas, dtype=float)
     k = len(R)
