@@ -7,6 +7,7 @@ mod archive;
 mod audits;
 mod campaign;
 mod cli;
+mod docs;
 mod freeze;
 mod fresh;
 mod fuzz_loader;

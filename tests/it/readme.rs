@@ -1,26 +1,35 @@
-//! The README's walk-through ("Writing your own campaign") is run as written: its code blocks
-//! become the files of a temporary project, and its commands must succeed with the outcome the
-//! text describes (a confirmed prediction, a table whose cells carry no status marker).
+//! The walk-through ("Writing your own campaign", in docs/tutorial.md) is run as written: its
+//! blocks marked `file=PATH` become the files of a temporary project, and the commands of its
+//! shell block must succeed with the outcome the text describes (a confirmed prediction, a
+//! table whose cells carry no status marker).
 
 use std::process::Command;
 
 use crate::harness::{Output, Project};
 
-/// The fenced blocks of one README section, in order, with the list indentation removed.
-fn blocks(section: &str) -> Vec<(String, String)> {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
-        .expect("read README.md");
-    let start = readme
-        .find(&format!("## {section}\n"))
-        .unwrap_or_else(|| panic!("README has no section `{section}`"));
-    let body = &readme[start + 3..];
+/// The walk-through's page and section.
+const PAGE: &str = "docs/tutorial.md";
+const SECTION: &str = "Writing your own campaign";
+
+/// The fenced blocks of the section, in order: the info string's words and the text, with the
+/// list indentation removed.
+fn blocks() -> Vec<(Vec<String>, String)> {
+    let path = format!("{}/{PAGE}", env!("CARGO_MANIFEST_DIR"));
+    let page = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {path}: {e}"));
+    let start = page
+        .find(&format!("## {SECTION}\n"))
+        .unwrap_or_else(|| panic!("{PAGE} has no section `{SECTION}`"));
+    let body = &page[start + 3..];
     let body = &body[..body.find("\n## ").unwrap_or(body.len())];
     let mut out = Vec::new();
-    let mut current: Option<(String, String)> = None;
+    let mut current: Option<(Vec<String>, String)> = None;
     for line in body.lines() {
         let trimmed = line.trim_start();
         match (&mut current, trimmed.strip_prefix("```")) {
-            (None, Some(lang)) => current = Some((lang.to_owned(), String::new())),
+            (None, Some(info)) => {
+                let words = info.split_whitespace().map(str::to_owned).collect();
+                current = Some((words, String::new()));
+            }
             (Some(_), Some("")) => out.extend(current.take()),
             (Some((_, text)), _) => {
                 text.push_str(line.strip_prefix("   ").unwrap_or(line));
@@ -54,23 +63,42 @@ fn ok(p: &Project, args: &[&str]) -> Output {
 }
 
 #[test]
-fn the_readme_walk_through_runs_as_written() {
+fn the_walk_through_runs_as_written() {
     if !python3() {
         eprintln!("skipping: python3 is not installed");
         return;
     }
-    let b = blocks("Writing your own campaign");
-    let langs: Vec<&str> = b.iter().map(|(l, _)| l.as_str()).collect();
-    assert_eq!(langs, ["yaml", "python", "python", "yaml", "sh"], "{b:#?}");
-    let p = Project::empty()
-        .file("dossier.yaml", &b[0].1)
-        .file("train.py", &b[1].1)
-        .file("score.py", &b[2].1)
-        .file("manifests/study.yaml", &b[3].1)
-        .file("prereg.md", "# Pre-registration: main\n");
-    // The commands of the last block, in order (comments dropped).
-    let commands: Vec<Vec<&str>> = b[4]
-        .1
+    let b = blocks();
+    let files: Vec<(&str, &str)> = b
+        .iter()
+        .filter_map(|(info, text)| {
+            let path = info.iter().find_map(|w| w.strip_prefix("file="))?;
+            Some((path, text.as_str()))
+        })
+        .collect();
+    let paths: Vec<&str> = files.iter().map(|(p, _)| *p).collect();
+    assert_eq!(
+        paths,
+        [
+            "dossier.yaml",
+            "train.py",
+            "score.py",
+            "prereg.md",
+            "manifests/study.yaml"
+        ],
+        "{b:#?}"
+    );
+    let shell: Vec<&String> = b
+        .iter()
+        .filter(|(info, _)| info.first().is_some_and(|l| l == "sh"))
+        .map(|(_, text)| text)
+        .collect();
+    assert_eq!(shell.len(), 1, "one block of commands: {b:#?}");
+    let p = files
+        .iter()
+        .fold(Project::empty(), |p, (path, text)| p.file(path, text));
+    // The commands of the shell block, in order (comments dropped).
+    let commands: Vec<Vec<&str>> = shell[0]
         .lines()
         .map(|l| {
             l.split('#')
@@ -94,4 +122,7 @@ fn the_readme_walk_through_runs_as_written() {
         "{table}"
     );
     assert_eq!(commands.len(), 5, "{commands:?}");
+    // The release the last step describes packs and verifies.
+    ok(&p, &["pack"]);
+    ok(&p, &["verify", "my-study-0.1.0.tar", "--recompute"]);
 }
