@@ -9,7 +9,7 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 dest="$repo/fuzz/corpus/loader"
 mkdir -p "$dest"
 n=0
-for f in "$repo"/dossier.yaml "$repo"/manifests/*.yaml "$repo"/src/scaffold/*.yaml; do
+for f in "$repo"/dossier.yaml "$repo"/manifests/*.yaml "$repo"/src/cli/scaffold/*.yaml; do
     [ -f "$f" ] || continue
     # Prefix with the directory name so same-named files (dossier.yaml) do not collide.
     name="$(basename "$(dirname "$f")")-$(basename "$f")"

@@ -17,7 +17,7 @@
 //! `verify` recomputes every `prev`, every digest it can (all but `record`'s and `seal`'s, whose
 //! inputs are files), the sequence numbers and the order of times, and names the first bad
 //! entry. A change to the last entry's time or git fields is only evident against an anchored
-//! head (`dossier ledger head`, published elsewhere): that is the trust model of the README.
+//! head (`dossier ledger head`, published elsewhere): that is the trust model (docs/rules.md, "Trust model").
 
 use std::collections::BTreeMap;
 use std::fmt;

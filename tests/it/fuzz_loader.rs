@@ -10,7 +10,7 @@ use dossier::project::manifest::{ManifestFile, RootConfig};
 fn seeds() -> Vec<String> {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut out = vec![std::fs::read_to_string(repo.join("dossier.yaml")).unwrap()];
-    for dir in ["manifests", "src/scaffold"] {
+    for dir in ["manifests", "src/cli/scaffold"] {
         for e in std::fs::read_dir(repo.join(dir)).unwrap().flatten() {
             if e.path().extension().is_some_and(|x| x == "yaml") {
                 out.push(std::fs::read_to_string(e.path()).unwrap());

@@ -49,9 +49,9 @@ fn schema_is_valid_draft_2020_12() {
 fn example_files() -> Vec<PathBuf> {
     let mut files = vec![
         repo().join("dossier.yaml"),
-        repo().join("src/scaffold/dossier.yaml"),
+        repo().join("src/cli/scaffold/dossier.yaml"),
     ];
-    for dir in ["manifests", "src/scaffold"] {
+    for dir in ["manifests", "src/cli/scaffold"] {
         for entry in std::fs::read_dir(repo().join(dir)).unwrap() {
             let p = entry.unwrap().path();
             if p.extension().is_some_and(|e| e == "yaml") && !p.ends_with("dossier.yaml") {
