@@ -2,7 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Printer, with_project};
+use super::Printer;
+use super::open::with_project;
 use crate::archive::{pack as packer, tar_read::Limits, verify as verifier};
 use crate::base::exit_code;
 
@@ -10,76 +11,89 @@ use crate::base::exit_code;
 #[derive(clap::Args, Debug)]
 pub struct VerifyArgs {
     /// The archive (`.tar` or gzipped; detected from its first bytes).
-    pub archive: PathBuf,
+    archive: PathBuf,
     /// Print the report as JSON on stdout.
     #[arg(long)]
-    pub json: bool,
+    json: bool,
     /// Also recompute what can be recomputed from the archived artifacts.
     #[arg(long)]
-    pub recompute: bool,
+    recompute: bool,
     /// The ledger head hash the authors published; the archived ledger must end there.
     #[arg(long, value_name = "HASH")]
-    pub expect_head: Option<String>,
+    expect_head: Option<String>,
     /// A head hash published earlier (repeatable): the archived ledger must contain an entry
     /// whose line hashes to it, so everything up to it is fixed.
     #[arg(long = "anchor", value_name = "HASH")]
-    pub anchors: Vec<String>,
+    anchors: Vec<String>,
     /// With `--recompute`: most bytes copied into a private temporary directory (the files an
     /// audit reads that are too large to hold in memory; removed afterwards, and on Ctrl-C).
     #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL, requires = "recompute")]
-    pub max_spool: u64,
+    max_spool: u64,
     /// Largest file accepted, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_entry)]
-    pub max_entry: u64,
+    max_entry: u64,
     /// Largest total of file sizes accepted, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_total)]
-    pub max_total: u64,
+    max_total: u64,
     /// Most entries accepted.
     #[arg(long, value_name = "N", default_value_t = Limits::default().max_entries)]
-    pub max_entries: u64,
+    max_entries: u64,
     /// Largest ratio of uncompressed to compressed size accepted (gzip).
     #[arg(long, value_name = "N", default_value_t = Limits::default().max_ratio)]
-    pub max_ratio: u64,
+    max_ratio: u64,
 }
 
-/// What `dossier pack` is told to pack although `verify` or `status` would object.
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct Allow {
-    pub placeholders: bool,
-    pub stale: bool,
-    pub findings: bool,
-}
-
-pub(super) fn pack(
-    printer: &Printer,
-    root: Option<&Path>,
+/// The arguments of `dossier pack`.
+#[derive(clap::Args, Debug)]
+pub struct PackArgs {
+    /// Where to write it (default `NAME-VERSION.tar` in the project root; `.tar.gz` or
+    /// `.tgz` compresses).
+    #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
-    allow: Allow,
-) -> i32 {
-    let epoch = match packer::epoch_from_env() {
-        Ok(e) => e,
+    /// Pack tables that still show placeholders.
+    #[arg(long)]
+    allow_placeholders: bool,
+    /// Pack although stages are stale (`dossier status` names them).
+    #[arg(long)]
+    allow_stale: bool,
+    /// Pack although `dossier verify` would report findings (rules, checklist, ...).
+    #[arg(long)]
+    allow_findings: bool,
+}
+
+impl PackArgs {
+    /// The pack these arguments ask for; `Err` when `SOURCE_DATE_EPOCH` is not a number.
+    fn request(self) -> Result<packer::Options, String> {
+        let epoch = packer::epoch_from_env()?;
+        // A relative `--out` is relative to where dossier was started, as usual for paths
+        // given on the command line.
+        let out = self.out.map(|o| {
+            if o.is_absolute() {
+                o
+            } else {
+                std::env::current_dir().map(|d| d.join(&o)).unwrap_or(o)
+            }
+        });
+        Ok(packer::Options {
+            out,
+            allow_placeholders: self.allow_placeholders,
+            allow_stale: self.allow_stale,
+            allow_findings: self.allow_findings,
+            epoch,
+        })
+    }
+}
+
+/// `dossier pack`: the release archive of a valid project; its identity on stdout.
+pub(super) fn pack(printer: &Printer, root: Option<&Path>, args: PackArgs) -> i32 {
+    let opts = match args.request() {
+        Ok(o) => o,
         Err(e) => {
             printer.error(&e);
             return exit_code::USAGE;
         }
     };
-    // A relative `--out` is relative to where dossier was started, as usual for paths given
-    // on the command line.
-    let out = out.map(|o| {
-        if o.is_absolute() {
-            o
-        } else {
-            std::env::current_dir().map(|d| d.join(&o)).unwrap_or(o)
-        }
-    });
     with_project(printer, root, false, |project, c| {
-        let opts = packer::Options {
-            out,
-            allow_placeholders: allow.placeholders,
-            allow_stale: allow.stale,
-            allow_findings: allow.findings,
-            epoch,
-        };
         match packer::pack(&project.root, project, c, &opts) {
             Ok(p) => {
                 for w in &p.warnings {
@@ -117,31 +131,44 @@ pub(super) fn pack(
     })
 }
 
+impl VerifyArgs {
+    /// The verification these arguments ask for; `Err` for a hash that is not one.
+    fn request(&self) -> Result<verifier::Options, String> {
+        let hashes = self
+            .expect_head
+            .iter()
+            .map(|h| ("--expect-head", h))
+            .chain(self.anchors.iter().map(|h| ("--anchor", h)));
+        for (flag, h) in hashes {
+            if h.len() != 64 || !h.bytes().all(|b| b.is_ascii_hexdigit()) {
+                return Err(format!(
+                    "`{flag}` takes a 64-digit hex hash (`dossier ledger head`), not `{h}`"
+                ));
+            }
+        }
+        Ok(verifier::Options {
+            limits: Limits {
+                max_entry: self.max_entry,
+                max_total: self.max_total,
+                max_entries: self.max_entries,
+                max_ratio: self.max_ratio,
+            },
+            expect_head: self.expect_head.clone(),
+            anchors: self.anchors.clone(),
+            recompute: self.recompute,
+            max_spool: self.max_spool,
+        })
+    }
+}
+
+/// `dossier verify ARCHIVE`: the summary on stderr, the report as JSON on stdout with `--json`.
 pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
-    let hashes = args
-        .expect_head
-        .iter()
-        .map(|h| ("--expect-head", h))
-        .chain(args.anchors.iter().map(|h| ("--anchor", h)));
-    for (flag, h) in hashes {
-        if h.len() != 64 || !h.bytes().all(|b| b.is_ascii_hexdigit()) {
-            printer.error(&format!(
-                "`{flag}` takes a 64-digit hex hash (`dossier ledger head`), not `{h}`"
-            ));
+    let opts = match args.request() {
+        Ok(o) => o,
+        Err(e) => {
+            printer.error(&e);
             return exit_code::USAGE;
         }
-    }
-    let opts = verifier::Options {
-        limits: Limits {
-            max_entry: args.max_entry,
-            max_total: args.max_total,
-            max_entries: args.max_entries,
-            max_ratio: args.max_ratio,
-        },
-        expect_head: args.expect_head.clone(),
-        anchors: args.anchors.clone(),
-        recompute: args.recompute,
-        max_spool: args.max_spool,
     };
     let report = match verifier::verify_file(&args.archive, &opts) {
         Ok(r) => r,
@@ -152,9 +179,7 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
     };
     eprint!("{}", human(&args.archive, &report));
     if args.json {
-        let mut text = serde_json::to_string_pretty(&report).unwrap_or_default();
-        text.push('\n');
-        printer.out(&text);
+        printer.json(&report);
     }
     if report.ok {
         exit_code::OK

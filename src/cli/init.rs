@@ -3,6 +3,38 @@
 
 use std::path::{Path, PathBuf};
 
+use super::Printer;
+use crate::base::exit_code;
+
+/// The arguments of `dossier init`.
+#[derive(clap::Args, Debug)]
+pub struct InitArgs {
+    /// Where to create it (default: the current directory, or `-C DIR`).
+    dir: Option<PathBuf>,
+}
+
+/// `dossier init [DIR]`: writes the scaffold into `DIR`, else `-C DIR`, else the current
+/// directory, and names each file written (on stderr).
+pub(super) fn run(printer: &Printer, root: Option<&Path>, args: InitArgs) -> i32 {
+    let dir = args
+        .dir
+        .or_else(|| root.map(Path::to_path_buf))
+        .unwrap_or_else(|| PathBuf::from("."));
+    match init(&dir) {
+        Ok(files) => {
+            for f in files {
+                eprintln!("created `{}`", f.display());
+            }
+            eprintln!("next: `dossier -C {} validate`", dir.display());
+            exit_code::OK
+        }
+        Err(e) => {
+            printer.error(&e);
+            exit_code::PROBLEMS
+        }
+    }
+}
+
 /// The files of a new project: path relative to its root, and contents.
 pub const FILES: [(&str, &str); 4] = [
     ("dossier.yaml", include_str!("scaffold/dossier.yaml")),

@@ -18,6 +18,17 @@ use crate::audit::inputs as artifact;
 use crate::base::exit_code;
 use crate::stats;
 
+/// The arguments of `dossier stats`.
+#[derive(clap::Args, Debug)]
+pub struct StatsArgs {
+    #[command(subcommand)]
+    kind: StatsKind,
+    /// Print the result as JSON.
+    #[arg(long, global = true)]
+    json: bool,
+}
+
+/// The statistics `dossier stats` computes, each with its inputs.
 #[derive(Subcommand, Debug)]
 pub enum StatsKind {
     /// The Wilson score interval of a success rate.
@@ -187,13 +198,17 @@ impl Inputs {
 }
 
 /// Runs one stats command; `base` resolves `@PATH` arguments. Returns the exit code.
-pub fn run(kind: StatsKind, json: bool, base: &Path) -> i32 {
+pub(super) fn run(args: StatsArgs, base: &Path) -> i32 {
     let inputs = Inputs {
         base: base.to_path_buf(),
     };
-    match compute(kind, &inputs) {
+    match compute(args.kind, &inputs) {
         Ok(result) => {
-            let text = if json { result.json() } else { result.human() };
+            let text = if args.json {
+                result.json()
+            } else {
+                result.human()
+            };
             println!("{text}");
             exit_code::OK
         }

@@ -1,5 +1,5 @@
-//! `dossier templates`: list the built-in table templates, or print one to copy and adapt
-//!. The templates are those of `templates/`, embedded in the binary.
+//! `dossier templates`: list the built-in table templates, or print one to copy and adapt.
+//! The templates are those of `templates/`, embedded in the binary.
 
 use std::io::Write;
 
@@ -8,6 +8,14 @@ use clap::Subcommand;
 use crate::base::exit_code;
 use crate::project::builtins;
 
+/// The arguments of `dossier templates`.
+#[derive(clap::Args, Debug)]
+pub struct TemplatesArgs {
+    #[command(subcommand)]
+    action: Option<TemplatesAction>,
+}
+
+/// What `dossier templates` does besides listing them.
 #[derive(Subcommand, Debug)]
 pub enum TemplatesAction {
     /// Print a built-in template's source.
@@ -15,9 +23,9 @@ pub enum TemplatesAction {
 }
 
 /// Runs `dossier templates [show NAME]`; data goes to stdout, an unknown name to stderr.
-pub fn run(action: Option<TemplatesAction>) -> i32 {
+pub(super) fn run(args: TemplatesArgs) -> i32 {
     let mut out = std::io::stdout().lock();
-    match action {
+    match args.action {
         None => {
             let width = builtins::builtins()
                 .iter()
