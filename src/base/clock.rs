@@ -1,5 +1,8 @@
-//! The clock, behind a trait so that rules about time can be tested with a fake. Only the
-//! recorder (execution records) and the ledger read it.
+//! The clock, behind a trait so that rules about time can be tested with a fake. Nothing reads
+//! the wall clock but through it (`clippy.toml` disallows `SystemTime::now` outside
+//! [`SystemClock`]): the recorder (execution records) and the ledger, which take a `Clock`, and
+//! the racy-margin checks of the stat cache and the freshness snapshot, which compare file
+//! times with the machine's clock ([`SystemClock`]). Elapsed time is measured with `Instant`.
 
 use std::time::SystemTime;
 
@@ -12,6 +15,10 @@ pub trait Clock: Send + Sync {
 pub struct SystemClock;
 
 impl Clock for SystemClock {
+    #[allow(
+        clippy::disallowed_methods,
+        reason = "the one reader of the wall clock"
+    )]
     fn now(&self) -> SystemTime {
         SystemTime::now()
     }

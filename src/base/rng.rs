@@ -21,6 +21,7 @@ impl PortableRng {
         Self::with_stream(seed, 0)
     }
 
+    #[allow(clippy::disallowed_methods, reason = "the one seeded generator")]
     pub fn with_stream(seed: u64, stream: u64) -> Self {
         let mut key = [0u8; 32];
         key[..8].copy_from_slice(&seed.to_le_bytes());

@@ -143,9 +143,18 @@ pub enum Command {
         json: bool,
     },
     /// Restore recorded outputs from the cache.
+    ///
+    /// An output that matches the lock is left alone; a modified one is reported and not
+    /// overwritten, unless `--force`. Whatever checkout overwrites is stashed in the cache
+    /// (`.dossier/cache/`) first, with a warning naming its path and blake3: a file or a
+    /// directory as its content, a symbolic link as its target text. A symbolic link where an
+    /// output belongs counts as a missing output (dossier never records one), so it is replaced
+    /// without `--force`; the link is replaced, never followed. What cannot be stashed (a
+    /// special file, a directory holding a link, an unreadable file) is reported and left as it
+    /// is.
     Checkout {
         selectors: Vec<String>,
-        /// Overwrite outputs that were modified.
+        /// Overwrite outputs that were modified (stashing them in the cache first).
         #[arg(long)]
         force: bool,
     },

@@ -20,6 +20,15 @@ pub fn nonce_path(id: &str) -> String {
     format!(".dossier/seals/{id}.nonce")
 }
 
+/// A fresh seal nonce: 32 bytes from the operating system, the one use of OS randomness
+/// (everything seeded draws from [`crate::base::rng::PortableRng`]).
+#[allow(clippy::disallowed_methods, reason = "the one draw of OS randomness")]
+fn seal_nonce() -> Result<[u8; 32], getrandom::Error> {
+    let mut nonce = [0u8; 32];
+    getrandom::fill(&mut nonce)?;
+    Ok(nonce)
+}
+
 /// How a ledger command ended.
 #[derive(Debug, PartialEq, Eq)]
 pub enum Done {
@@ -475,8 +484,7 @@ impl Context<'_> {
             )));
         }
         let (_, bytes, _) = content(self.root, &path)?;
-        let mut nonce = [0u8; 32];
-        getrandom::fill(&mut nonce)
+        let nonce = seal_nonce()
             .map_err(|e| Refusal::Problem(format!("cannot draw a random nonce: {e}")))?;
         let nonce_hex = hex::encode(nonce);
         let nonce_file = self.root.join(nonce_path(id));

@@ -2,7 +2,7 @@
 //! (once per run) and the ledger (once per entry) ask it anything.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
 pub use crate::store::record::Git as Head;
 
@@ -28,11 +28,10 @@ impl SystemGit {
     }
 
     fn git(&self, args: &[&str]) -> Option<std::process::Output> {
-        Command::new("git")
+        crate::base::process::command("git")
             .arg("-C")
             .arg(&self.root)
             .args(args)
-            .stdin(Stdio::null())
             .stderr(Stdio::null())
             .output()
             .ok()

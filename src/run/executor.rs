@@ -17,7 +17,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
@@ -659,8 +659,10 @@ impl<'a> Executor<'a> {
         Ok(out)
     }
 
-    /// `dossier checkout`: restores recorded outputs from the cache. Returns the problems
-    /// (modified outputs not overwritten, objects missing from the cache).
+    /// `dossier checkout`: restores recorded outputs from the cache. Whatever it overwrites is
+    /// stashed in the cache first (`stash`), and `say` gets a warning naming its blake3.
+    /// Returns the problems (modified outputs not overwritten, objects missing from the cache,
+    /// what cannot be stashed and so was not overwritten).
     pub fn checkout(
         &mut self,
         selectors: &[String],
@@ -680,8 +682,7 @@ impl<'a> Executor<'a> {
             };
             for (name, out) in &entry.outs {
                 let path = self.root.join(&out.path);
-                let state = hashing::hash_path(&path, false, &mut self.stat);
-                match state {
+                let seen = match hashing::hash_path(&path, false, &mut self.stat) {
                     Ok(d) if d.blake3 == out.blake3 => continue,
                     Ok(_) if !force => {
                         problems.push(format!(
@@ -690,14 +691,25 @@ impl<'a> Executor<'a> {
                         ));
                         continue;
                     }
-                    _ => {}
-                }
+                    seen => seen,
+                };
                 if !cache::has(self.root, out) {
                     problems.push(format!(
                         "output `{}` of `{}` is not in the cache",
                         out.path, stage.id
                     ));
                     continue;
+                }
+                match stash(self.root, &path, seen, &mut self.stat) {
+                    Ok(None) => {}
+                    Ok(Some(stashed)) => say(stashed.warning(self.root, &out.path, &stage.id)),
+                    Err(why) => {
+                        problems.push(format!(
+                            "output `{name}` of `{}` (`{}`) cannot be stashed in the cache, so it was not overwritten: {why}",
+                            stage.id, out.path
+                        ));
+                        continue;
+                    }
                 }
                 cache::restore(self.root, out, &path)
                     .map_err(|e| Problem(format!("cannot restore `{}`: {e}", out.path)))?;
@@ -706,6 +718,76 @@ impl<'a> Executor<'a> {
         }
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(problems)
+    }
+}
+
+/// What `checkout` stashed in the cache before overwriting it.
+enum Stashed {
+    /// A file or a directory, stored as the run's stash stores outputs: the object is named by
+    /// its blake3 (a directory's object is its listing, each file stored on its own).
+    Content { blake3: String, dir: bool },
+    /// A symbolic link, replaced and never followed: the object is its target text.
+    Link { blake3: String, target: String },
+}
+
+impl Stashed {
+    /// The warning line naming the overwritten output and where its old content went.
+    fn warning(&self, root: &Path, path: &str, stage: &str) -> String {
+        let object = |blake3: &str| {
+            let full = cache::object_path(root, blake3);
+            full.strip_prefix(root)
+                .unwrap_or(&full)
+                .display()
+                .to_string()
+        };
+        match self {
+            Stashed::Content { blake3, dir } => format!(
+                "warning: stashed what was at `{path}` ({stage}) in the cache before overwriting it: blake3 {blake3} (`{}`{})",
+                object(blake3),
+                if *dir { ", a directory's listing" } else { "" }
+            ),
+            Stashed::Link { blake3, target } => format!(
+                "warning: stashed the symbolic link `{path}` ({stage}) → `{target}` in the cache before replacing it: its target text has blake3 {blake3} (`{}`)",
+                object(blake3)
+            ),
+        }
+    }
+}
+
+/// Stashes what is at `path` in the cache before `checkout` overwrites it; `seen` is what
+/// hashing it found. Nothing is there: `None`. A file or directory is stored as its content; a
+/// symbolic link as its target text (what `ln -s` needs to put it back). `Err` says why it
+/// cannot be stashed (a special file, a directory holding a link, a read error): then it must
+/// not be overwritten.
+fn stash(
+    root: &Path,
+    path: &Path,
+    seen: Result<hashing::Digest, HashError>,
+    stat: &mut StatCache,
+) -> Result<Option<Stashed>, String> {
+    use std::os::unix::ffi::OsStrExt as _;
+    match seen {
+        Err(HashError::Missing) => Ok(None),
+        Ok(digest) => {
+            let dir = std::fs::symlink_metadata(path).is_ok_and(|m| m.is_dir());
+            cache::store(root, path, dir, &digest, stat).map_err(|e| e.to_string())?;
+            Ok(Some(Stashed::Content {
+                blake3: digest.blake3,
+                dir,
+            }))
+        }
+        Err(HashError::Symlink(link)) if link == path => {
+            let target = std::fs::read_link(path)
+                .map_err(|e| format!("cannot read the symbolic link: {e}"))?;
+            let bytes = target.as_os_str().as_bytes();
+            let blake3 = blake3::hash(bytes).to_hex().to_string();
+            cache::store_bytes(root, bytes, &blake3).map_err(|e| e.to_string())?;
+            Ok(Some(Stashed::Link {
+                blake3,
+                target: target.display().to_string(),
+            }))
+        }
+        Err(e) => Err(e.to_string()),
     }
 }
 
@@ -887,9 +969,8 @@ fn run_facts(root: &Path, config: &RootConfig) -> RunFacts {
         .tools
         .iter()
         .map(|t| {
-            let version = Command::new(&t.value)
+            let version = crate::base::process::command(&t.value)
                 .arg("--version")
-                .stdin(Stdio::null())
                 .stderr(Stdio::null())
                 .output()
                 .ok()

@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -319,11 +319,10 @@ pub fn execute(root: &Path, stage: &Stage, work: Work, log_rel: &str, silent: bo
             return done;
         }
     };
-    let child = Command::new("sh")
+    let child = crate::base::process::command("sh")
         .arg("-c")
         .arg(&cmd)
         .current_dir(root)
-        .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn();

@@ -41,7 +41,8 @@ fn store_file(root: &Path, src: &Path, blake3: &str) -> io::Result<()> {
     Ok(())
 }
 
-fn store_bytes(root: &Path, bytes: &[u8], blake3: &str) -> io::Result<()> {
+/// Stores `bytes` as object `blake3` (their hash), unless the object exists already.
+pub fn store_bytes(root: &Path, bytes: &[u8], blake3: &str) -> io::Result<()> {
     let obj = object_path(root, blake3);
     if obj.exists() {
         return Ok(());

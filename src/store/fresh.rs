@@ -22,6 +22,7 @@ use std::time::{Duration, SystemTime};
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::clock::{Clock, SystemClock};
 use crate::project::campaign::FileState;
 
 pub const FRESH: &str = ".dossier/fresh.msgpack";
@@ -84,7 +85,9 @@ pub struct Verdict<'a> {
 
 /// Writes the snapshot for `verdict` (best effort: a failure only costs the next no-op).
 pub fn store(root: &Path, verdict: &Verdict<'_>) {
-    let Some(now) = SystemTime::now()
+    // The machine's clock, which the file system stamps files with.
+    let Some(now) = SystemClock
+        .now()
         .duration_since(SystemTime::UNIX_EPOCH)
         .ok()
         .and_then(|d| d.checked_sub(RACY_MARGIN))

@@ -19,6 +19,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::clock::{Clock, SystemClock};
 use crate::store::fresh::{Identity, identity};
 use crate::store::hashing::{self, Digest};
 
@@ -57,9 +58,11 @@ impl Default for StatCache {
     }
 }
 
-/// Nanoseconds since the epoch, [`crate::store::fresh::RACY_MARGIN`] ago.
+/// Nanoseconds since the epoch, [`crate::store::fresh::RACY_MARGIN`] ago (on the machine's
+/// clock: the file system stamps files with it).
 fn racy_limit() -> i128 {
-    std::time::SystemTime::now()
+    SystemClock
+        .now()
         .duration_since(std::time::UNIX_EPOCH)
         .ok()
         .and_then(|d| d.checked_sub(crate::store::fresh::RACY_MARGIN))

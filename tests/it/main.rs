@@ -1,6 +1,10 @@
 //! The integration tests: one binary, a module per feature, all running the real `dossier`
 //! binary in temporary projects through [`harness`].
 
+// The tests spawn the binary and the tools they compare with, and read the clock, as they
+// need: the invariants of `clippy.toml` are the crate's, not its tests'.
+#![allow(clippy::disallowed_methods)]
+
 mod harness;
 
 mod archive;

@@ -676,6 +676,149 @@ fn checkout_restores_missing_and_refuses_modified() {
     assert_eq!(record_types(&p, "a").len(), 2, "checkout runs nothing");
 }
 
+/// The `(blake3, object path)` of the stash warning about `path` in `stderr`.
+fn stashed(stderr: &str, path: &str) -> (String, String) {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("warning: stashed") && l.contains(&format!("`{path}`")))
+        .unwrap_or_else(|| panic!("no stash warning about `{path}`:\n{stderr}"));
+    let hash = line
+        .split("blake3 ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no blake3 in {line:?}"));
+    let object = line
+        .rsplit("(`")
+        .next()
+        .and_then(|r| r.split('`').next())
+        .unwrap_or_else(|| panic!("no object path in {line:?}"));
+    (hash.to_owned(), object.to_owned())
+}
+
+#[test]
+fn checkout_force_stashes_what_it_overwrites() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    cmd: printf 'line 1\\n' > {{ outs.o }}\n    outs: {o: out/a.txt}\n    status: exploratory\n",
+    );
+    ok(&p, &["run"]);
+    let original = bytes(&p, "out/a.txt");
+
+    // Restoring a missing output overwrites nothing, so nothing is stashed.
+    std::fs::remove_file(p.join("out/a.txt")).unwrap();
+    let out = ok(&p, &["checkout"]);
+    assert!(!out.stderr.contains("warning"), "{}", out.stderr);
+
+    write(&p, "out/a.txt", "my edits\n");
+    let forced = ok(&p, &["checkout", "--force"]);
+    let (hash, object) = stashed(&forced.stderr, "out/a.txt");
+    assert_eq!(hash, blake3::hash(b"my edits\n").to_hex().as_str());
+    assert_eq!(
+        object,
+        format!(".dossier/cache/{}/{}", &hash[..2], &hash[2..])
+    );
+    assert!(
+        forced.stderr.contains(&format!(
+            "warning: stashed what was at `out/a.txt` (a) in the cache before overwriting it: blake3 {hash} (`{object}`)\nrestored `out/a.txt` (a)\n"
+        )),
+        "{}",
+        forced.stderr
+    );
+    assert_eq!(bytes(&p, "out/a.txt"), original);
+    // The overwritten bytes are restorable from the cache.
+    assert_eq!(bytes(&p, &object), b"my edits\n");
+    assert_eq!(ok(&p, &["status"]).stdout, "");
+}
+
+#[test]
+fn checkout_force_stashes_a_modified_directory() {
+    let p = Project::with_manifest(
+        "runs:\n  d:\n    cmd: mkdir -p {{ outs.tree }}/sub && echo one > {{ outs.tree }}/a.txt && echo two > {{ outs.tree }}/sub/b.txt\n    outs: {tree: out/tree}\n    status: exploratory\n",
+    );
+    ok(&p, &["run"]);
+    let before = tree(&p.join("out/tree"));
+    write(&p, "out/tree/a.txt", "changed\n");
+    write(&p, "out/tree/new.txt", "added\n");
+    let forced = ok(&p, &["checkout", "--force"]);
+    assert!(
+        forced.stderr.contains("a directory's listing"),
+        "{}",
+        forced.stderr
+    );
+    let (_, object) = stashed(&forced.stderr, "out/tree");
+    assert_eq!(tree(&p.join("out/tree")), before);
+    // The listing names every file of the overwritten directory by its object.
+    let listing: Vec<(String, String)> = serde_json::from_slice(&bytes(&p, &object)).unwrap();
+    let held: std::collections::BTreeMap<String, Vec<u8>> = listing
+        .into_iter()
+        .map(|(rel, h)| {
+            (
+                rel,
+                bytes(&p, &format!(".dossier/cache/{}/{}", &h[..2], &h[2..])),
+            )
+        })
+        .collect();
+    assert_eq!(held["a.txt"], b"changed\n");
+    assert_eq!(held["new.txt"], b"added\n");
+    assert_eq!(held["sub/b.txt"], b"two\n");
+    assert_eq!(held.len(), 3, "{held:?}");
+}
+
+/// A symbolic link where an output belongs counts as missing, so a plain checkout replaces
+/// it; the link's target text is stashed first, and its target is never touched.
+#[test]
+fn checkout_stashes_a_symlink_as_its_target_text() {
+    let p = Project::with_manifest(
+        "runs:\n  a:\n    cmd: printf 'line 1\\n' > {{ outs.o }}\n    outs: {o: out/a.txt}\n    status: exploratory\n",
+    )
+    .file("elsewhere.txt", "keep me\n");
+    ok(&p, &["run"]);
+    let original = bytes(&p, "out/a.txt");
+    std::fs::remove_file(p.join("out/a.txt")).unwrap();
+    std::os::unix::fs::symlink("../elsewhere.txt", p.join("out/a.txt")).unwrap();
+
+    let out = ok(&p, &["checkout"]);
+    let (hash, object) = stashed(&out.stderr, "out/a.txt");
+    assert!(
+        out.stderr.contains(&format!(
+            "warning: stashed the symbolic link `out/a.txt` (a) → `../elsewhere.txt` in the cache before replacing it: its target text has blake3 {hash} (`{object}`)"
+        )),
+        "{}",
+        out.stderr
+    );
+    assert_eq!(bytes(&p, &object), b"../elsewhere.txt");
+    let meta = std::fs::symlink_metadata(p.join("out/a.txt")).unwrap();
+    assert!(meta.is_file(), "the link was replaced by the recorded file");
+    assert_eq!(bytes(&p, "out/a.txt"), original);
+    assert_eq!(text(&p, "elsewhere.txt"), "keep me\n");
+}
+
+/// What cannot be stashed (here a directory holding a symbolic link) is reported and left as
+/// it is, even with `--force`.
+#[test]
+fn checkout_does_not_overwrite_what_it_cannot_stash() {
+    let p = Project::with_manifest(
+        "runs:\n  d:\n    cmd: mkdir -p {{ outs.tree }} && echo one > {{ outs.tree }}/a.txt\n    outs: {tree: out/tree}\n    status: exploratory\n",
+    )
+    .file("elsewhere.txt", "keep me\n");
+    ok(&p, &["run"]);
+    write(&p, "out/tree/a.txt", "my edits\n");
+    std::os::unix::fs::symlink("../../elsewhere.txt", p.join("out/tree/link")).unwrap();
+    for args in [&["checkout"][..], &["checkout", "--force"]] {
+        let refused = p.run(args);
+        assert_eq!(refused.code, 1, "{}", refused.stderr);
+        assert!(
+            refused.stderr.contains(
+                "output `tree` of `d` (`out/tree`) cannot be stashed in the cache, so it was not overwritten: "
+            ) && refused.stderr.contains("out/tree/link` is a symbolic link"),
+            "{}",
+            refused.stderr
+        );
+        assert!(!refused.stderr.contains("restored"), "{}", refused.stderr);
+        assert_eq!(text(&p, "out/tree/a.txt"), "my edits\n");
+        assert!(std::fs::symlink_metadata(p.join("out/tree/link")).is_ok());
+    }
+}
+
 /// Every file under `dir`, relative path → bytes.
 fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     fn walk(root: &Path, dir: &Path, out: &mut std::collections::BTreeMap<String, Vec<u8>>) {

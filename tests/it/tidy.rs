@@ -5,7 +5,12 @@
 //! - every source file opens with its `//!` header;
 //! - every `crate::…` path a comment names resolves to a module and, when it names one, to an
 //!   item of that module;
-//! - every `src/…` path ARCHITECTURE.md names exists.
+//! - every `src/…` path ARCHITECTURE.md names exists;
+//! - `clippy.toml` disallows the methods of a few capabilities (the wall clock, spawning a
+//!   process, OS and seeded randomness) everywhere but in their owners: an
+//!   `allow(clippy::disallowed_methods)` (or `expect`, or of a group that holds the lint) is
+//!   only in a file of [`DISALLOWED_OWNERS`], on one function (not a module, not an `impl`),
+//!   and every owner that exists has one.
 //!
 //! `check` runs over `src/` (where it must find nothing) and over the fixture in
 //! `tests/fixtures/tidy/` (where it must find each planted violation).
@@ -20,6 +25,119 @@ const LAYERS: &[&str] = &[
 
 /// Files of `src/` that belong to no layer (the crate root and the binary).
 const ROOTS: &[&str] = &["lib.rs", "main.rs"];
+
+/// The files that own a capability `clippy.toml` disallows everywhere else, with the methods
+/// each calls (under `allow(clippy::disallowed_methods)` on one function).
+const DISALLOWED_OWNERS: &[(&str, &str)] = &[
+    (
+        "src/base/clock.rs",
+        "`std::time::SystemTime::now` (`SystemClock`)",
+    ),
+    (
+        "src/base/process.rs",
+        "`std::process::Command::new` (`command`)",
+    ),
+    (
+        "src/base/rng.rs",
+        "`rand_core::SeedableRng::from_seed` (`PortableRng`)",
+    ),
+    ("src/ledger/decide.rs", "`getrandom::fill` (`seal_nonce`)"),
+];
+
+/// The lint names whose `allow` silences `clippy::disallowed_methods` (the lint and its groups).
+const DISALLOWED_LINTS: &[&str] = &["clippy::disallowed_methods", "clippy::style", "clippy::all"];
+
+/// An attribute (`#[…]` or `#![…]`) that starts on line `start` (0-based) of `lines`: its text
+/// (code only, comments dropped) and the line after it.
+fn attribute(lines: &[&str], start: usize) -> (String, usize) {
+    let mut text = String::new();
+    let mut depth = 0i32;
+    let mut n = start;
+    while n < lines.len() {
+        let (code, _) = split_comment(lines[n]);
+        text.push_str(code.trim());
+        text.push(' ');
+        depth += code.matches('[').count() as i32 - code.matches(']').count() as i32;
+        n += 1;
+        if depth <= 0 {
+            break;
+        }
+    }
+    (text, n)
+}
+
+/// Whether a line of code begins a function (after its visibility and qualifiers).
+fn starts_fn(code: &str) -> bool {
+    let mut words = code.split_whitespace().skip_while(|w| {
+        w.starts_with("pub") || ["const", "async", "unsafe", "default", "extern"].contains(w)
+    });
+    words.next() == Some("fn")
+}
+
+/// The findings about `allow(clippy::disallowed_methods)` in the file `rel` whose text is
+/// `text`: outside the owners, for a whole module, on anything but a function, and an owner
+/// that allows nothing.
+fn disallowed_allows(rel: &str, text: &str, found: &mut Vec<String>) {
+    let owner = DISALLOWED_OWNERS.iter().find(|(f, _)| *f == rel);
+    let lines: Vec<&str> = text.lines().collect();
+    let mut allows = 0;
+    let mut n = 0;
+    while n < lines.len() {
+        let (code, _) = split_comment(lines[n]);
+        let code = code.trim_start();
+        if !code.starts_with("#[") && !code.starts_with("#![") {
+            n += 1;
+            continue;
+        }
+        let (attr, after) = attribute(&lines, n);
+        let allows_lint = (attr.contains("allow(") || attr.contains("expect("))
+            && DISALLOWED_LINTS.iter().any(|l| attr.contains(l));
+        if allows_lint {
+            allows += 1;
+            let at = format!("{rel}:{}", n + 1);
+            if owner.is_none() {
+                let owners: Vec<&str> = DISALLOWED_OWNERS.iter().map(|(f, _)| *f).collect();
+                found.push(format!(
+                    "{at}: allows `clippy::disallowed_methods` outside the files that own a disallowed capability ({})",
+                    owners.join(", ")
+                ));
+            } else if code.starts_with("#![") {
+                found.push(format!(
+                    "{at}: allows `clippy::disallowed_methods` for a whole module; put it on the one function that needs it"
+                ));
+            } else {
+                // The item the attribute is on: past doc comments and other attributes.
+                let mut m = after;
+                while m < lines.len() {
+                    let (next, _) = split_comment(lines[m]);
+                    let next = next.trim_start();
+                    if next.is_empty() {
+                        m += 1;
+                    } else if next.starts_with("#[") {
+                        m = attribute(&lines, m).1;
+                    } else {
+                        break;
+                    }
+                }
+                let item = lines.get(m).map_or("", |l| split_comment(l).0);
+                if !starts_fn(item) {
+                    found.push(format!(
+                        "{at}: allows `clippy::disallowed_methods` on something other than a function (`{}`)",
+                        item.trim()
+                    ));
+                }
+            }
+        }
+        n = after;
+    }
+    if let Some((_, methods)) = owner
+        && allows == 0
+    {
+        found.push(format!(
+            "{rel}: may allow `clippy::disallowed_methods` (for {methods}) but allows it nowhere (drop it from `DISALLOWED_OWNERS`)"
+        ));
+    }
+}
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let mut entries: Vec<_> = std::fs::read_dir(dir)
@@ -195,6 +313,7 @@ fn check(root: &Path) -> Vec<String> {
         if !text.starts_with("//!") {
             found.push(format!("{rel}: does not open with a `//!` header"));
         }
+        disallowed_allows(&rel, &text, &mut found);
         let module = module_of(&src, file);
         let own = module.first().map(String::as_str).unwrap_or("");
         let own_layer = layer(own);
@@ -280,6 +399,10 @@ fn the_tidy_check_finds_each_planted_violation() {
         "src/base/clock.rs:3: the comment names `crate::ledger::nowhere`, which does not resolve",
         "src/extra.rs: `extra` is not one of the layers",
         "ARCHITECTURE.md:3: `src/missing.rs` does not exist",
+        "src/run/mod.rs:5: allows `clippy::disallowed_methods` outside the files that own",
+        "src/base/process.rs:3: allows `clippy::disallowed_methods` for a whole module",
+        "src/base/process.rs:5: allows `clippy::disallowed_methods` on something other than a function (`impl Spawner {`)",
+        "src/base/clock.rs: may allow `clippy::disallowed_methods` (for `std::time::SystemTime::now` (`SystemClock`)) but allows it nowhere",
     ];
     for e in expect {
         assert!(

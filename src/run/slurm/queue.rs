@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::os::unix::process::CommandExt;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// How long one Slurm command may take (a busy controller answers slowly; a dead one never).
@@ -164,9 +164,8 @@ fn run(program: &str, args: &[String]) -> Result<String, String> {
         }
         s
     };
-    let mut child = Command::new(program)
+    let mut child = crate::base::process::command(program)
         .args(args)
-        .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .process_group(0)
