@@ -285,7 +285,7 @@ fn status_text(stages: &[StageState<'_>], args: &StatusArgs) -> String {
 #[derive(clap::Args, Debug)]
 pub struct CheckoutArgs {
     selectors: Vec<String>,
-    /// Overwrite outputs that were modified.
+    /// Overwrite outputs that were modified (stashing them in the cache first).
     #[arg(long)]
     force: bool,
 }
