@@ -5,6 +5,7 @@
 
 pub mod bagit;
 pub mod checklist;
+pub mod layout;
 pub mod pack;
 pub mod tar_read;
 pub mod verify;

@@ -26,14 +26,14 @@ use sha2::{Digest as _, Sha256, Sha512};
 
 use super::bagit::{self, Sums};
 use super::checklist;
+use super::layout::base_name;
 use crate::ledger::chain::{Kind, Ledger};
 use crate::project::campaign::{Campaign, StageKind};
 use crate::project::loader::Project;
+use crate::render::latex::PLACEHOLDER;
 
 /// The mtime of every entry when `SOURCE_DATE_EPOCH` is unset: 1980-01-01T00:00:00Z.
 pub const DEFAULT_EPOCH: u64 = 315_532_800;
-/// What an unfilled table cell renders.
-pub const PLACEHOLDER: &str = "\\textcolor{red}{\\textbf{??}}";
 const CHUNK: usize = 1 << 20;
 
 /// How to pack.
@@ -158,17 +158,6 @@ fn is_executable(_: &std::fs::Metadata) -> bool {
     false
 }
 
-/// The archive's base name `NAME-VERSION`.
-pub fn base_name(project: &Project) -> String {
-    let name = project
-        .manifests
-        .iter()
-        .find_map(|(_, m)| m.release.as_ref().and_then(|r| r.value.name.clone()))
-        .map(|n| n.value)
-        .unwrap_or_else(|| project.config.project.value.clone());
-    format!("{name}-{}", project.config.version.value)
-}
-
 /// Files still sealed: a seal's path whose seal the ledger has not opened.
 pub(crate) fn still_sealed(c: &Campaign, ledger: &Ledger) -> Vec<String> {
     c.decisions
@@ -221,11 +210,7 @@ fn collect(
         }
     }
     let decisions = &c.decisions;
-    for (what, section) in [
-        ("preregistration", &decisions.preregs),
-        ("amendment", &decisions.amendments),
-        ("invalidation", &decisions.invalidations),
-    ] {
+    for (what, section) in decisions.frozen_sections() {
         for (id, d) in section {
             for f in &d.files {
                 p.add(f, Some(&format!("named by {what} `{id}`")));

@@ -330,6 +330,15 @@ fn eval(
     serde_json::to_value(&v).map_err(|e| e.to_string())
 }
 
+/// The text of an audit result file: `result` as pretty JSON with a final newline. What
+/// [`Job::run`] writes, and what the release verifier puts in place of an archived result when
+/// it recomputes one.
+pub fn result_text(result: &Value) -> Result<String, String> {
+    let mut text = serde_json::to_string_pretty(result).map_err(|e| e.to_string())?;
+    text.push('\n');
+    Ok(text)
+}
+
 impl Job {
     pub fn new(c: &Campaign, stage: &Stage, status: Status) -> Job {
         Job {
@@ -363,8 +372,7 @@ impl Job {
     /// Computes the audit and writes its result.
     pub fn run(&self, root: &Path) -> Result<(), String> {
         let value = self.compute(root)?;
-        let mut text = serde_json::to_string_pretty(&value).map_err(|e| e.to_string())?;
-        text.push('\n');
+        let text = result_text(&value)?;
         crate::base::atomic::write(&root.join(&self.result), text.as_bytes())
             .map_err(|e| format!("cannot write `{}`: {e}", self.result))
     }

@@ -254,14 +254,14 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
             (format!("records/{n}"), text)
         });
         for (subject, message) in crate::ledger::rules::record_findings(c, files) {
-            findings.push(crate::ledger::rules::Finding {
-                rule: "record",
-                subject: subject.clone(),
-                message: format!("`{subject}`: {message}"),
-            });
+            let message = format!("`{subject}`: {message}");
+            findings.push(crate::ledger::rules::Finding::new(
+                "record", subject, message,
+            ));
         }
         findings.extend(drawer.errors);
         if json {
+            let findings: Vec<serde_json::Value> = findings.iter().map(|f| f.as_rule()).collect();
             let v = serde_json::json!({"findings": findings, "disclosed": drawer.disclosed});
             printer.out(&format!(
                 "{}\n",
@@ -270,7 +270,7 @@ fn rules(printer: &Printer, root: Option<&Path>, json: bool) -> i32 {
         } else {
             let mut text = String::new();
             for f in &findings {
-                text.push_str(&format!("{}  {}\n", f.rule, f.message));
+                text.push_str(&format!("{}  {}\n", f.code, f.message));
             }
             if !drawer.disclosed.is_empty() {
                 text.push_str(

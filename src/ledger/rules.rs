@@ -245,12 +245,7 @@ pub fn check_frozen(
         return diags;
     }
     let pending = pending.and_then(|id| pending_amendment(root, c, ledger, id));
-    let sections = [
-        ("preregistration", &c.decisions.preregs),
-        ("amendment", &c.decisions.amendments),
-        ("invalidation", &c.decisions.invalidations),
-    ];
-    for (what, decls) in sections {
+    for (what, decls) in c.decisions.frozen_sections() {
         for (id, d) in decls {
             let Some(entry) = ledger.frozen(id) else {
                 continue;
@@ -314,7 +309,7 @@ pub fn check_frozen(
             check_file(&mut diags, pid, path, sha, by.describe(pid), d, carrier);
         }
     }
-    for (what, decls) in sections {
+    for (what, decls) in c.decisions.frozen_sections() {
         for (id, d) in decls {
             let Some(entry) = ledger.frozen(id) else {
                 continue;
@@ -785,12 +780,39 @@ pub fn record_findings(
     out
 }
 
-/// One finding of [`audit`].
+/// One problem a check finds: what [`audit`] and [`file_drawer`] report (`dossier ledger
+/// rules`), and what the release verifier reports (`dossier verify`, which also says this of
+/// the archive's files, manifests and results).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Finding {
-    pub rule: &'static str,
+    /// What kind of problem, stable: the rule broken (`R1`–`R7`, `record`, `ledger`) for the
+    /// rules; a code of the verifier's (`hash-mismatch`, `rule-R1`, …) for a release.
+    pub code: String,
+    /// What it concerns: a stage, an artifact or a declaration for the rules; the file or
+    /// entry of the archive for the verifier. Empty when it concerns no one thing.
     pub subject: String,
+    /// What is wrong.
     pub message: String,
+}
+
+impl Finding {
+    /// A finding of `code` about `subject`.
+    pub fn new(
+        code: impl Into<String>,
+        subject: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Finding {
+        Finding {
+            code: code.into(),
+            subject: subject.into(),
+            message: message.into(),
+        }
+    }
+
+    /// As `dossier ledger rules --json` lists a finding: its code named `rule`.
+    pub fn as_rule(&self) -> serde_json::Value {
+        serde_json::json!({"rule": self.code, "subject": self.subject, "message": self.message})
+    }
 }
 
 /// Judges a whole history — ledger and execution records — against R1, R3, R5, R6 and R7's
@@ -810,12 +832,8 @@ pub fn audit_records(
     records: &dyn Fn(&str) -> Vec<Line>,
 ) -> Vec<Finding> {
     let mut findings = Vec::new();
-    let mut find = |rule: &'static str, subject: &str, message: String| {
-        findings.push(Finding {
-            rule,
-            subject: subject.to_owned(),
-            message,
-        })
+    let mut find = |rule: &str, subject: &str, message: String| {
+        findings.push(Finding::new(rule, subject, message))
     };
     if let Err(e) = ledger.verify() {
         find("ledger", crate::ledger::chain::LEDGER_FILE, e.to_string());
@@ -1030,13 +1048,11 @@ pub fn plan_findings(
                 PlanCount::Expansions(n) => {
                     let got = stages.iter().filter(|s| succeeded(&s.id)).count() as u64;
                     if got != n {
-                        findings.push(Finding {
-                            rule: "R7",
-                            subject: decl.clone(),
-                            message: format!(
-                                "{whose} plans {n} executions of `{decl}`; {got} succeeded"
-                            ),
-                        });
+                        findings.push(Finding::new(
+                            "R7",
+                            decl.clone(),
+                            format!("{whose} plans {n} executions of `{decl}`; {got} succeeded"),
+                        ));
                     }
                 }
                 PlanCount::Values(counted, n) => {
@@ -1091,14 +1107,14 @@ pub fn plan_findings(
                         } else {
                             format!(" ({})", said.join("; "))
                         };
-                        findings.push(Finding {
-                            rule: "R7",
-                            subject: decl.clone(),
-                            message: format!(
+                        findings.push(Finding::new(
+                            "R7",
+                            decl.clone(),
+                            format!(
                                 "{whose} plans {n} {counted} of `{decl}`; {} succeeded{of}{which}",
                                 got.len()
                             ),
-                        });
+                        ));
                     }
                 }
             }
@@ -1166,13 +1182,8 @@ pub fn file_drawer(
     in_progress: &dyn Fn(&str, &str) -> bool,
 ) -> Drawer {
     let mut drawer = Drawer::default();
-    let mut error = |subject: &str, message: String| {
-        drawer.errors.push(Finding {
-            rule: "R7",
-            subject: subject.to_owned(),
-            message,
-        })
-    };
+    let mut error =
+        |subject: &str, message: String| drawer.errors.push(Finding::new("R7", subject, message));
     let mut disclosed = Vec::new();
     let mut judged: BTreeMap<&str, Vec<Execution>> = BTreeMap::new();
     for s in &c.stages {
@@ -1416,7 +1427,7 @@ runs:
     fn rules_of(findings: &[Finding]) -> Vec<(&str, &str)> {
         findings
             .iter()
-            .map(|f| (f.rule, f.subject.as_str()))
+            .map(|f| (f.code.as_str(), f.subject.as_str()))
             .collect()
     }
 

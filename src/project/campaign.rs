@@ -196,7 +196,42 @@ pub struct Decision {
     pub rule_audits: BTreeSet<String>,
 }
 
+/// The decision sections, each by what one of its declarations is called, in the order of
+/// [`Decisions::sections`]: first the three that `freeze` takes.
+const SECTIONS: [&str; 5] = [
+    "preregistration",
+    "amendment",
+    "invalidation",
+    "artifact",
+    "seal",
+];
+
+/// How many of [`SECTIONS`] `freeze` takes (the first ones).
+const FROZEN_SECTIONS: usize = 3;
+
 impl Decisions {
+    /// Every decision section, as `(what one declaration of it is called, its declarations)`:
+    /// `preregistration`, `amendment`, `invalidation` (what the ledger freezes), `artifact`,
+    /// `seal`.
+    pub fn sections(&self) -> impl Iterator<Item = (&'static str, &BTreeMap<String, Decision>)> {
+        let maps = [
+            &self.preregs,
+            &self.amendments,
+            &self.invalidations,
+            &self.artifacts,
+            &self.seals,
+        ];
+        SECTIONS.into_iter().zip(maps)
+    }
+
+    /// The sections that `freeze` takes (preregistrations, amendments, invalidations), as
+    /// [`Decisions::sections`] gives them.
+    pub fn frozen_sections(
+        &self,
+    ) -> impl Iterator<Item = (&'static str, &BTreeMap<String, Decision>)> {
+        self.sections().take(FROZEN_SECTIONS)
+    }
+
     /// The decision `id` of any section that `freeze` takes, with the ledger kind.
     pub fn freezable(&self, id: &str) -> Option<(&'static str, &Decision)> {
         if let Some(d) = self.preregs.get(id) {
@@ -247,4 +282,56 @@ impl FileState {
 /// `dossier show` read it). Long ids are shortened as record files are.
 pub fn audit_result_path(id: &str) -> String {
     format!("results/audits/{}.json", crate::project::ids::file_stem(id))
+}
+
+#[cfg(test)]
+mod tests {
+    //! The decision sections, in order.
+    use super::*;
+
+    #[test]
+    fn the_sections_are_every_section_and_freeze_takes_the_first_three() {
+        let mut d = Decisions::default();
+        let decision = Decision {
+            file: FileId(0),
+            loc: Loc::default(),
+            declaration: serde_json::Value::Null,
+            files: Vec::new(),
+            prereg: None,
+            selects: Vec::new(),
+            status: None,
+            blind_to: None,
+            rule_audits: BTreeSet::new(),
+        };
+        for (i, map) in [
+            &mut d.preregs,
+            &mut d.amendments,
+            &mut d.invalidations,
+            &mut d.artifacts,
+            &mut d.seals,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            map.insert(format!("d{i}"), decision.clone());
+        }
+        let ids = |it: &mut dyn Iterator<Item = (&'static str, &BTreeMap<String, Decision>)>| {
+            it.map(|(kind, m)| format!("{kind} {}", m.keys().next().map_or("", |k| k)))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            ids(&mut d.sections()),
+            [
+                "preregistration d0",
+                "amendment d1",
+                "invalidation d2",
+                "artifact d3",
+                "seal d4"
+            ]
+        );
+        assert_eq!(
+            ids(&mut d.frozen_sections()),
+            ["preregistration d0", "amendment d1", "invalidation d2"]
+        );
+    }
 }

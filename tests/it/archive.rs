@@ -1715,26 +1715,65 @@ fn verify_recompute_in(archive: &Path, tmp: &Path) -> std::process::Command {
     c
 }
 
+/// The names in directory `dir`.
+fn names_in(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
 #[test]
-fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
+fn recompute_of_an_input_too_large_to_hold_names_no_file() {
+    // 300,000 lines: about 2 MB, over the 1 MiB of a payload file the first pass holds, so a
+    // second pass copies it into the spool.
+    let p = campaign_with_a_large_input(300_000);
+    let (_, _, path) = pack(&p, "1700000000", None);
+    assert!(std::fs::metadata(p.join("out/big.txt")).unwrap().len() > 1 << 20);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = verify_recompute_in(&path, tmp.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let drain = |r: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut b = Vec::new();
+            r.unwrap().read_to_end(&mut b).unwrap();
+            b
+        })
+    };
+    let stdout = drain(child.stdout.take().map(|r| Box::new(r) as _));
+    let stderr = drain(child.stderr.take().map(|r| Box::new(r) as _));
+    // Watched while it runs: nothing named ever appears in its TMPDIR.
+    let mut seen = std::collections::BTreeSet::new();
+    let status = loop {
+        seen.extend(names_in(tmp.path()));
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
+    let (stdout, stderr) = (stdout.join().unwrap(), stderr.join().unwrap());
+    let stderr = String::from_utf8_lossy(&stderr);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    let json: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    assert_eq!(findings(&json), vec![], "{stderr}");
+    assert_eq!(json["checked"]["audits"], 1, "{json:#}");
+    assert!(seen.is_empty(), "named in TMPDIR while it ran: {seen:?}");
+    assert_eq!(
+        names_in(tmp.path()),
+        Vec::<String>::new(),
+        "nothing is left"
+    );
+}
+
+#[test]
+fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy() {
     // 300,000 lines: about 2 MB, over the 1 MiB held for plain checks.
     let p = campaign_with_a_large_input(300_000);
     let (bytes, _, path) = pack(&p, "1700000000", None);
-    assert!(std::fs::metadata(p.join("out/big.txt")).unwrap().len() > 1 << 20);
     let tmp = tempfile::tempdir().unwrap();
-    let out = verify_recompute_in(&path, tmp.path()).output().unwrap();
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(
-        findings(&json),
-        vec![],
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(
-        std::fs::read_dir(tmp.path()).unwrap().count(),
-        0,
-        "the copy is removed"
-    );
 
     // The large input edited (same size), its lock entry and record rewritten: plain verify
     // sees a consistent lock, the recomputed audit does not match its archived result.
@@ -1765,9 +1804,9 @@ fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
         "{stderr}"
     );
     assert_eq!(
-        std::fs::read_dir(tmp.path()).unwrap().count(),
-        0,
-        "the copy is removed"
+        names_in(tmp.path()),
+        Vec::<String>::new(),
+        "nothing is left"
     );
 
     // A cap on the private copy below what the audit reads: said, not skipped.
@@ -1789,23 +1828,37 @@ fn recompute_reads_an_input_too_large_to_hold_from_a_private_copy_it_removes() {
     );
 }
 
-#[cfg(unix)]
+/// Whether process `pid` has a file open under `dir` (an unlinked one included: Linux names
+/// it `DIR/#INODE (deleted)`, or by the name it had).
+#[cfg(target_os = "linux")]
+fn has_open_under(pid: u32, dir: &Path) -> bool {
+    let Ok(fds) = std::fs::read_dir(format!("/proc/{pid}/fd")) else {
+        return false;
+    };
+    fds.flatten()
+        .filter_map(|fd| std::fs::read_link(fd.path()).ok())
+        .any(|target| target.starts_with(dir))
+}
+
+#[cfg(target_os = "linux")]
 #[test]
-fn an_interrupted_recompute_removes_its_private_copy() {
-    // About 40 MB for the audit to read: the copy stays long enough to interrupt.
+fn an_interrupted_recompute_leaves_nothing_behind() {
+    // About 40 MB for the audit to read: the copy is open long enough to interrupt.
     let p = campaign_with_a_large_input(5_000_000);
     let (_, _, path) = pack(&p, "1700000000", None);
     let tmp = tempfile::tempdir().unwrap();
-    let mut child = verify_recompute_in(&path, tmp.path())
+    let dir = tmp.path().canonicalize().unwrap();
+    let mut child = verify_recompute_in(&path, &dir)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
     crate::harness::wait_for(
         std::time::Duration::from_secs(60),
-        "the private copy to appear",
-        || std::fs::read_dir(tmp.path()).unwrap().count() > 0,
+        "the private copy to be open",
+        || has_open_under(child.id(), &dir),
     );
+    assert_eq!(names_in(&dir), Vec::<String>::new(), "the copy has no name");
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -1814,9 +1867,9 @@ fn an_interrupted_recompute_removes_its_private_copy() {
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{status:?}");
     assert_eq!(
-        std::fs::read_dir(tmp.path()).unwrap().count(),
-        0,
-        "an interrupt leaves no copy behind"
+        names_in(&dir),
+        Vec::<String>::new(),
+        "an interrupt leaves nothing behind"
     );
 }
 

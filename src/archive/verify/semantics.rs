@@ -1,667 +1,26 @@
-//! The verifier: `dossier verify ARCHIVE`, the reviewer's command.
-//!
-//! Four stages over one streaming pass. (1) [`super::tar_read`] reads the tar (or gzipped tar)
-//! once, rejecting anything unsafe, while every file is hashed (sha512 on one thread, sha256
-//! and blake3 on another) and only small or control files (the ledger, lock, records,
-//! manifests, checklist, tables, sidecars, audit results) are held in memory: nothing is
-//! extracted, nothing is written. (2) BagIt completeness and validity. (3) Semantics: the
-//! ledger chain and `--expect-head`/`--anchor`, frozen documents and seals, the archived
-//! project re-validated from memory, rules R1–R7 over the archived records, the lock against
-//! the archived artifacts and records, every locked stage's key recomputed ([`key_checks`]),
-//! every table re-rendered in memory, recorded artifacts, placeholders, sidecars, and the
-//! checklist item by item. (4) With `--recompute`, [`recompute`], in memory through
-//! [`crate::base::tree::Tree`]; what an audit reads that the first pass did not hold is copied by a
-//! second pass into a private [`Spool`] (removed on drop and on interrupt).
-//!
-//! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
-//! codes are listed in README.md ("Release").
+//! Stage 3, the semantic checks of an archive the streaming read accepted: the ledger (chain,
+//! `--expect-head`, `--anchor`), frozen documents and declarations, seals, recorded artifacts,
+//! built-in templates, the archived project re-validated from memory, rules R1–R7 over the
+//! archived records, the lock against the archived files and records, every locked stage's
+//! key recomputed ([`key_checks`]), split lists, sidecars, tables re-rendered, placeholders
+//! and the checklist; and, with `--recompute`, stage 4 ([`super::recompute()`]).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::Read;
 use std::path::Path;
 use std::sync::Arc;
 
-use serde::Serialize;
-use sha2::{Digest as _, Sha256, Sha512};
+use sha2::{Digest as _, Sha256};
 
-use super::bagit::{self, Sums};
-use super::checklist;
-use super::pack::PLACEHOLDER;
-use super::tar_read::{self, Entry, Kind, Limits, Reject};
+use super::super::bagit::{self, Sums};
+use super::super::checklist;
+use super::super::layout;
+use super::read::fetch_needed;
+use super::{Archived, Finding, ItemReport, Options, Reopen, Report, recompute};
 use crate::base::tree::Tree;
 use crate::ledger::chain::{Kind as LedgerKind, Ledger};
 use crate::project::campaign::{Campaign, StageKind};
+use crate::render::latex::PLACEHOLDER;
 use crate::store::lockfile::Lock;
-
-/// Tag files and control files up to this size are held in memory.
-const HOLD_CONTROL: u64 = 256 << 20;
-/// Other payload files up to this size are held too (split sources and texts validation reads).
-const HOLD_SMALL: u64 = 1 << 20;
-/// At most this much is held in all.
-const HOLD_TOTAL: u64 = 2 << 30;
-/// A records file larger than this is not held (and is a `bad-record` finding): executions
-/// take a few hundred bytes a line, so this is millions of them.
-pub const HOLD_RECORDS: u64 = 64 << 20;
-
-/// One problem: a stable code, the file or entry it concerns, and what is wrong.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct Finding {
-    pub code: String,
-    pub subject: String,
-    pub message: String,
-}
-
-fn finding(code: &str, subject: &str, message: impl Into<String>) -> Finding {
-    Finding {
-        code: code.to_owned(),
-        subject: subject.to_owned(),
-        message: message.into(),
-    }
-}
-
-impl From<Reject> for Finding {
-    fn from(r: Reject) -> Finding {
-        Finding {
-            code: r.code.to_owned(),
-            subject: r.entry,
-            message: r.message,
-        }
-    }
-}
-
-/// How to verify.
-#[derive(Debug, Clone)]
-pub struct Options {
-    pub limits: Limits,
-    pub expect_head: Option<String>,
-    /// Heads published earlier (`--anchor`): the ledger must hold an entry whose line hashes to
-    /// each, so everything up to it is fixed.
-    pub anchors: Vec<String>,
-    pub recompute: bool,
-    /// `--recompute`: at most this many bytes are copied into the private temporary directory
-    /// (the files an audit reads that are too large to hold in memory).
-    pub max_spool: u64,
-}
-
-/// The default of [`Options::max_spool`]: 16 GiB.
-pub const MAX_SPOOL: u64 = 16 << 30;
-
-impl Default for Options {
-    fn default() -> Options {
-        Options {
-            limits: Limits::default(),
-            expect_head: None,
-            anchors: Vec::new(),
-            recompute: false,
-            max_spool: MAX_SPOOL,
-        }
-    }
-}
-
-/// One archived file, by its path inside the bag.
-#[derive(Debug, Clone)]
-pub struct ArchivedFile {
-    pub sums: Sums,
-    /// Its blake3 (what stage keys are computed over).
-    pub blake3: String,
-    /// Its bytes, when held.
-    pub bytes: Option<Arc<Vec<u8>>>,
-}
-
-/// The archive as the single pass saw it.
-#[derive(Debug, Clone, Default)]
-pub struct Archived {
-    pub top: String,
-    pub gzip: bool,
-    /// Path inside the bag (`bagit.txt`, `data/…`) → file.
-    pub files: BTreeMap<String, ArchivedFile>,
-    /// `--recompute`: where the files the first pass did not hold and an audit reads were
-    /// copied (by their path inside the bag).
-    pub spool: Option<Arc<Spool>>,
-    /// Why the files an audit reads and the first pass did not hold were not copied.
-    pub unfetched: Option<String>,
-}
-
-impl Archived {
-    /// The first value of `label` in the archived `bag-info.txt` (a label stated twice is a
-    /// finding of its own).
-    pub fn bag_info_field(&self, label: &str) -> Option<String> {
-        let f = self.files.get(bagit::BAG_INFO)?;
-        let text = std::str::from_utf8(f.bytes.as_deref()?).ok()?;
-        bagit::parse_bag_info(text)
-            .ok()?
-            .into_iter()
-            .find(|(k, _)| k == label)
-            .map(|(_, v)| v)
-    }
-
-    /// A payload file by its path relative to the project root.
-    pub fn payload(&self, rel: &str) -> Option<&ArchivedFile> {
-        self.files.get(&format!("data/{rel}"))
-    }
-
-    /// The held text of a payload file: `Ok(None)` when absent.
-    pub fn text(&self, rel: &str) -> Result<Option<String>, Finding> {
-        let Some(f) = self.payload(rel) else {
-            return Ok(None);
-        };
-        match &f.bytes {
-            Some(b) => match std::str::from_utf8(b) {
-                Ok(t) => Ok(Some(t.to_owned())),
-                Err(_) => Err(finding(
-                    "not-text",
-                    &format!("data/{rel}"),
-                    "not UTF-8 text",
-                )),
-            },
-            None => Err(finding(
-                "not-held",
-                &format!("data/{rel}"),
-                "too large to hold in memory for checking",
-            )),
-        }
-    }
-
-    /// Payload paths (relative to the project root) → sums.
-    pub fn payload_sums(&self) -> BTreeMap<String, Sums> {
-        self.files
-            .iter()
-            .filter_map(|(p, f)| {
-                p.strip_prefix("data/")
-                    .map(|r| (r.to_owned(), f.sums.clone()))
-            })
-            .collect()
-    }
-}
-
-/// The held payload, as the auditor and the tabler read it (a file not held reads as an
-/// error, so what depends on it is reported, never computed from nothing).
-impl crate::base::tree::Tree for Archived {
-    fn read(&self, rel: &str) -> std::io::Result<Vec<u8>> {
-        match self.payload(rel) {
-            Some(ArchivedFile { bytes: Some(b), .. }) => Ok(b.as_ref().clone()),
-            Some(_) => match &self.spool {
-                Some(spool) => std::fs::read(spool.path().join("data").join(rel)),
-                None => Err(std::io::Error::other(
-                    self.unfetched.clone().unwrap_or_else(|| {
-                        "the archived file is too large to hold in memory".to_owned()
-                    }),
-                )),
-            },
-            None => Err(std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                "not in the archive",
-            )),
-        }
-    }
-}
-
-/// The checklist verdict on one item, as reported.
-#[derive(Debug, Clone, Serialize)]
-pub struct ItemReport {
-    pub id: String,
-    pub text: String,
-    pub satisfied: bool,
-    pub missing: Vec<String>,
-}
-
-/// Everything `verify` says.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Report {
-    pub ok: bool,
-    pub top: String,
-    pub gzip: bool,
-    /// Every file of the bag (tag files too), and their bytes.
-    pub files: usize,
-    pub bytes: u64,
-    /// The files under `data/` (what `pack` counts), and their bytes.
-    pub payload_files: usize,
-    pub payload_bytes: u64,
-    pub ledger_head: Option<String>,
-    pub findings: Vec<Finding>,
-    /// The failed and killed executions the archived records disclose (R7): reported, not
-    /// findings.
-    pub disclosed: Vec<crate::ledger::rules::Disclosure>,
-    /// `None` when the archive has no checklist.
-    pub checklist: Option<Vec<ItemReport>>,
-    pub warnings: Vec<String>,
-    /// Whether the semantic stage ran (it does not after a rejection in stage 1).
-    pub checked_semantics: bool,
-    /// What was recomputed and compared (whether it matched is in `findings`).
-    pub checked: Checked,
-}
-
-/// What a verify recomputed and compared.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Checked {
-    /// Locked stages whose key was recomputed from the archive.
-    pub stage_keys: usize,
-    /// Tables re-rendered (from the archived results, or with `--recompute` the recomputed).
-    pub tables: usize,
-    pub split_lists: usize,
-    /// Audits recomputed (`--recompute`).
-    pub audits: usize,
-    /// Whether the ledger was compared with `--expect-head`.
-    pub expect_head: bool,
-    /// How many `--anchor`s were looked for.
-    pub anchors: usize,
-}
-
-/// Collects the stream: hashes every file, holds what is needed.
-struct Collector {
-    archived: Archived,
-    /// `--recompute`: hold every payload file (within the size caps), the auditor reads them.
-    hold_all: bool,
-    held: u64,
-    current: Option<Current>,
-    top_seen: Option<String>,
-}
-
-struct Current {
-    path: String,
-    sha256: Sha256,
-    sha512: Sha512,
-    blake3: blake3::Hasher,
-    size: u64,
-    bytes: Option<Vec<u8>>,
-}
-
-/// Whether a file is one of the small control files the semantic checks read.
-fn is_control(rel_in_bag: &str) -> bool {
-    let Some(rel) = rel_in_bag.strip_prefix("data/") else {
-        return true; // a tag file
-    };
-    rel == crate::ledger::chain::LEDGER_FILE
-        || rel == crate::store::lockfile::LOCK_FILE
-        || rel.starts_with("records/")
-        || rel.starts_with("results/audits/")
-        || rel.ends_with(".yaml")
-        || rel.ends_with(".yml")
-        || rel.ends_with(".tex")
-        || rel.ends_with(".tex.json")
-}
-
-impl tar_read::Sink for Collector {
-    fn entry(&mut self, e: &Entry) -> Result<(), Reject> {
-        let top = e.path.split('/').next().unwrap_or("");
-        self.top_seen.get_or_insert_with(|| top.to_owned());
-        if e.kind == Kind::Dir {
-            return Ok(());
-        }
-        let rel = e
-            .path
-            .split_once('/')
-            .map(|(_, r)| r.to_owned())
-            .unwrap_or_default();
-        let limit = if rel.starts_with("data/records/") {
-            HOLD_RECORDS
-        } else if is_control(&rel) || self.hold_all {
-            HOLD_CONTROL
-        } else {
-            HOLD_SMALL
-        };
-        let hold = (self.hold_all && limit != HOLD_RECORDS)
-            || (e.size <= limit && self.held + e.size <= HOLD_TOTAL);
-        if hold {
-            self.held += e.size;
-        }
-        self.current = Some(Current {
-            path: rel,
-            sha256: Sha256::new(),
-            sha512: Sha512::new(),
-            blake3: blake3::Hasher::new(),
-            size: 0,
-            // Grown as bytes arrive: a header may lie about a size the data never reaches.
-            bytes: hold.then(|| Vec::with_capacity(e.size.min(1 << 20) as usize)),
-        });
-        Ok(())
-    }
-
-    fn data(&mut self, chunk: &[u8]) {
-        if let Some(c) = &mut self.current {
-            let (sha256, sha512, b3) = (&mut c.sha256, &mut c.sha512, &mut c.blake3);
-            if chunk.len() >= 1 << 16 {
-                // sha512 is the slow one: sha256 (SHA-NI where there is) and blake3 share the
-                // other thread.
-                std::thread::scope(|s| {
-                    s.spawn(|| {
-                        sha256.update(chunk);
-                        b3.update(chunk);
-                    });
-                    sha512.update(chunk);
-                });
-            } else {
-                sha256.update(chunk);
-                sha512.update(chunk);
-                b3.update(chunk);
-            }
-            c.size += chunk.len() as u64;
-            if let Some(b) = &mut c.bytes {
-                b.extend_from_slice(chunk);
-            }
-        }
-    }
-
-    fn end(&mut self) -> Result<(), Reject> {
-        if let Some(c) = self.current.take() {
-            self.archived.files.insert(
-                c.path,
-                ArchivedFile {
-                    sums: Sums {
-                        sha256: hex::encode(c.sha256.finalize()),
-                        sha512: hex::encode(c.sha512.finalize()),
-                        size: c.size,
-                    },
-                    blake3: c.blake3.finalize().to_hex().to_string(),
-                    bytes: c.bytes.map(Arc::new),
-                },
-            );
-        }
-        Ok(())
-    }
-}
-
-/// Stage 1: reads the archive into memory (hashes and held files), or the rejection.
-pub fn read(input: impl Read, limits: &Limits, hold_all: bool) -> Result<Archived, Finding> {
-    let mut c = Collector {
-        archived: Archived::default(),
-        hold_all,
-        held: 0,
-        current: None,
-        top_seen: None,
-    };
-    let summary = tar_read::read(input, limits, &mut c)?;
-    c.archived.top = summary.top;
-    c.archived.gzip = summary.gzip;
-    Ok(c.archived)
-}
-
-/// Verifies the archive read from `input`, in one pass. With `--recompute` every payload file
-/// is held in memory (the input cannot be read twice): for callers whose input is in memory.
-pub fn verify(input: impl Read, opts: &Options) -> Report {
-    run(input, opts, None)
-}
-
-/// Verifies the archive at `path`. With `--recompute`, the first pass holds what the plain
-/// checks read, and a second pass over the file fetches only what the audits and tables read
-/// besides (checked against the first pass's hashes), so memory is bounded by what an audit
-/// needs, never by the archive. Nothing is ever written to disk.
-pub fn verify_file(path: &Path, opts: &Options) -> std::io::Result<Report> {
-    let file = std::fs::File::open(path)?;
-    // A pipe or a FIFO cannot be read twice: one pass then holds every file (within the caps).
-    let regular = file.metadata().is_ok_and(|m| m.is_file());
-    let first = std::io::BufReader::new(file);
-    if !regular {
-        let mut report = run(first, opts, None);
-        if opts.recompute {
-            report.warnings.push(
-                "the archive is not a regular file, so `--recompute` held every file in memory"
-                    .to_owned(),
-            );
-        }
-        return Ok(report);
-    }
-    let reopen = || -> std::io::Result<Box<dyn Read>> {
-        Ok(Box::new(std::io::BufReader::new(std::fs::File::open(
-            path,
-        )?)))
-    };
-    Ok(run(first, opts, Some(&reopen)))
-}
-
-/// Opens the archive again for a second pass.
-type Reopen<'a> = &'a dyn Fn() -> std::io::Result<Box<dyn Read>>;
-
-fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> Report {
-    let mut report = Report::default();
-    let hold_all = opts.recompute && reopen.is_none();
-    let mut archived = match read(input, &opts.limits, hold_all) {
-        Ok(a) => a,
-        Err(f) => {
-            report.findings.push(f);
-            return report;
-        }
-    };
-    report.top = archived.top.clone();
-    report.gzip = archived.gzip;
-    report.files = archived.files.len();
-    report.bytes = archived.files.values().map(|f| f.sums.size).sum();
-    let payload = || {
-        archived
-            .files
-            .iter()
-            .filter(|(p, _)| p.starts_with("data/"))
-    };
-    report.payload_files = payload().count();
-    report.payload_bytes = payload().map(|(_, f)| f.sums.size).sum();
-    report.findings.extend(bag_checks(&archived));
-    semantics(&mut archived, opts, reopen, &mut report);
-    report.checked_semantics = true;
-    report.ok = report.findings.is_empty();
-    report
-}
-
-/// Stage 2: BagIt completeness and validity.
-pub fn bag_checks(a: &Archived) -> Vec<Finding> {
-    let mut out = Vec::new();
-    let text = |name: &str, out: &mut Vec<Finding>| -> Option<String> {
-        match a.files.get(name) {
-            None => {
-                out.push(finding(
-                    "missing-file",
-                    name,
-                    "a required tag file is missing",
-                ));
-                None
-            }
-            Some(f) => match f.bytes.as_deref().map(|b| std::str::from_utf8(b)) {
-                Some(Ok(t)) => Some(t.to_owned()),
-                Some(Err(_)) => {
-                    out.push(finding("bad-tag-file", name, "not UTF-8 text"));
-                    None
-                }
-                None => {
-                    out.push(finding("not-held", name, "too large to hold in memory"));
-                    None
-                }
-            },
-        }
-    };
-    if let Some(t) = text(bagit::BAGIT, &mut out)
-        && t != bagit::BAGIT_TXT
-    {
-        out.push(finding(
-            "bad-bagit",
-            bagit::BAGIT,
-            "is not exactly `BagIt-Version: 1.0` and `Tag-File-Character-Encoding: UTF-8`",
-        ));
-    }
-    if a.files.contains_key(bagit::FETCH) {
-        out.push(finding(
-            "fetch-file",
-            bagit::FETCH,
-            "a bag with `fetch.txt` is not complete: every file must be in the archive",
-        ));
-    }
-    let payload: BTreeSet<&str> = a
-        .files
-        .keys()
-        .filter(|p| p.starts_with("data/"))
-        .map(String::as_str)
-        .collect();
-    // Payload manifests: the two dossier writes are required; any other must be valid too.
-    let mut manifests: Vec<(String, usize, bool)> = Vec::new();
-    for name in a.files.keys().filter(|p| !p.contains('/')) {
-        if let Some(alg) = name
-            .strip_prefix("manifest-")
-            .and_then(|r| r.strip_suffix(".txt"))
-        {
-            manifests.push((name.clone(), hex_len(alg), false));
-        } else if let Some(alg) = name
-            .strip_prefix("tagmanifest-")
-            .and_then(|r| r.strip_suffix(".txt"))
-        {
-            manifests.push((name.clone(), hex_len(alg), true));
-        }
-    }
-    for required in [
-        bagit::MANIFEST_SHA256,
-        bagit::MANIFEST_SHA512,
-        bagit::TAGMANIFEST_SHA256,
-    ] {
-        if !a.files.contains_key(required) {
-            out.push(finding(
-                "missing-file",
-                required,
-                "a required manifest is missing",
-            ));
-        }
-    }
-    let mut tag_listed: BTreeSet<String> = BTreeSet::new();
-    for (name, len, tag) in &manifests {
-        let Some(t) = text(name, &mut out) else {
-            continue;
-        };
-        if *len == 0 {
-            out.push(finding(
-                "bad-manifest",
-                name,
-                "an algorithm dossier does not check (only sha256 and sha512)",
-            ));
-            continue;
-        }
-        let entries = match bagit::parse_manifest(&t, *len) {
-            Ok(m) => m,
-            Err(errors) => {
-                for e in errors {
-                    out.push(finding(
-                        "bad-manifest",
-                        &format!("{name}:{}", e.line),
-                        e.message,
-                    ));
-                }
-                continue;
-            }
-        };
-        let sha512 = name.contains("sha512");
-        for (path, want) in &entries {
-            let in_payload = path.starts_with("data/");
-            if *tag == in_payload || !path.split('/').all(|c| !c.is_empty() && c != "..") {
-                out.push(finding(
-                    "bad-manifest",
-                    name,
-                    format!("lists `{path}`, which does not belong in it"),
-                ));
-                continue;
-            }
-            let Some(f) = a.files.get(path) else {
-                out.push(finding(
-                    "missing-file",
-                    path,
-                    format!("listed in `{name}` but not in the archive"),
-                ));
-                continue;
-            };
-            let got = if sha512 {
-                &f.sums.sha512
-            } else {
-                &f.sums.sha256
-            };
-            if got != want {
-                let code = if *tag {
-                    "tag-hash-mismatch"
-                } else {
-                    "hash-mismatch"
-                };
-                out.push(finding(
-                    code,
-                    path,
-                    format!("its checksum is not the one `{name}` lists"),
-                ));
-            }
-            if *tag {
-                tag_listed.insert(path.clone());
-            }
-        }
-        if !tag {
-            for p in &payload {
-                if !entries.contains_key(*p) {
-                    out.push(finding(
-                        "unlisted-file",
-                        p,
-                        format!("a payload file `{name}` does not list"),
-                    ));
-                }
-            }
-        }
-    }
-    // Tag files besides the manifests must be listed in a tag manifest.
-    for name in a.files.keys().filter(|p| !p.starts_with("data/")) {
-        let is_manifest =
-            manifests.iter().any(|(m, _, tag)| m == name && *tag) || name.starts_with("manifest-");
-        if !is_manifest && !tag_listed.contains(name) {
-            out.push(finding(
-                "unlisted-file",
-                name,
-                "a tag file no tag manifest lists",
-            ));
-        }
-    }
-    if let Some(t) = text(bagit::BAG_INFO, &mut out) {
-        match bagit::parse_bag_info(&t) {
-            Ok(fields) => {
-                // A field dossier reads (or BagIt's own Payload-Oxum) stated twice could say
-                // two things: one reader would take the first, another the last.
-                let mut seen = BTreeSet::new();
-                for (k, _) in &fields {
-                    let single = k.eq_ignore_ascii_case("Payload-Oxum")
-                        || k.eq_ignore_ascii_case("Bagging-Date")
-                        || k.to_ascii_lowercase().starts_with("dossier-");
-                    if single && !seen.insert(k.to_ascii_lowercase()) {
-                        out.push(finding(
-                            "bad-bag-info",
-                            bagit::BAG_INFO,
-                            format!("`{k}` is stated more than once"),
-                        ));
-                    }
-                }
-                let oxum = fields
-                    .iter()
-                    .find(|(k, _)| k.eq_ignore_ascii_case("Payload-Oxum"))
-                    .map(|(_, v)| v.clone());
-                let octets: u64 = payload.iter().map(|p| a.files[*p].sums.size).sum();
-                let want = bagit::payload_oxum(octets, payload.len() as u64);
-                match oxum {
-                    Some(v) if v == want => {}
-                    Some(v) => out.push(finding(
-                        "payload-oxum",
-                        bagit::BAG_INFO,
-                        format!("Payload-Oxum is `{v}` but the payload is `{want}`"),
-                    )),
-                    None => out.push(finding("payload-oxum", bagit::BAG_INFO, "no Payload-Oxum")),
-                }
-            }
-            Err(errors) => {
-                for e in errors {
-                    out.push(finding(
-                        "bad-bag-info",
-                        &format!("{}:{}", bagit::BAG_INFO, e.line),
-                        e.message,
-                    ));
-                }
-            }
-        }
-    }
-    out
-}
-
-fn hex_len(alg: &str) -> usize {
-    match alg {
-        "sha256" => 64,
-        "sha512" => 128,
-        _ => 0,
-    }
-}
 
 /// Lock outputs against the files: every output present with the recorded sha256 and size.
 /// `sums`: project-relative path → sums.
@@ -677,7 +36,7 @@ pub(crate) fn lock_mismatches(lock: &Lock, sums: &BTreeMap<String, Sums>) -> Vec
                 sums.get(&path).map(|s| (s.sha256.clone(), s.size))
             };
             let Some((sha, size)) = got else {
-                out.push(finding(
+                out.push(Finding::new(
                     "missing-artifact",
                     &subject,
                     format!("output `{name}` of `{stage}` is recorded in the lock but `{path}` is not archived"),
@@ -686,7 +45,7 @@ pub(crate) fn lock_mismatches(lock: &Lock, sums: &BTreeMap<String, Sums>) -> Vec
             };
             let differs = o.sha256.as_deref().is_some_and(|want| want != sha) || o.size != size;
             if differs {
-                out.push(finding(
+                out.push(Finding::new(
                     "lock-mismatch",
                     &subject,
                     format!(
@@ -746,7 +105,7 @@ pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) 
     for ((_, path), (e, sha)) in last {
         let subject = format!("data/{path}");
         match sums.get(&crate::project::validator::normalize(&path)) {
-            None => out.push(finding(
+            None => out.push(Finding::new(
                 "frozen-missing",
                 &subject,
                 format!(
@@ -754,7 +113,7 @@ pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) 
                     e.id, e.seq
                 ),
             )),
-            Some(s) if s.sha256 != sha => out.push(finding(
+            Some(s) if s.sha256 != sha => out.push(Finding::new(
                 "frozen-edited",
                 &subject,
                 format!(
@@ -790,12 +149,12 @@ pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>
             .map(|s| s.sha256.clone())
             .or_else(|| dir_digest(sums, &path).map(|(s, _)| s));
         match got {
-            None => out.push(finding(
+            None => out.push(Finding::new(
                 "missing-artifact",
                 &subject,
                 format!("artifact `{id}` is recorded in the ledger (entry {}) but not archived", e.seq),
             )),
-            Some(sha) if sha != e.digest => out.push(finding(
+            Some(sha) if sha != e.digest => out.push(Finding::new(
                 "artifact-mismatch",
                 &subject,
                 format!("`{path}` is not the content artifact `{id}` was recorded with (ledger entry {})", e.seq),
@@ -874,7 +233,7 @@ fn load(a: &Archived) -> ArchivedProject {
             .map(|d| {
                 let subject = located(d, &loaded.sources)
                     .unwrap_or_else(|| format!("data/{}", crate::project::loader::ROOT_FILE));
-                finding(
+                Finding::new(
                     "invalid-project",
                     &subject,
                     d.render(&loaded.sources).trim_end(),
@@ -890,7 +249,12 @@ fn load(a: &Archived) -> ArchivedProject {
 }
 
 /// Stage 3 (and 4): the semantic checks.
-fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, report: &mut Report) {
+pub(super) fn semantics(
+    a: &mut Archived,
+    opts: &Options,
+    reopen: Option<Reopen<'_>>,
+    report: &mut Report,
+) {
     let sums = a.payload_sums();
     let mut out = Vec::new();
     let ledger = match a.text(crate::ledger::chain::LEDGER_FILE) {
@@ -909,13 +273,13 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     };
     let ledger_subject = format!("data/{}", crate::ledger::chain::LEDGER_FILE);
     if let Err(e) = ledger.verify() {
-        out.push(finding("ledger-chain", &ledger_subject, e.to_string()));
+        out.push(Finding::new("ledger-chain", &ledger_subject, e.to_string()));
     }
     let head = ledger.head();
     if let Some(want) = &opts.expect_head
         && !want.eq_ignore_ascii_case(&head)
     {
-        out.push(finding(
+        out.push(Finding::new(
             "head-mismatch",
             &ledger_subject,
             format!("the ledger head is {head}, not the expected {want}"),
@@ -924,7 +288,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     let hashes: BTreeSet<String> = ledger.entries.iter().map(|e| e.hash()).collect();
     for anchor in &opts.anchors {
         if !hashes.contains(&anchor.to_ascii_lowercase()) {
-            out.push(finding(
+            out.push(Finding::new(
                 "anchor-missing",
                 &ledger_subject,
                 format!(
@@ -943,7 +307,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     if let Some(stated) = a.bag_info_field("Dossier-Ledger-Head")
         && stated.trim() != head
     {
-        out.push(finding(
+        out.push(Finding::new(
             "bag-info-mismatch",
             bagit::BAG_INFO,
             format!("states ledger head {stated}, but the archived ledger's head is {head}"),
@@ -954,7 +318,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     if let Some(id) = a.bag_info_field("External-Identifier")
         && id.trim() != a.top
     {
-        out.push(finding(
+        out.push(Finding::new(
             "bag-info-mismatch",
             bagit::BAG_INFO,
             format!(
@@ -966,11 +330,11 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
     }
     let archived = load(a);
     if let Some(project) = &archived.project {
-        let base = super::pack::base_name(project);
+        let base = layout::base_name(project);
         if base != a.top {
-            out.push(finding(
+            out.push(Finding::new(
                 "bag-info-mismatch",
-                &format!("data/{}", crate::project::loader::ROOT_FILE),
+                format!("data/{}", crate::project::loader::ROOT_FILE),
                 format!(
                     "the archived project is `{base}`, but the bag's directory is `{}/`",
                     a.top
@@ -990,9 +354,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
                 out.extend(lock_mismatches(&l, &sums));
                 lock = Some(l);
             }
-            Err(e) => out.push(finding(
+            Err(e) => out.push(Finding::new(
                 "bad-lock",
-                &format!("data/{}", crate::store::lockfile::LOCK_FILE),
+                format!("data/{}", crate::store::lockfile::LOCK_FILE),
                 format!("not a lock file: {e}"),
             )),
         },
@@ -1013,9 +377,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         out.extend(decision_checks(c, &ledger, a, &archived.sources));
         out.extend(rule_checks(c, &ledger, a));
         if lock.is_none() && a.files.keys().any(|p| p.starts_with("data/records/")) {
-            out.push(finding(
+            out.push(Finding::new(
                 "missing-file",
-                &format!("data/{}", crate::store::lockfile::LOCK_FILE),
+                format!("data/{}", crate::store::lockfile::LOCK_FILE),
                 "the release has records of executions but no lock: nothing ties its outputs to them",
             ));
         }
@@ -1062,9 +426,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
             out.extend(rerender_checks(c, a, &ledger, &statuses, &markers));
         }
     } else if opts.recompute {
-        out.push(finding(
+        out.push(Finding::new(
             "recompute-unavailable",
-            &format!("data/{}", crate::project::loader::ROOT_FILE),
+            format!("data/{}", crate::project::loader::ROOT_FILE),
             "the archived project does not validate, so nothing can be recomputed",
         ));
     }
@@ -1076,7 +440,7 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
         {
             let n = String::from_utf8_lossy(b).matches(PLACEHOLDER).count();
             if n > 0 {
-                out.push(finding(
+                out.push(Finding::new(
                     "placeholder",
                     path,
                     format!("{n} placeholder{} where a value is missing", plural(n)),
@@ -1091,9 +455,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
                 let verdicts = checklist::evaluate(&list, &present);
                 for v in &verdicts {
                     if !v.missing.is_empty() {
-                        out.push(finding(
+                        out.push(Finding::new(
                             "checklist-unsatisfied",
-                            &format!("data/{}#{}", checklist::CHECKLIST, v.id),
+                            format!("data/{}#{}", checklist::CHECKLIST, v.id),
                             format!(
                                 "item `{}` is not satisfied: nothing archived for {}",
                                 v.id,
@@ -1118,9 +482,9 @@ fn semantics(a: &mut Archived, opts: &Options, reopen: Option<Reopen<'_>>, repor
                         .collect(),
                 );
             }
-            Err(e) => out.push(finding(
+            Err(e) => out.push(Finding::new(
                 "bad-checklist",
-                &format!("data/{}", checklist::CHECKLIST),
+                format!("data/{}", checklist::CHECKLIST),
                 e,
             )),
         },
@@ -1146,18 +510,14 @@ fn decision_checks(
 ) -> Vec<Finding> {
     let mut out = Vec::new();
     let d = &c.decisions;
-    for (what, section) in [
-        ("preregistration", &d.preregs),
-        ("amendment", &d.amendments),
-        ("invalidation", &d.invalidations),
-    ] {
+    for (what, section) in d.frozen_sections() {
         for (id, decision) in section {
             if let Some(e) = ledger.frozen(id)
                 && e.body.get("declaration") != Some(&decision.declaration)
             {
-                out.push(finding(
+                out.push(Finding::new(
                     "frozen-edited",
-                    &format!("{what} `{id}`"),
+                    format!("{what} `{id}`"),
                     format!(
                         "the archived declaration of {what} `{id}` differs from what ledger entry {} froze (R2)",
                         e.seq
@@ -1170,10 +530,10 @@ fn decision_checks(
     // Named where the archived manifests declare it, as `validate` names it.
     for diag in crate::ledger::rules::check_committed(c, ledger, &governed, &|_| false) {
         let subject = located(&diag, sources).unwrap_or_else(|| "declaration".to_owned());
-        out.push(finding("frozen-edited", &subject, diag.message));
+        out.push(Finding::new("frozen-edited", &subject, diag.message));
     }
     for diag in crate::ledger::rules::check_blind(c) {
-        out.push(finding("rule-R6", "blind run", diag.message));
+        out.push(Finding::new("rule-R6", "blind run", diag.message));
     }
     out.extend(seal_checks(ledger, a));
     out.extend(template_checks(a));
@@ -1187,9 +547,9 @@ fn decision_checks(
             let leaked =
                 a.payload(&path).is_some() || a.files.keys().any(|p| p.starts_with(&prefix));
             if leaked {
-                out.push(finding(
+                out.push(Finding::new(
                     "sealed-file",
-                    &format!("data/{path}"),
+                    format!("data/{path}"),
                     format!("still sealed by `{id}` but archived"),
                 ));
             }
@@ -1213,13 +573,13 @@ fn template_checks(a: &Archived) -> Vec<Finding> {
         };
         let version = env!("CARGO_PKG_VERSION");
         match (crate::project::builtins::builtin(name), f.bytes.as_deref()) {
-            (None, _) => out.push(finding(
+            (None, _) => out.push(Finding::new(
                 "template-mismatch",
                 path,
                 format!("dossier {version} has no built-in template `{name}`: verify with the dossier version that packed the release"),
             )),
             (Some(own), Some(bytes)) if own.as_bytes() == bytes => {}
-            (Some(_), _) => out.push(finding(
+            (Some(_), _) => out.push(Finding::new(
                 "template-mismatch",
                 path,
                 format!("differs from built-in template `{name}` of dossier {version}: the tables it drew cannot be trusted (or the release was packed by another dossier version)"),
@@ -1257,7 +617,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
             .and_then(|n| n.as_str())
             .and_then(crate::ledger::decide::decode_hex);
         let Some(nonce) = nonce else {
-            out.push(finding(
+            out.push(Finding::new(
                 "seal-mismatch",
                 &subject,
                 format!(
@@ -1272,7 +632,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
                 match &f.bytes {
                     Some(b) => Some(b.to_vec()),
                     None => {
-                        out.push(finding(
+                        out.push(Finding::new(
                         "seal-unchecked",
                         &subject,
                         format!("unsealed by `{id}` but too large to hold for checking its commitment"),
@@ -1295,7 +655,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
             }
         };
         match bytes {
-            None => out.push(finding(
+            None => out.push(Finding::new(
                 "seal-missing",
                 &subject,
                 format!(
@@ -1303,7 +663,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
                     unseal.seq
                 ),
             )),
-            Some(b) if crate::ledger::chain::seal_commitment(&nonce, &b) != seal.digest => out.push(finding(
+            Some(b) if crate::ledger::chain::seal_commitment(&nonce, &b) != seal.digest => out.push(Finding::new(
                 "seal-mismatch",
                 &subject,
                 format!(
@@ -1329,11 +689,19 @@ fn rule_checks(c: &Campaign, ledger: &Ledger, a: &Archived) -> Vec<Finding> {
     let mut out: Vec<Finding> = crate::ledger::rules::audit_records(c, ledger, &records)
         .into_iter()
         // The chain is judged once, above.
-        .filter(|f| f.rule != "ledger")
-        .map(|f| finding(&format!("rule-{}", f.rule), &f.subject, f.message))
+        .filter(|f| f.code != "ledger")
+        .map(rule_finding)
         .collect();
     out.extend(record_checks(c, a));
     out
+}
+
+/// A finding of the rules (`R1`…) as the verifier reports it (`rule-R1`…).
+fn rule_finding(f: Finding) -> Finding {
+    Finding {
+        code: format!("rule-{}", f.code),
+        ..f
+    }
 }
 
 /// Every archived records file reads ([`crate::ledger::rules::record_findings`]).
@@ -1352,7 +720,7 @@ fn record_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
         });
     crate::ledger::rules::record_findings(c, files)
         .into_iter()
-        .map(|(subject, why)| finding("bad-record", &format!("data/{subject}"), why))
+        .map(|(subject, why)| Finding::new("bad-record", format!("data/{subject}"), why))
         .collect()
 }
 
@@ -1369,11 +737,7 @@ fn drawer_checks(c: &Campaign, lock: Option<&Lock>, a: &Archived) -> Disclosed {
     };
     let drawer = crate::ledger::rules::file_drawer(c, lock, &records, &|_, _| false);
     Disclosed {
-        errors: drawer
-            .errors
-            .into_iter()
-            .map(|f| finding(&format!("rule-{}", f.rule), &f.subject, f.message))
-            .collect(),
+        errors: drawer.errors.into_iter().map(rule_finding).collect(),
         disclosed: drawer.disclosed,
     }
 }
@@ -1388,7 +752,7 @@ struct Disclosed {
 fn disclosure_count(a: &Archived, n: usize) -> Option<Finding> {
     let stated = a.bag_info_field(bagit::DISCLOSED)?;
     (stated.trim() != n.to_string()).then(|| {
-        finding(
+        Finding::new(
             "bag-info-mismatch",
             bagit::BAG_INFO,
             format!(
@@ -1427,7 +791,7 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             .and_then(|b| serde_json::from_slice::<serde_json::Value>(b).ok())
             .is_some_and(|v| v.get("cells").is_some() && v.get("template").is_some());
         if is_sidecar {
-            out.push(finding(
+            out.push(Finding::new(
                 "undeclared-table",
                 path,
                 format!(
@@ -1447,9 +811,9 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
         let text = match a.text(sidecar) {
             Ok(Some(t)) => t,
             Ok(None) => {
-                out.push(finding(
+                out.push(Finding::new(
                     "missing-sidecar",
-                    &format!("data/{sidecar}"),
+                    format!("data/{sidecar}"),
                     format!("table `{}` is archived without its sidecar", s.id),
                 ));
                 continue;
@@ -1462,9 +826,9 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
         let json: serde_json::Value = match serde_json::from_str(&text) {
             Ok(v) => v,
             Err(e) => {
-                out.push(finding(
+                out.push(Finding::new(
                     "bad-sidecar",
-                    &format!("data/{sidecar}"),
+                    format!("data/{sidecar}"),
                     format!("not JSON: {e}"),
                 ));
                 continue;
@@ -1479,9 +843,9 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             }
             let result = crate::project::campaign::audit_result_path(&audit);
             match a.payload(&result) {
-                None => out.push(finding(
+                None => out.push(Finding::new(
                     "unresolved-sidecar",
-                    &format!("data/{sidecar}"),
+                    format!("data/{sidecar}"),
                     format!(
                         "a cell comes from audit `{audit}`, whose result `{result}` is not archived"
                     ),
@@ -1490,9 +854,9 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
                     if let Some(h) = hash
                         && !h.eq_ignore_ascii_case(&f.sums.sha256)
                     {
-                        out.push(finding(
+                        out.push(Finding::new(
                             "sidecar-mismatch",
-                            &format!("data/{result}"),
+                            format!("data/{result}"),
                             format!(
                                 "the result of audit `{audit}` is not the one table `{}` was rendered from (its sidecar names sha256 {h})",
                                 s.id
@@ -1577,262 +941,6 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
     checklist::Present { files, kinds }
 }
 
-/// The payload paths the audits and tables read that the first pass did not hold: every
-/// file source of an audit, every project template of a table (a directory: every file under
-/// it). The audit results they read are control files, always held.
-fn unheld_inputs(c: &Campaign, a: &Archived) -> BTreeSet<String> {
-    let mut want = BTreeSet::new();
-    for s in &c.stages {
-        if s.kind() == StageKind::Run {
-            continue;
-        }
-        for dep in &s.deps {
-            let dep = crate::project::validator::normalize(dep);
-            let file = format!("data/{dep}");
-            let dir = format!("data/{dep}/");
-            let under = a
-                .files
-                .range(dir.clone()..)
-                .take_while(|(p, _)| p.starts_with(&dir));
-            for (p, f) in a.files.range(file.clone()..=file.clone()).chain(under) {
-                if f.bytes.is_none() {
-                    want.insert(p.clone());
-                }
-            }
-        }
-    }
-    want
-}
-
-/// Copies the wanted files into the spool on a second pass, hashing each (sha256) to compare
-/// with the first pass.
-struct Fetcher<'a> {
-    /// Path inside the bag → its size on the first pass (no more is written).
-    want: BTreeMap<String, u64>,
-    spool: &'a Path,
-    got: BTreeMap<String, Sha256>,
-    current: Option<(String, std::io::BufWriter<std::fs::File>)>,
-    failed: Option<(String, std::io::Error)>,
-}
-
-impl tar_read::Sink for Fetcher<'_> {
-    fn entry(&mut self, e: &Entry) -> Result<(), Reject> {
-        let rel = e.path.split_once('/').map(|(_, r)| r).unwrap_or_default();
-        if e.kind == Kind::Dir || !self.want.contains_key(rel) || self.failed.is_some() {
-            return Ok(());
-        }
-        // `rel` passed the reader's path checks: relative, no `..`, no link.
-        let path = self.spool.join(rel);
-        let file = path
-            .parent()
-            .map_or(Ok(()), std::fs::create_dir_all)
-            .and_then(|()| std::fs::File::create(&path));
-        match file {
-            Ok(f) => {
-                self.got.insert(rel.to_owned(), Sha256::new());
-                self.current = Some((rel.to_owned(), std::io::BufWriter::new(f)));
-            }
-            Err(e) => self.failed = Some((rel.to_owned(), e)),
-        }
-        Ok(())
-    }
-
-    fn data(&mut self, chunk: &[u8]) {
-        use std::io::Write as _;
-        let Some((rel, w)) = &mut self.current else {
-            return;
-        };
-        // Never more than the first pass saw: an archive swapped between the passes cannot
-        // fill the disk.
-        let left = self.want.get_mut(rel.as_str()).map_or(0, |n| {
-            let ok = *n >= chunk.len() as u64;
-            *n = n.saturating_sub(chunk.len() as u64);
-            u64::from(ok)
-        });
-        if left == 0 {
-            self.failed = Some((
-                rel.clone(),
-                std::io::Error::other("it is larger than on the first pass over the archive"),
-            ));
-            self.current = None;
-            return;
-        }
-        if let Some(sha) = self.got.get_mut(rel.as_str()) {
-            sha.update(chunk);
-        }
-        if let Err(e) = w.write_all(chunk) {
-            self.failed = Some((rel.clone(), e));
-            self.current = None;
-        }
-    }
-
-    fn end(&mut self) -> Result<(), Reject> {
-        use std::io::Write as _;
-        if let Some((rel, mut w)) = self.current.take()
-            && let Err(e) = w.flush()
-        {
-            self.failed = Some((rel, e));
-        }
-        Ok(())
-    }
-}
-
-/// The private directories `--recompute` copies files into, removed on Ctrl-C or SIGTERM.
-static SPOOLS: std::sync::Mutex<Vec<std::path::PathBuf>> = std::sync::Mutex::new(Vec::new());
-
-/// Makes an interrupt remove every spool before the process exits (130), once per process.
-fn clean_spools_on_interrupt() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = ctrlc::set_handler(|| {
-            let spools = SPOOLS.lock().unwrap_or_else(|e| e.into_inner());
-            for dir in spools.iter() {
-                // A file the pass is writing may appear after a first sweep.
-                for _ in 0..3 {
-                    if std::fs::remove_dir_all(dir).is_ok() || !dir.exists() {
-                        break;
-                    }
-                }
-            }
-            eprintln!(
-                "interrupted: removed the private copy `{}`",
-                spools
-                    .iter()
-                    .map(|d| d.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join("`, `")
-            );
-            std::process::exit(130);
-        });
-    });
-}
-
-/// A private temporary directory that holds the files an audit reads and the first pass did
-/// not hold; removed when dropped, and on interrupt.
-#[derive(Debug)]
-pub struct Spool {
-    dir: tempfile::TempDir,
-}
-
-impl Spool {
-    fn new() -> std::io::Result<Spool> {
-        clean_spools_on_interrupt();
-        let dir = tempfile::Builder::new()
-            .prefix("dossier-recompute")
-            .tempdir()?;
-        SPOOLS
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .push(dir.path().to_path_buf());
-        Ok(Spool { dir })
-    }
-
-    pub fn path(&self) -> &Path {
-        self.dir.path()
-    }
-}
-
-impl Drop for Spool {
-    fn drop(&mut self) {
-        SPOOLS
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .retain(|p| p != self.dir.path());
-    }
-}
-
-/// `--recompute` on a file: copies what the audits and tables read and the first pass did not
-/// hold into a private [`Spool`], in a second pass, at most `max_spool` bytes; the bytes must be
-/// those the first pass hashed (`archive-changed`). Only one input file at a time is then in
-/// memory.
-fn fetch_needed(
-    c: &Campaign,
-    a: &mut Archived,
-    opts: &Options,
-    reopen: Option<Reopen<'_>>,
-) -> Vec<Finding> {
-    let want = unheld_inputs(c, a);
-    let Some(reopen) = reopen.filter(|_| !want.is_empty()) else {
-        return Vec::new();
-    };
-    let bytes: u64 = want
-        .iter()
-        .filter_map(|p| a.files.get(p))
-        .map(|f| f.sums.size)
-        .sum();
-    if bytes > opts.max_spool {
-        a.unfetched = Some(format!(
-            "not copied: the audits read more than `--max-spool` ({} bytes)",
-            opts.max_spool
-        ));
-        let first = want.iter().next().cloned().unwrap_or_default();
-        return vec![finding(
-            "recompute-unavailable",
-            &first,
-            format!(
-                "the audits read {bytes} bytes of files too large to hold in memory ({} files, this one first), more than the {}-byte cap on the private temporary copy; raise `--max-spool` to recompute them",
-                want.len(),
-                opts.max_spool
-            ),
-        )];
-    }
-    let spool = match Spool::new() {
-        Ok(s) => s,
-        Err(e) => {
-            return vec![finding(
-                "recompute-unavailable",
-                "",
-                format!("cannot create a private temporary directory: {e}"),
-            )];
-        }
-    };
-    let mut fetcher = Fetcher {
-        want: want
-            .iter()
-            .map(|p| (p.clone(), a.files.get(p).map_or(0, |f| f.sums.size)))
-            .collect(),
-        spool: spool.path(),
-        got: BTreeMap::new(),
-        current: None,
-        failed: None,
-    };
-    let pass = reopen().map_err(|e| e.to_string()).and_then(|input| {
-        tar_read::read(input, &opts.limits, &mut fetcher)
-            .map(|_| ())
-            .map_err(|r| r.message)
-    });
-    if let Err(why) = pass {
-        return vec![finding(
-            "archive-changed",
-            "",
-            format!("the archive no longer reads as it did on the first pass: {why}"),
-        )];
-    }
-    if let Some((rel, e)) = fetcher.failed {
-        return vec![finding(
-            "recompute-unavailable",
-            &rel,
-            format!("cannot copy it into the private temporary directory: {e}"),
-        )];
-    }
-    let mut out = Vec::new();
-    for (path, sha) in fetcher.got {
-        if a.files
-            .get(&path)
-            .is_some_and(|f| hex::encode(sha.finalize()) != f.sums.sha256)
-        {
-            out.push(finding(
-                "archive-changed",
-                &path,
-                "its bytes changed between the two passes over the archive",
-            ));
-            let _ = std::fs::remove_file(spool.path().join(&path));
-        }
-    }
-    a.spool = Some(Arc::new(spool));
-    out
-}
-
 /// Every generated split list must be the split recomputed from the archived manifests and
 /// sources (`split-mismatch`): cheap, so every verify does it.
 fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
@@ -1840,18 +948,18 @@ fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
     for (name, split) in &campaign.splits {
         let path = crate::project::template::split_path(name);
         match a.payload(&path) {
-            None => out.push(finding(
+            None => out.push(Finding::new(
                 "missing-file",
-                &format!("data/{path}"),
+                format!("data/{path}"),
                 format!("the list of split `{name}` is not archived"),
             )),
             Some(f) => {
                 let want = split.listing();
                 let want_sha = hex::encode(Sha256::digest(want.as_bytes()));
                 if f.sums.sha256 != want_sha {
-                    out.push(finding(
+                    out.push(Finding::new(
                         "split-mismatch",
-                        &format!("data/{path}"),
+                        format!("data/{path}"),
                         format!("the archived list of split `{name}` is not the split recomputed from the archived manifests"),
                     ));
                 }
@@ -1895,7 +1003,7 @@ fn rerender_checks(
 
 /// Re-renders table `stage` from `tree` and compares it with the archived files.
 #[allow(clippy::too_many_arguments)]
-fn rerender<T: Tree + ?Sized>(
+pub(super) fn rerender<T: Tree + ?Sized>(
     tree: &T,
     c: &Campaign,
     stage: &crate::project::campaign::Stage,
@@ -1921,9 +1029,9 @@ fn rerender<T: Tree + ?Sized>(
     let rendered = match job.render() {
         Ok(r) => r,
         Err(why) => {
-            return vec![finding(
+            return vec![Finding::new(
                 "recompute-failed",
-                &format!("data/{tex}"),
+                format!("data/{tex}"),
                 format!("table `{}` could not be re-rendered: {why}", stage.id),
             )];
         }
@@ -1935,9 +1043,9 @@ fn rerender<T: Tree + ?Sized>(
             let at = archived
                 .map(|b| first_line_difference(&String::from_utf8_lossy(b), &now))
                 .unwrap_or_default();
-            out.push(finding(
+            out.push(Finding::new(
                 "table-mismatch",
-                &format!("data/{rel}"),
+                format!("data/{rel}"),
                 format!(
                     "table `{}` re-rendered from {from} differs from the archived file{at}",
                     stage.id
@@ -1974,78 +1082,6 @@ fn first_line_difference(archived: &str, now: &str) -> String {
     String::new()
 }
 
-/// Stage 4, `--recompute`: every audit is recomputed from the archived artifacts and must equal its archived result field for field (numbers within
-/// 1e-12 relative: another platform's libm may differ in the last bit; `recompute-mismatch`);
-/// every table is re-rendered from the recomputed results and must equal the archived `.tex`
-/// and sidecar byte for byte (`table-mismatch`). Everything is computed in memory: a
-/// recomputed result stands in for the archived one for what reads it next.
-pub fn recompute(
-    campaign: &Campaign,
-    a: &Archived,
-    ledger: &Ledger,
-    statuses: &crate::ledger::rules::Statuses,
-    markers: &BTreeMap<crate::project::manifest::Status, String>,
-) -> Vec<Finding> {
-    let mut out = Vec::new();
-    let mut tree = crate::base::tree::Overlay::new(a);
-    for &i in &campaign.order {
-        let stage = &campaign.stages[i];
-        match stage.kind() {
-            StageKind::Run => {}
-            StageKind::Audit => {
-                let job = crate::audit::job::Job::new(campaign, stage, statuses.stages[i]);
-                let subject = format!("data/{}", job.result);
-                let archived: Option<serde_json::Value> = a
-                    .payload(&job.result)
-                    .and_then(|f| f.bytes.as_ref())
-                    .and_then(|b| serde_json::from_slice(b).ok());
-                match job.compute(&tree) {
-                    Err(why) => out.push(finding(
-                        "recompute-failed",
-                        &subject,
-                        format!("audit `{}` could not be recomputed: {why}", stage.id),
-                    )),
-                    Ok(value) => {
-                        match &archived {
-                            None => out.push(finding(
-                                "missing-file",
-                                &subject,
-                                format!("the result of audit `{}` is not archived", stage.id),
-                            )),
-                            Some(old) => {
-                                if let Some(at) = result_difference(old, &value) {
-                                    out.push(finding(
-                                        "recompute-mismatch",
-                                        &subject,
-                                        format!(
-                                            "audit `{}` recomputed from the archived artifacts differs at {at}",
-                                            stage.id
-                                        ),
-                                    ));
-                                }
-                            }
-                        }
-                        let mut text = serde_json::to_string_pretty(&value).unwrap_or_default();
-                        text.push('\n');
-                        tree.written.insert(job.result.clone(), text.into_bytes());
-                    }
-                }
-            }
-            StageKind::Table => out.extend(rerender(
-                &tree,
-                campaign,
-                stage,
-                statuses,
-                ledger,
-                markers,
-                a,
-                "recomputed results",
-            )),
-        }
-    }
-    out
-}
-
 /// `dossier X audit KIND rN` less the version and the revision (what one build of dossier
 /// may call another's command for the same audit or table).
 fn builtin_command_shape(cmd: &str) -> Option<String> {
@@ -2066,13 +1102,6 @@ struct KeyVerdicts {
     checked: usize,
 }
 
-/// Every locked stage's key recomputed from the archive: its command, params and outputs from
-/// the archived manifests, the blake3 of every dependency as archived, its splits recomputed,
-/// the preregistration digest and effective status from the archived ledger, and the values
-/// of the declared environment variables the lock records. A key that differs (`stale-stage`)
-/// means the archived results were not produced from the archived inputs: the release is stale,
-/// or something it holds was edited. The lock's key is the one its successful `ended` record
-/// carries (checked with the file drawer).
 /// What the semantic checks judge the archived campaign by: the effective statuses under the
 /// archived ledger, and what the archived `dossier.yaml` declares.
 struct Judged<'a> {
@@ -2082,6 +1111,13 @@ struct Judged<'a> {
     env: &'a [crate::base::source::Sp<String>],
 }
 
+/// Every locked stage's key recomputed from the archive: its command, params and outputs from
+/// the archived manifests, the blake3 of every dependency as archived, its splits recomputed,
+/// the preregistration digest and effective status from the archived ledger, and the values
+/// of the declared environment variables the lock records. A key that differs (`stale-stage`)
+/// means the archived results were not produced from the archived inputs: the release is stale,
+/// or something it holds was edited. The lock's key is the one its successful `ended` record
+/// carries (checked with the file drawer).
 fn key_checks(
     c: &Campaign,
     lock: &Lock,
@@ -2133,9 +1169,9 @@ fn key_checks(
             if let Some(&producer) = producers.get(&dep)
                 && !lock.stages.contains_key(producer)
             {
-                v.findings.push(finding(
+                v.findings.push(Finding::new(
                     "stale-stage",
-                    &format!("data/{}", crate::store::lockfile::LOCK_FILE),
+                    format!("data/{}", crate::store::lockfile::LOCK_FILE),
                     format!(
                         "`{id}` read `{dep}`, an output of `{producer}`, which the lock does not record: no successful execution on record produced it"
                     ),
@@ -2150,9 +1186,9 @@ fn key_checks(
             continue;
         }
         if let Some(e) = successes(a, &stage.id).next() {
-            v.findings.push(finding(
+            v.findings.push(Finding::new(
                 "stale-stage",
-                &format!("data/{}", crate::store::lockfile::LOCK_FILE),
+                format!("data/{}", crate::store::lockfile::LOCK_FILE),
                 format!(
                     "`{}` succeeded on record (execution {}) but the lock does not record it, so nothing ties its archived outputs to an execution",
                     stage.id, e.execution
@@ -2186,9 +1222,9 @@ fn key_checks(
                     "the key of `{id}` is not checked: it reads `{rel}`, which is still sealed"
                 ));
             } else {
-                v.findings.push(finding(
+                v.findings.push(Finding::new(
                     "missing-file",
-                    &format!("data/{rel}"),
+                    format!("data/{rel}"),
                     format!("`{id}` reads `{rel}`, which is not archived, so its key cannot be recomputed"),
                 ));
             }
@@ -2261,7 +1297,7 @@ fn key_checks(
         } else {
             recorded_difference(a, stage, &entry.key, statuses.stages[i], prereg.as_deref())
         };
-        v.findings.push(finding(
+        v.findings.push(Finding::new(
             "stale-stage",
             &subject,
             format!(
@@ -2353,9 +1389,9 @@ fn disagreement(
         why.push("its preregistration digest is not the archived ledger's");
     }
     (!why.is_empty()).then(|| {
-        finding(
+        Finding::new(
             "bad-record",
-            &format!("data/{rel}"),
+            format!("data/{rel}"),
             format!(
                 "the successful execution {} of `{}`, of the key the lock relies on, disagrees: {}",
                 e.execution,
@@ -2385,9 +1421,9 @@ fn result_input_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             let Some(sha) = sha.as_str() else { continue };
             let now = a.payload(&crate::project::validator::normalize(path));
             if now.is_none_or(|f| !f.sums.sha256.eq_ignore_ascii_case(sha)) {
-                out.push(finding(
+                out.push(Finding::new(
                     "stale-stage",
-                    &format!("data/{rel}"),
+                    format!("data/{rel}"),
                     format!(
                         "audit `{}` was computed from a `{path}` with sha256 {}…, not the one archived{}",
                         s.id,
@@ -2460,84 +1496,4 @@ fn blake3_of(a: &Archived, rel: &str) -> Option<String> {
             .to_hex()
             .to_string()
     })
-}
-
-/// Where an archived result and its recomputation differ, with both values: the result's own
-/// fields first, then what it names of its inputs (`inputs`: the hashes of what it read, so a
-/// changed input is named after the numbers it moved).
-fn result_difference(archived: &serde_json::Value, now: &serde_json::Value) -> Option<String> {
-    let strip = |v: &serde_json::Value| {
-        let mut v = v.clone();
-        if let Some(m) = v.as_object_mut() {
-            m.remove("inputs");
-        }
-        v
-    };
-    let (at, pointer) = first_difference(&strip(archived), &strip(now), "", "")
-        .or_else(|| first_difference(archived, now, "", ""))?;
-    let show = |v: &serde_json::Value| {
-        let text = v
-            .pointer(&pointer)
-            .map_or_else(|| "(absent)".to_owned(), |x| x.to_string());
-        if text.chars().count() > 80 {
-            format!("{}…", text.chars().take(80).collect::<String>())
-        } else {
-            text
-        }
-    };
-    Some(format!(
-        "`{at}`: archived {}, recomputed {}",
-        show(archived),
-        show(now)
-    ))
-}
-
-/// The first path at which two results differ (numbers within 1e-12 relative), if any: as
-/// shown (`a.b[2]`) and as a JSON pointer (`/a/b/2`, which keys with dots or slashes need).
-fn first_difference(
-    a: &serde_json::Value,
-    b: &serde_json::Value,
-    at: &str,
-    ptr: &str,
-) -> Option<(String, String)> {
-    use serde_json::Value as V;
-    let here = || {
-        let shown = if at.is_empty() { "(the result)" } else { at };
-        (shown.to_owned(), ptr.to_owned())
-    };
-    match (a, b) {
-        (V::Number(x), V::Number(y)) => {
-            let (x, y) = (x.as_f64()?, y.as_f64()?);
-            let scale = x.abs().max(y.abs()).max(f64::MIN_POSITIVE);
-            ((x - y).abs() / scale > 1e-12).then(here)
-        }
-        (V::Object(x), V::Object(y)) => {
-            for k in x.keys().chain(y.keys()) {
-                let path = if at.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{at}.{k}")
-                };
-                let pointer = format!("{ptr}/{}", k.replace('~', "~0").replace('/', "~1"));
-                match (x.get(k), y.get(k)) {
-                    (Some(p), Some(q)) => {
-                        if let Some(d) = first_difference(p, q, &path, &pointer) {
-                            return Some(d);
-                        }
-                    }
-                    _ => return Some((path, pointer)),
-                }
-            }
-            None
-        }
-        (V::Array(x), V::Array(y)) => {
-            if x.len() != y.len() {
-                return Some(here());
-            }
-            x.iter().zip(y).enumerate().find_map(|(i, (p, q))| {
-                first_difference(p, q, &format!("{}[{i}]", here().0), &format!("{ptr}/{i}"))
-            })
-        }
-        _ => (a != b).then(here),
-    }
 }

@@ -1,0 +1,191 @@
+//! The verifier: `dossier verify ARCHIVE`, the reviewer's command.
+//!
+//! Four stages over one streaming pass, a file each. (1) `read`: [`read()`] reads the tar (or
+//! gzipped tar) once through [`super::tar_read`], rejecting anything unsafe, while every file
+//! is hashed (sha512 on one thread, sha256 and blake3 on another) and only small or control
+//! files (the ledger, lock, records, manifests, checklist, tables, sidecars, audit results) are
+//! held in memory: nothing is extracted, nothing is written. (2) `bag`: BagIt completeness and
+//! validity ([`bag_checks`]). (3) `semantics`: the ledger chain and `--expect-head`/`--anchor`,
+//! frozen documents and seals, the archived project re-validated from memory, rules R1–R7 over
+//! the archived records, the lock against the archived artifacts and records, every locked
+//! stage's key recomputed, every table re-rendered in memory, recorded artifacts,
+//! placeholders, sidecars, and the checklist item by item. (4) `recompute`: with
+//! `--recompute`, [`recompute()`], in memory through [`crate::base::tree::Tree`]; what an audit
+//! reads that the first pass did not hold is copied by a second pass (in `read`) into a
+//! [`Spool`], one anonymous temporary file (unlinked from the start, so nothing named is left
+//! behind, even by a `kill -9`).
+//!
+//! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
+//! codes are listed in README.md ("Release").
+
+mod bag;
+mod read;
+mod recompute;
+mod semantics;
+
+use std::io::Read;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::tar_read::{Limits, Reject};
+pub use crate::ledger::rules::Finding;
+pub use bag::bag_checks;
+pub use read::{Archived, ArchivedFile, HOLD_RECORDS, Spool, read};
+pub use recompute::recompute;
+pub use semantics::campaign;
+pub(crate) use semantics::{artifact_mismatches, frozen_mismatches, lock_mismatches};
+
+impl From<Reject> for Finding {
+    /// The reader's rejection of an entry: its code, the entry, why.
+    fn from(r: Reject) -> Finding {
+        Finding::new(r.code, r.entry, r.message)
+    }
+}
+
+/// How to verify.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub limits: Limits,
+    pub expect_head: Option<String>,
+    /// Heads published earlier (`--anchor`): the ledger must hold an entry whose line hashes to
+    /// each, so everything up to it is fixed.
+    pub anchors: Vec<String>,
+    pub recompute: bool,
+    /// `--recompute`: at most this many bytes are copied into the private temporary file (the
+    /// files an audit reads that are too large to hold in memory).
+    pub max_spool: u64,
+}
+
+/// The default of [`Options::max_spool`]: 16 GiB.
+pub const MAX_SPOOL: u64 = 16 << 30;
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            limits: Limits::default(),
+            expect_head: None,
+            anchors: Vec::new(),
+            recompute: false,
+            max_spool: MAX_SPOOL,
+        }
+    }
+}
+
+/// The checklist verdict on one item, as reported.
+#[derive(Debug, Clone, Serialize)]
+pub struct ItemReport {
+    pub id: String,
+    pub text: String,
+    pub satisfied: bool,
+    pub missing: Vec<String>,
+}
+
+/// Everything `verify` says.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Report {
+    pub ok: bool,
+    pub top: String,
+    pub gzip: bool,
+    /// Every file of the bag (tag files too), and their bytes.
+    pub files: usize,
+    pub bytes: u64,
+    /// The files under `data/` (what `pack` counts), and their bytes.
+    pub payload_files: usize,
+    pub payload_bytes: u64,
+    pub ledger_head: Option<String>,
+    pub findings: Vec<Finding>,
+    /// The failed and killed executions the archived records disclose (R7): reported, not
+    /// findings.
+    pub disclosed: Vec<crate::ledger::rules::Disclosure>,
+    /// `None` when the archive has no checklist.
+    pub checklist: Option<Vec<ItemReport>>,
+    pub warnings: Vec<String>,
+    /// Whether the semantic stage ran (it does not after a rejection in stage 1).
+    pub checked_semantics: bool,
+    /// What was recomputed and compared (whether it matched is in `findings`).
+    pub checked: Checked,
+}
+
+/// What a verify recomputed and compared.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Checked {
+    /// Locked stages whose key was recomputed from the archive.
+    pub stage_keys: usize,
+    /// Tables re-rendered (from the archived results, or with `--recompute` the recomputed).
+    pub tables: usize,
+    pub split_lists: usize,
+    /// Audits recomputed (`--recompute`).
+    pub audits: usize,
+    /// Whether the ledger was compared with `--expect-head`.
+    pub expect_head: bool,
+    /// How many `--anchor`s were looked for.
+    pub anchors: usize,
+}
+
+/// Verifies the archive read from `input`, in one pass. With `--recompute` every payload file
+/// is held in memory (the input cannot be read twice): for callers whose input is in memory.
+pub fn verify(input: impl Read, opts: &Options) -> Report {
+    run(input, opts, None)
+}
+
+/// Verifies the archive at `path`. With `--recompute`, the first pass holds what the plain
+/// checks read, and a second pass over the file fetches only what the audits and tables read
+/// besides (checked against the first pass's hashes), so memory is bounded by what an audit
+/// needs, never by the archive. Nothing named is ever written: what an audit reads that is too
+/// large to hold is copied into an anonymous temporary file ([`Spool`]).
+pub fn verify_file(path: &Path, opts: &Options) -> std::io::Result<Report> {
+    let file = std::fs::File::open(path)?;
+    // A pipe or a FIFO cannot be read twice: one pass then holds every file (within the caps).
+    let regular = file.metadata().is_ok_and(|m| m.is_file());
+    let first = std::io::BufReader::new(file);
+    if !regular {
+        let mut report = run(first, opts, None);
+        if opts.recompute {
+            report.warnings.push(
+                "the archive is not a regular file, so `--recompute` held every file in memory"
+                    .to_owned(),
+            );
+        }
+        return Ok(report);
+    }
+    let reopen = || -> std::io::Result<Box<dyn Read>> {
+        Ok(Box::new(std::io::BufReader::new(std::fs::File::open(
+            path,
+        )?)))
+    };
+    Ok(run(first, opts, Some(&reopen)))
+}
+
+/// Opens the archive again for a second pass.
+type Reopen<'a> = &'a dyn Fn() -> std::io::Result<Box<dyn Read>>;
+
+/// Stages 1 to 4 over `input`; `reopen`, when the archive can be read again, for a second pass.
+fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> Report {
+    let mut report = Report::default();
+    let hold_all = opts.recompute && reopen.is_none();
+    let mut archived = match read(input, &opts.limits, hold_all) {
+        Ok(a) => a,
+        Err(f) => {
+            report.findings.push(f);
+            return report;
+        }
+    };
+    report.top = archived.top.clone();
+    report.gzip = archived.gzip;
+    report.files = archived.files.len();
+    report.bytes = archived.files.values().map(|f| f.sums.size).sum();
+    let payload = || {
+        archived
+            .files
+            .iter()
+            .filter(|(p, _)| p.starts_with("data/"))
+    };
+    report.payload_files = payload().count();
+    report.payload_bytes = payload().map(|(_, f)| f.sums.size).sum();
+    report.findings.extend(bag_checks(&archived));
+    semantics::semantics(&mut archived, opts, reopen, &mut report);
+    report.checked_semantics = true;
+    report.ok = report.findings.is_empty();
+    report
+}
