@@ -289,8 +289,14 @@ fn head(printer: &Printer, ledger: &Ledger, json: bool) -> i32 {
 /// not problems).
 #[derive(Serialize)]
 struct Judged {
+    #[serde(serialize_with = "as_rules")]
     findings: Vec<Finding>,
     disclosed: Vec<Disclosure>,
+}
+
+/// The findings as `ledger rules --json` lists them (each with its code named `rule`).
+fn as_rules<S: serde::Serializer>(findings: &[Finding], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(findings.iter().map(Finding::as_rule))
 }
 
 /// `dossier ledger rules`: every finding of [`crate::ledger::rules::audit`] and of R7's
@@ -365,11 +371,8 @@ fn judge(project: &Project, c: &Campaign) -> Result<Judged, String> {
         (format!("records/{n}"), text)
     });
     for (subject, message) in crate::ledger::rules::record_findings(c, files) {
-        findings.push(Finding {
-            rule: "record",
-            subject: subject.clone(),
-            message: format!("`{subject}`: {message}"),
-        });
+        let message = format!("`{subject}`: {message}");
+        findings.push(Finding::new("record", subject, message));
     }
     findings.extend(drawer.errors);
     Ok(Judged {
@@ -383,7 +386,7 @@ impl Judged {
     fn text(&self) -> String {
         let mut text = String::new();
         for f in &self.findings {
-            let _ = writeln!(text, "{}  {}", f.rule, f.message);
+            let _ = writeln!(text, "{}  {}", f.code, f.message);
         }
         if !self.disclosed.is_empty() {
             text.push_str("disclosed (R7: failed and killed executions, kept in the record):\n");
