@@ -25,8 +25,8 @@ pub struct VerifyArgs {
     /// whose line hashes to it, so everything up to it is fixed.
     #[arg(long = "anchor", value_name = "HASH")]
     anchors: Vec<String>,
-    /// With `--recompute`: most bytes copied into a private temporary directory (the files an
-    /// audit reads that are too large to hold in memory; removed afterwards, and on Ctrl-C).
+    /// With `--recompute`: most bytes copied into a private, unnamed temporary file (the files
+    /// an audit reads that are too large to hold in memory; it vanishes with the verifier).
     #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL, requires = "recompute")]
     max_spool: u64,
     /// Largest file accepted, in bytes.

@@ -44,6 +44,26 @@ const DISALLOWED_OWNERS: &[(&str, &str)] = &[
     ("src/ledger/decide.rs", "`getrandom::fill` (`seal_nonce`)"),
 ];
 
+/// Code that a folder (or file) of `src/` must not contain, and why: the pure statistics and
+/// the renderer touch no file and no clock; the verifier never calls into the packer.
+const FORBIDDEN: &[(&str, &[&str], &str)] = &[
+    (
+        "src/stats/",
+        &["std::fs", "File::", "SystemTime", "Instant", "std::env"],
+        "the statistics are pure functions of numbers: no file, clock or environment",
+    ),
+    (
+        "src/render/latex/",
+        &["std::fs", "File::", "SystemTime", "Instant", "std::env"],
+        "the renderer formats the numbers it is given: no file, clock or environment",
+    ),
+    (
+        "src/archive/verify/",
+        &["archive::pack", "super::pack", "super::super::pack"],
+        "the verifier judges what any packer wrote: it does not import the packer",
+    ),
+];
+
 /// The lint names whose `allow` silences `clippy::disallowed_methods` (the lint and its groups).
 const DISALLOWED_LINTS: &[&str] = &["clippy::disallowed_methods", "clippy::style", "clippy::all"];
 
@@ -322,7 +342,17 @@ fn check(root: &Path) -> Vec<String> {
                 "{rel}: `{own}` is not one of the layers {LAYERS:?} (a new top-level module needs a place in the order)"
             ));
         }
+        let forbidden: Vec<&(&str, &[&str], &str)> = FORBIDDEN
+            .iter()
+            .filter(|(prefix, _, _)| rel.starts_with(prefix))
+            .collect();
         for (n, line) in text.lines().enumerate() {
+            let code = split_comment(line).0;
+            for (_, words, why) in &forbidden {
+                for w in words.iter().filter(|w| code.contains(*w)) {
+                    found.push(format!("{rel}:{}: `{w}` here: {why}", n + 1));
+                }
+            }
             let (code, comment) = split_comment(line);
             if let Some(own_layer) = own_layer {
                 for import in imports(code) {
@@ -403,6 +433,7 @@ fn the_tidy_check_finds_each_planted_violation() {
         "src/base/process.rs:3: allows `clippy::disallowed_methods` for a whole module",
         "src/base/process.rs:5: allows `clippy::disallowed_methods` on something other than a function (`impl Spawner {`)",
         "src/base/clock.rs: may allow `clippy::disallowed_methods` (for `std::time::SystemTime::now` (`SystemClock`)) but allows it nowhere",
+        "src/stats/mod.rs:1: `std::fs` here: the statistics are pure functions",
     ];
     for e in expect {
         assert!(

@@ -12,25 +12,26 @@ use std::time::{Duration, Instant};
 /// How long one Slurm command may take (a busy controller answers slowly; a dead one never).
 const COMMAND_TIMEOUT: Duration = Duration::from_secs(120);
 
-/// The states in which a job has ended for good.
+/// The states in which a job has ended for good (Slurm prints them in upper case; they are
+/// compared ignoring case).
 const TERMINAL: &[&str] = &[
-    "COMPLETED",
-    "FAILED",
-    "TIMEOUT",
-    "OUT_OF_MEMORY",
-    "NODE_FAIL",
-    "CANCELLED",
-    "PREEMPTED",
-    "BOOT_FAIL",
-    "DEADLINE",
-    "REVOKED",
-    "SPECIAL_EXIT",
+    "completed",
+    "failed",
+    "timeout",
+    "out_of_memory",
+    "node_fail",
+    "cancelled",
+    "preempted",
+    "boot_fail",
+    "deadline",
+    "revoked",
+    "special_exit",
 ];
 
 /// Whether a job in `state` has ended (a preempted job that Slurm requeues comes back as
 /// `PENDING`, so `PREEMPTED` is an end).
 pub fn terminal(state: &str) -> bool {
-    TERMINAL.contains(&state)
+    TERMINAL.iter().any(|t| t.eq_ignore_ascii_case(state))
 }
 
 /// How a job's batch script exited, as Slurm tells it.
