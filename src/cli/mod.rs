@@ -134,7 +134,11 @@ fn dispatch(args: Args) -> i32 {
         Command::Verify(a) => archive::verify(&printer, &a),
         Command::Completions { shell } => {
             let mut cmd = Args::command();
-            clap_complete::generate(shell, &mut cmd, "dossier", &mut std::io::stdout());
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut cmd, "dossier", &mut script);
+            // A reader that stops early (`| head`) is not an error.
+            use std::io::Write;
+            let _ = std::io::stdout().write_all(&script);
             exit_code::OK
         }
     }
