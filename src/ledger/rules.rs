@@ -70,15 +70,7 @@ fn frozen_selections(c: &Campaign, ledger: &Ledger) -> (BTreeSet<usize>, BTreeSe
 /// Effective statuses of every stage and artifact.
 pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
     let (invalidated, amended) = frozen_selections(c, ledger);
-    let produced: BTreeSet<String> = c
-        .stages
-        .iter()
-        .flat_map(|s| {
-            s.outs
-                .values()
-                .map(|p| crate::project::validator::normalize(p))
-        })
-        .collect();
+    let producers = c.producers();
     let artifacts: BTreeMap<String, Status> = c
         .decisions
         .artifacts
@@ -161,7 +153,7 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
                 continue;
             }
             let dep = crate::project::validator::normalize(dep);
-            if produced.contains(&dep) {
+            if producers.of(&dep).is_some() {
                 continue;
             }
             if let Some(&st) = frozen_files.get(&dep) {

@@ -1,6 +1,6 @@
 //! The validated campaign: what the validator produces and every later stage consumes.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use serde::{Deserialize, Serialize};
 
@@ -218,6 +218,59 @@ impl Campaign {
         }
         inputs
     }
+
+    /// Which stage produces which path: the stage declaring each output.
+    pub fn producers(&self) -> Producers {
+        let mut by_path = HashMap::new();
+        for (i, s) in self.stages.iter().enumerate() {
+            for path in s.outs.values() {
+                by_path.insert(normalize(path), i);
+            }
+        }
+        Producers(by_path)
+    }
+}
+
+/// The stage declaring each output, by the output's path in normal form ([`normalize`]).
+/// Validation allows one producer per path; should a campaign that failed validation
+/// declare one twice, the later stage counts.
+#[derive(Debug, Default)]
+pub struct Producers(HashMap<String, usize>);
+
+impl Producers {
+    /// The stage declaring `path` as one of its outputs.
+    pub fn of(&self, path: &str) -> Option<usize> {
+        self.0.get(&normalize(path)).copied()
+    }
+
+    /// The stage declaring `path`, or a directory containing it, as one of its outputs.
+    pub fn of_or_above(&self, path: &str) -> Option<usize> {
+        let mut p = normalize(path);
+        loop {
+            if let Some(&j) = self.0.get(&p) {
+                return Some(j);
+            }
+            match p.rfind('/') {
+                Some(cut) => p.truncate(cut),
+                None => return None,
+            }
+        }
+    }
+}
+
+/// `a/./b/../c/` → `a/c`: a lexical normal form for comparing paths.
+pub fn normalize(path: &str) -> String {
+    let mut parts: Vec<&str> = Vec::new();
+    for c in path.split(['/', '\\']) {
+        match c {
+            "" | "." => {}
+            ".." => {
+                parts.pop();
+            }
+            other => parts.push(other),
+        }
+    }
+    parts.join("/")
 }
 
 /// What validation saw of a file.

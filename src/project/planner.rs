@@ -4,14 +4,13 @@
 //! `out()`, an audit reference, or a dependency path equal to (or inside) a declared output.
 //! A cycle is an error that prints the cycle, `a -> b -> a`.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 
 use petgraph::algo::tarjan_scc;
 use petgraph::graph::{DiGraph, NodeIndex};
 
 use crate::base::diagnostic::Diagnostic;
-use crate::project::campaign::Stage;
-use crate::project::validator::normalize;
+use crate::project::campaign::{Campaign, Stage};
 
 /// The DAG's edges and an order to run it in.
 #[derive(Debug, Default)]
@@ -22,21 +21,17 @@ pub struct Plan {
     pub order: Vec<usize>,
 }
 
-/// Plans `stages`, or reports every cycle and returns `None`.
-pub fn plan(stages: &[Stage], diags: &mut Vec<Diagnostic>) -> Option<Plan> {
-    let mut producer: HashMap<String, usize> = HashMap::new();
-    for (i, s) in stages.iter().enumerate() {
-        for path in s.outs.values() {
-            producer.insert(normalize(path), i);
-        }
-    }
+/// Plans the stages of `campaign`, or reports every cycle and returns `None`.
+pub fn plan(campaign: &Campaign, diags: &mut Vec<Diagnostic>) -> Option<Plan> {
+    let stages = &campaign.stages;
+    let producers = campaign.producers();
     let mut edges = BTreeSet::new();
     for (i, s) in stages.iter().enumerate() {
         for &j in &s.after {
             edges.insert((j, i));
         }
         for dep in &s.deps {
-            if let Some(j) = produced_by(&producer, dep) {
+            if let Some(j) = producers.of_or_above(dep) {
                 edges.insert((j, i));
             }
         }
@@ -79,20 +74,6 @@ fn stable_order(n: usize, edges: &BTreeSet<(usize, usize)>) -> Option<Vec<usize>
         }
     }
     (order.len() == n).then_some(order)
-}
-
-/// The stage producing `path` or a directory containing it.
-fn produced_by(producer: &HashMap<String, usize>, path: &str) -> Option<usize> {
-    let mut p = normalize(path);
-    loop {
-        if let Some(&j) = producer.get(&p) {
-            return Some(j);
-        }
-        match p.rfind('/') {
-            Some(cut) => p.truncate(cut),
-            None => return None,
-        }
-    }
 }
 
 fn report_cycles(graph: &DiGraph<usize, ()>, stages: &[Stage], diags: &mut Vec<Diagnostic>) {

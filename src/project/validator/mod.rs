@@ -13,6 +13,7 @@ use minijinja::value::Value;
 
 use crate::base::diagnostic::{Diagnostic, did_you_mean, location, name_list};
 use crate::base::source::{FileId, Loc, SourceMap, Sp};
+pub use crate::project::campaign::normalize;
 use crate::project::campaign::{Campaign, FileState, Stage, StageKind, Work};
 use crate::project::ids::{is_valid_id, stage_id};
 use crate::project::kinds::{self, FieldType};
@@ -291,7 +292,7 @@ impl<'a> Validator<'a> {
             &stages,
         );
         campaign.stages = stages;
-        if let Some(plan) = planner::plan(&campaign.stages, &mut self.diags) {
+        if let Some(plan) = planner::plan(&campaign, &mut self.diags) {
             campaign.edges = plan.edges;
             campaign.order = plan.order;
         }
@@ -956,21 +957,6 @@ fn path_problem(path: &str) -> Option<(&'static str, &'static str)> {
         ));
     }
     None
-}
-
-/// `a/./b/../c/` → `a/c`: a lexical normal form for comparing paths.
-pub fn normalize(path: &str) -> String {
-    let mut parts: Vec<&str> = Vec::new();
-    for c in path.split(['/', '\\']) {
-        match c {
-            "" | "." => {}
-            ".." => {
-                parts.pop();
-            }
-            other => parts.push(other),
-        }
-    }
-    parts.join("/")
 }
 
 fn is_iso_date(s: &str) -> bool {

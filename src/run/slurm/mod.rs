@@ -2,7 +2,8 @@
 //!
 //! The scheduler is the local one ([`crate::run::executor`]): it plans, computes keys, checks the
 //! rules, clears and stashes outputs, writes the `started` line and records successes in the
-//! lock, holding the project lock throughout. [`Slurm`] is its [`Launcher`] for run stages:
+//! lock, holding the project lock throughout. What this launcher has to say goes to the run's
+//! event sink ([`crate::run::events`]). [`Slurm`] is its [`Launcher`] for run stages:
 //! it journals the execution ([`journal`]), writes a batch script that runs
 //! `dossier exec STAGE --key KEY --execution ID` ([`node`]), submits it with
 //! `sbatch --parsable` (job name and comment naming project, stage and execution; the stage's
@@ -31,7 +32,7 @@ use std::time::{Duration, Instant};
 use crate::base::clock::Clock;
 use crate::project::campaign::Stage;
 use crate::project::resources;
-use crate::run::executor::Progress;
+use crate::run::events::{RunEvent, Sink};
 use crate::run::launcher::{self, Done, Event, Finished, Launch, Launcher, Work};
 use crate::store::record::{Line, Outcome, SlurmJob};
 use crate::store::stat_cache::StatCache;
@@ -71,16 +72,6 @@ pub fn open_jobs(root: &Path) -> usize {
     journal::open_count(root)
 }
 
-/// How an outcome reads in a message.
-pub fn outcome_str(o: Outcome) -> &'static str {
-    match o {
-        Outcome::Succeeded => "succeeded",
-        Outcome::Failed => "failed",
-        Outcome::MissingOutput => "missing an output",
-        Outcome::Killed => "killed",
-    }
-}
-
 /// The Slurm launcher of one run.
 pub struct Slurm {
     root: PathBuf,
@@ -89,7 +80,7 @@ pub struct Slurm {
     partition: Option<String>,
     queue: Arc<Queue>,
     clock: Arc<dyn Clock>,
-    progress: Progress,
+    sink: Arc<dyn Sink>,
     /// Executions the journal says are open, to adopt.
     open: Vec<journal::Open>,
     poller: Option<(mpsc::Sender<Msg>, JoinHandle<()>)>,
@@ -97,14 +88,15 @@ pub struct Slurm {
 
 impl Slurm {
     /// Reaches the cluster, reads the journal (under the project lock, which the caller
-    /// holds) and starts the poller, which reports on `events`.
+    /// holds) and starts the poller, which reports ends on `events` and everything else to
+    /// `sink`.
     pub(crate) fn connect(
         root: &Path,
         project: &str,
         opts: &SlurmOptions,
         clock: Arc<dyn Clock>,
         events: mpsc::Sender<Event>,
-        progress: Progress,
+        sink: Arc<dyn Sink>,
     ) -> Result<Slurm, String> {
         let queue = Queue::connect().map_err(|e| {
             format!(
@@ -136,7 +128,7 @@ impl Slurm {
             queue: Arc::clone(&queue),
             clock: Arc::clone(&clock),
             events,
-            progress: progress.clone(),
+            sink: Arc::clone(&sink),
             tracked: BTreeMap::new(),
             cancel_by: None,
             failures: 0,
@@ -149,7 +141,7 @@ impl Slurm {
             partition: opts.partition.clone(),
             queue,
             clock,
-            progress,
+            sink,
             open,
             poller: Some((to_poller, handle)),
         })
@@ -300,10 +292,10 @@ impl Launcher for Slurm {
         if let Err(e) = journal::append(&self.root, &entry) {
             // The job runs; only a restart after a crash would miss its id (and find it by
             // its comment).
-            self.progress.problem(&format!(
-                "warning: cannot journal job {job_id} of `{}` in `{JOURNAL}`: {e}",
+            self.sink.emit(RunEvent::Warning(&format!(
+                "cannot journal job {job_id} of `{}` in `{JOURNAL}`: {e}",
                 def.id
-            ));
+            )));
         }
         self.track(Tracked {
             stage: Some(stage),
@@ -360,7 +352,7 @@ impl Launcher for Slurm {
     }
 
     fn settled(&mut self, f: &Finished) {
-        settle(&self.root, &f.launch.execution, &self.progress);
+        settle(&self.root, &f.launch.execution, &*self.sink);
     }
 
     fn cancel(&mut self) {
@@ -385,15 +377,15 @@ impl Launcher for Slurm {
 }
 
 /// Marks an execution settled in the journal and cleans up after it.
-fn settle(root: &Path, execution: &str, progress: &Progress) {
+fn settle(root: &Path, execution: &str, sink: &dyn Sink) {
     let entry = Entry::Settled {
         execution: execution.to_owned(),
     };
     match journal::append(root, &entry) {
         // Its record stays, should the journal need it.
-        Err(e) => progress.problem(&format!(
-            "warning: cannot mark execution {execution} settled in `{JOURNAL}`: {e} (a later run records it no second time)"
-        )),
+        Err(e) => sink.emit(RunEvent::Warning(&format!(
+            "cannot mark execution {execution} settled in `{JOURNAL}`: {e} (a later run records it no second time)"
+        ))),
         Ok(()) => journal::clean(root, execution),
     }
 }
@@ -429,7 +421,7 @@ struct Poller {
     queue: Arc<Queue>,
     clock: Arc<dyn Clock>,
     events: mpsc::Sender<Event>,
-    progress: Progress,
+    sink: Arc<dyn Sink>,
     /// By execution id.
     tracked: BTreeMap<String, Tracked>,
     /// After an interrupt: when cancelled jobs are recorded as killed whatever Slurm says.
@@ -496,11 +488,11 @@ impl Poller {
             Err(e) => {
                 self.failures += 1;
                 if self.failures == 1 || self.failures.is_multiple_of(20) {
-                    self.progress.problem(&format!(
-                        "warning: cannot ask Slurm about {} job{} in flight: {e} (asking again)",
+                    self.sink.emit(RunEvent::Warning(&format!(
+                        "cannot ask Slurm about {} job{} in flight: {e} (asking again)",
                         ids.len(),
                         if ids.len() == 1 { "" } else { "s" }
-                    ));
+                    )));
                 }
                 if self.cancel_by.is_some_and(|t| Instant::now() > t) {
                     self.abandon("scancel was sent; Slurm did not answer since");
@@ -557,8 +549,9 @@ impl Poller {
             })
             .collect();
         if let Err(e) = self.queue.cancel(&ids) {
-            self.progress
-                .problem(&format!("warning: cannot cancel the Slurm jobs: {e}"));
+            self.sink.emit(RunEvent::Warning(&format!(
+                "cannot cancel the Slurm jobs: {e}"
+            )));
         }
         self.cancel_by = Some(Instant::now() + CANCEL_GRACE);
     }
@@ -626,11 +619,10 @@ impl Poller {
                 let _ = self.events.send(Event::Finished(Box::new(f)));
             }
             None => {
-                self.progress.line(&format!(
-                    "recorded adopted {} (no longer in the campaign)",
-                    f.launch.stage
-                ));
-                settle(root, &e, &self.progress);
+                self.sink.emit(RunEvent::AdoptedGone {
+                    stage: &f.launch.stage,
+                });
+                settle(root, &e, &*self.sink);
             }
         }
     }

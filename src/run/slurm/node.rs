@@ -8,21 +8,26 @@
 //! `.dossier/logs/<stage>.log`, hashes and caches its outputs as the local executor does, and
 //! writes the job's record (`.dossier/slurm/done/<execution>.json`) atomically. Its exit
 //! code is the command's, so that Slurm's own job state agrees.
+//!
+//! It needs of the executor only what a stage key is computed from ([`Keys`]), so this
+//! module does not depend on the executor, which depends on the Slurm launcher.
 
 use std::path::Path;
 
 use crate::base::clock::{Clock, SystemClock, rfc3339};
 use crate::base::exit_code;
 use crate::project::campaign::StageKind;
-use crate::run::executor::Executor;
+use crate::run::keys::{self, Keys};
 use crate::run::launcher::{self, Done, Work};
 use crate::store::record::Outcome;
 
 use super::journal::{self, JobRecord};
 
-/// Runs execution `execution` of stage `id`; returns the exit code.
-pub fn exec(ex: &mut Executor<'_>, id: &str, key: &str, execution: &str) -> i32 {
-    let root = ex.root;
+/// Runs execution `execution` of stage `id`, whose key was `key` on the controller, on the
+/// campaign as `keys` (an executor, or what it lends) reads it; returns the exit code.
+pub fn exec<'k>(keys: impl Into<Keys<'k>>, id: &str, key: &str, execution: &str) -> i32 {
+    let mut keys = keys.into();
+    let root = keys.root;
     let start = rfc3339(SystemClock.now());
     let write = |done: Done| -> i32 {
         // The command's exit code when it failed with one, else "a stage failed".
@@ -74,12 +79,12 @@ pub fn exec(ex: &mut Executor<'_>, id: &str, key: &str, execution: &str) -> i32 
             return exit_code::PROBLEMS;
         }
     }
-    let Some(s) = ex.campaign.stages.iter().position(|st| st.id == id) else {
+    let Some(s) = keys.campaign.stages.iter().position(|st| st.id == id) else {
         return write(Done::failed(format!(
             "the campaign as this node reads it has no stage `{id}`"
         )));
     };
-    let stage = &ex.campaign.stages[s];
+    let stage = &keys.campaign.stages[s];
     if stage.kind() != StageKind::Run {
         return write(Done::failed(format!(
             "`{id}` is {} stage; only runs execute as Slurm jobs",
@@ -90,7 +95,7 @@ pub fn exec(ex: &mut Executor<'_>, id: &str, key: &str, execution: &str) -> i32 
             }
         )));
     }
-    match ex.key_of(s) {
+    match keys.key_of(s) {
         Ok(k) if k == key => {}
         Ok(k) => {
             return write(Done::failed(format!(
@@ -99,8 +104,8 @@ pub fn exec(ex: &mut Executor<'_>, id: &str, key: &str, execution: &str) -> i32 
         }
         Err(why) => return write(Done::failed(format!("on this node, {why}"))),
     }
-    let stage = ex.campaign.stages[s].clone();
-    let cmd = crate::run::executor::command(&stage);
+    let stage = keys.campaign.stages[s].clone();
+    let cmd = keys::command(&stage);
     let done = launcher::execute(
         Path::new(root),
         &stage,
