@@ -387,7 +387,7 @@ fn show_stage(
             .as_ref()
             .and_then(|p| ledger.frozen(p))
             .map(|e| &e.at),
-        cmd: crate::run::executor::command(s),
+        cmd: crate::run::keys::command(s),
         deps: &s.deps,
         outs: &s.outs,
         resources: s.resources.as_ref(),

@@ -11,7 +11,9 @@ use super::Printer;
 use super::open::{Fast, with_executor};
 use crate::base::exit_code;
 use crate::ledger::rules::status_str;
-use crate::run::executor::{ExecutorKind, Reason, RunOptions, Summary};
+use crate::run::executor::{ExecutorKind, RunOptions};
+use crate::run::keys::Reason;
+use crate::run::scheduler::Summary;
 use crate::store::fresh::UpToDate;
 
 /// The arguments of `dossier run`.

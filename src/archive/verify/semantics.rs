@@ -1247,7 +1247,7 @@ fn key_checks(
             .filter(|(k, _)| declared_env.contains(k.as_str()))
             .map(|(k, x)| (k.clone(), x.clone()))
             .collect();
-        let mut cmd = crate::run::executor::command(stage);
+        let mut cmd = crate::run::keys::command(stage);
         // Another build of dossier names its own version (and revision) in the commands of
         // audits and tables; the recorded one stands when only those differ.
         if stage.kind() != StageKind::Run
@@ -1260,10 +1260,10 @@ fn key_checks(
             }
             cmd = entry.cmd.clone();
         }
-        let prereg = crate::run::executor::prereg_digest(stage, ledger);
+        let prereg = crate::run::keys::prereg_digest(stage, ledger);
         let status = (stage.kind() != StageKind::Run)
             .then(|| crate::ledger::rules::status_str(statuses.stages[i]));
-        let key = crate::run::executor::KeyInput {
+        let key = crate::run::keys::KeyInput {
             format: crate::store::lockfile::FORMAT_VERSION,
             cmd: &cmd,
             params: &params,
