@@ -182,6 +182,18 @@ impl Context<'_> {
                 ));
                 return Ok(Done::AlreadyDone);
             }
+            // What it governs changed, but every change is one its frozen amendments carry
+            // (R2 finds nothing): it is still frozen as it was, and there is nothing to freeze.
+            let mut judged = c.clone();
+            if crate::ledger::rules::check_frozen(self.root, &mut judged, &self.ledger, None)
+                .is_empty()
+            {
+                (self.say)(&format!(
+                    "{what} `{id}` is already frozen (ledger entry {}, at {}); what it governs has changed since only as frozen amendments allow; nothing to do",
+                    e.seq, e.at
+                ));
+                return Ok(Done::AlreadyDone);
+            }
             return Err(Refusal::Problem(format!(
                 "{what} `{id}` was frozen at {} (ledger entry {}) and has changed since (R2)\n  = hint: a frozen document is never edited: restore it, and declare the change as an amendment",
                 e.at, e.seq

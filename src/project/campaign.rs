@@ -139,7 +139,7 @@ impl Stage {
 }
 
 /// A validated campaign.
-#[derive(Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Campaign {
     pub splits: BTreeMap<String, Split>,
     pub stages: Vec<Stage>,

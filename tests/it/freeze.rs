@@ -293,6 +293,36 @@ fn an_amendment_commits_the_new_declaration_of_a_run_it_affects() {
 }
 
 #[test]
+fn freezing_a_preregistration_again_after_a_frozen_amendment_is_a_no_op() {
+    let p = project();
+    ok(&p, &["freeze", "plan", "--yes"]);
+    edit(&p, "lr: \"0.1\"", "lr: \"0.5\"");
+    add(
+        &p,
+        "amendments:\n  new-rate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the rate was a typo\n    affects: [\"train@*\"]\n",
+    );
+    // Before the amendment is frozen, the change is R2: freezing again says so.
+    let err = fails(&p, &["freeze", "plan", "--yes"]);
+    assert!(err.contains("(R2)"), "{err}");
+    ok(&p, &["freeze", "new-rate", "--yes"]);
+    let before = entries(&p).len();
+    let out = ok(&p, &["freeze", "plan", "--yes"]);
+    assert!(
+        out.stderr.contains("is already frozen (ledger entry 1")
+            && out
+                .stderr
+                .contains("only as frozen amendments allow; nothing to do"),
+        "{}",
+        out.stderr
+    );
+    assert_eq!(entries(&p).len(), before, "nothing is appended");
+    // An edit no amendment carries is R2 again.
+    edit(&p, "lr: \"0.5\"", "lr: \"0.7\"");
+    let err = fails(&p, &["freeze", "plan", "--yes"]);
+    assert!(err.contains("(R2)"), "{err}");
+}
+
+#[test]
 fn an_audit_changed_by_an_amendment_is_amended() {
     let p = project();
     ok(&p, &["freeze", "plan", "--yes"]);
