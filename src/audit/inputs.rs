@@ -73,7 +73,8 @@ pub struct ArtifactError {
 }
 
 impl ArtifactError {
-    fn new(file: &str, position: Position, message: impl Into<String>) -> ArtifactError {
+    /// The error `message` about `file` at `position`.
+    pub(crate) fn new(file: &str, position: Position, message: impl Into<String>) -> ArtifactError {
         ArtifactError {
             file: file.to_string(),
             position,

@@ -14,19 +14,127 @@
 //! commas and whitespace. Scores and losses (`auc`, `permutation`, `mia`, `lira`) are the JSON
 //! or CSV score files; banks are `.npy`; region labels a JSON array or one label
 //! per line. An audit id field reads that audit's result.
+//!
+//! Every failure is an [`AuditError`], whose message names the file, field, split or
+//! expression at fault.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde_json::{Value, json};
 
-use crate::audit::inputs::{self, Losses};
+use crate::audit::inputs::{self, ArtifactError, Losses, Position};
 use crate::base::tree::Tree;
 use crate::project::campaign::{Campaign, Stage, StageKind};
 use crate::project::kinds::AuditKind;
 use crate::project::manifest::Status;
 use crate::stats;
+use crate::stats::StatsError;
 use crate::stats::rank::Bootstrap;
+
+/// Why an audit could not be computed, or its result not written. The message of each variant
+/// is what the failed stage reports (and what the release verifier quotes).
+#[derive(Debug, thiserror::Error)]
+pub enum AuditError {
+    /// An input file could not be read.
+    #[error("cannot read `{path}`: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    /// An input file is not UTF-8 text.
+    #[error("`{path}` is not UTF-8 text")]
+    NotUtf8 { path: String },
+    /// The result of audit `id`, read as an input, is not JSON.
+    #[error(
+        "`{path}` (the result of `{id}`) is not JSON: line {}, column {}: {source}",
+        .source.line(),
+        .source.column()
+    )]
+    NotJsonResult {
+        path: String,
+        id: String,
+        source: serde_json::Error,
+    },
+    /// A malformed input file: its name, where in it, and what was expected.
+    #[error(transparent)]
+    Artifact(#[from] ArtifactError),
+    /// A JSON input without the `field` it was to be read from.
+    #[error(
+        "`{path}` has no field `{field}` (expected an object with a number or an array of numbers under `{field}`)"
+    )]
+    NoField { path: String, field: String },
+    /// A CSV input without the column it was to be read from.
+    #[error("`{path}` has no column `{column}` (columns: {})", .columns.join(", "))]
+    NoColumn {
+        path: String,
+        column: String,
+        columns: Vec<String>,
+    },
+    /// A CSV input whose header names no column.
+    #[error("`{path}` has an empty header")]
+    EmptyHeader { path: String },
+    /// A field the kind needs is missing from the stage.
+    #[error("field `{name}` is missing")]
+    MissingField { name: String },
+    /// A field (or what it names) is not what the kind needs.
+    #[error("`{name}` {why}")]
+    Field { name: String, why: String },
+    /// A split field names a split the campaign does not define.
+    #[error("split `{name}` is not known")]
+    UnknownSplit { name: String },
+    /// A `wilson` outcome (1-based `index`) that is neither 0 nor 1.
+    #[error("outcome {index} is {value}, expected 0 or 1")]
+    Outcome { index: usize, value: f64 },
+    /// An expression over audit results that does not parse.
+    #[error("`{expr}` does not parse: {source}")]
+    ExprParse {
+        expr: String,
+        source: minijinja::Error,
+    },
+    /// An expression over audit results that does not evaluate.
+    #[error("`{expr}` does not evaluate: {source}")]
+    ExprEval {
+        expr: String,
+        source: minijinja::Error,
+    },
+    /// A `conformal` coordinate of result `id` that is not a number.
+    #[error("coordinate `{coordinate}` of `{id}` is {value}, not a number")]
+    Coordinate {
+        coordinate: String,
+        id: String,
+        value: Value,
+    },
+    /// The statistic refused its input.
+    #[error(transparent)]
+    Stats(#[from] StatsError),
+    /// A kind's value is not a JSON object.
+    #[error("an audit result must be an object")]
+    NotObject,
+    /// A value could not be turned into JSON.
+    #[error(transparent)]
+    Serialize(serde_json::Error),
+    /// The result file could not be written.
+    #[error("cannot write `{path}`: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+/// A malformed input `path` (the message says what was expected).
+fn malformed(path: &str, why: impl Into<String>) -> AuditError {
+    ArtifactError::new(path, Position::File, why).into()
+}
+
+/// A malformed input `path` at the line and column of a serde_json error.
+fn malformed_at(path: &str, e: &serde_json::Error, why: String) -> AuditError {
+    let at = Position::LineCol {
+        line: e.line(),
+        col: e.column(),
+    };
+    ArtifactError::new(path, at, why).into()
+}
 
 /// One audit to compute.
 #[derive(Debug, Clone)]
@@ -53,49 +161,48 @@ struct Inputs<'a, T: Tree + ?Sized> {
 }
 
 impl<T: Tree + ?Sized> Inputs<'_, T> {
-    fn bytes(&mut self, rel: &str) -> Result<Vec<u8>, String> {
-        let bytes = self
-            .root
-            .read(rel)
-            .map_err(|e| format!("cannot read `{rel}`: {e}"))?;
+    fn bytes(&mut self, rel: &str) -> Result<Vec<u8>, AuditError> {
+        let bytes = self.root.read(rel).map_err(|source| AuditError::Read {
+            path: rel.to_owned(),
+            source,
+        })?;
         self.read
             .insert(rel.to_owned(), crate::base::canonical::sha256_hex(&bytes));
         Ok(bytes)
     }
 
-    fn text(&mut self, rel: &str) -> Result<String, String> {
+    fn text(&mut self, rel: &str) -> Result<String, AuditError> {
         let bytes = self.bytes(rel)?;
-        String::from_utf8(bytes).map_err(|_| format!("`{rel}` is not UTF-8 text"))
+        String::from_utf8(bytes).map_err(|_| AuditError::NotUtf8 {
+            path: rel.to_owned(),
+        })
     }
 
     /// The result of audit `id`.
-    fn audit(&mut self, id: &str) -> Result<Value, String> {
+    fn audit(&mut self, id: &str) -> Result<Value, AuditError> {
         let path = crate::project::campaign::audit_result_path(id);
         let text = self.text(&path)?;
-        serde_json::from_str(&text).map_err(|e| {
-            format!(
-                "`{path}` (the result of `{id}`) is not JSON: line {}, column {}: {e}",
-                e.line(),
-                e.column()
-            )
+        serde_json::from_str(&text).map_err(|source| AuditError::NotJsonResult {
+            path,
+            id: id.to_owned(),
+            source,
         })
     }
 
     /// Numbers from one file (see the module doc).
-    fn numbers(&mut self, rel: &str, field: Option<&str>) -> Result<Vec<f64>, String> {
+    fn numbers(&mut self, rel: &str, field: Option<&str>) -> Result<Vec<f64>, AuditError> {
         if rel.ends_with(".npy") {
             let bytes = self.bytes(rel)?;
-            return inputs::parse_npy(rel, &bytes)
-                .map(|a| a.data)
-                .map_err(|e| e.to_string());
+            return Ok(inputs::parse_npy(rel, &bytes)?.data);
         }
         let text = self.text(rel)?;
         if rel.ends_with(".json") {
             let v: Value = serde_json::from_str(&text)
-                .map_err(|e| format!("`{rel}`:{}:{}: not JSON: {e}", e.line(), e.column()))?;
+                .map_err(|e| malformed_at(rel, &e, format!("not JSON: {e}")))?;
             let v = match field {
-                Some(f) => v.get(f).cloned().ok_or_else(|| {
-                    format!("`{rel}` has no field `{f}` (expected an object with a number or an array of numbers under `{f}`)")
+                Some(f) => v.get(f).cloned().ok_or_else(|| AuditError::NoField {
+                    path: rel.to_owned(),
+                    field: f.to_owned(),
                 })?,
                 None => v,
             };
@@ -104,10 +211,14 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
         if rel.ends_with(".csv") {
             return csv_column(rel, &text, field);
         }
-        inputs::parse_numbers(rel, &text).map_err(|e| e.to_string())
+        Ok(inputs::parse_numbers(rel, &text)?)
     }
 
-    fn numbers_all(&mut self, rels: &[String], field: Option<&str>) -> Result<Vec<f64>, String> {
+    fn numbers_all(
+        &mut self,
+        rels: &[String],
+        field: Option<&str>,
+    ) -> Result<Vec<f64>, AuditError> {
         let mut out = Vec::new();
         for r in rels {
             out.extend(self.numbers(r, field)?);
@@ -115,28 +226,28 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
         Ok(out)
     }
 
-    fn losses(&mut self, rel: &str) -> Result<Losses, String> {
+    fn losses(&mut self, rel: &str) -> Result<Losses, AuditError> {
         let bytes = self.bytes(rel)?;
         let format = inputs::Format::of(Path::new(rel)).ok_or_else(|| {
-            format!("`{rel}`: expected a `.json` or `.csv` file of scores or losses")
+            malformed(rel, "expected a `.json` or `.csv` file of scores or losses")
         })?;
-        inputs::parse_losses(rel, format, &bytes).map_err(|e| e.to_string())
+        Ok(inputs::parse_losses(rel, format, &bytes)?)
     }
 
-    fn bank(&mut self, rel: &str) -> Result<stats::bank::Bank, String> {
+    fn bank(&mut self, rel: &str) -> Result<stats::bank::Bank, AuditError> {
         let bytes = self.bytes(rel)?;
-        let array = inputs::parse_npy(rel, &bytes).map_err(|e| e.to_string())?;
-        stats::bank::Bank::from_array(rel, array).map_err(|e| e.to_string())
+        let array = inputs::parse_npy(rel, &bytes)?;
+        Ok(stats::bank::Bank::from_array(rel, array)?)
     }
 
-    fn regions(&mut self, rel: &str) -> Result<Vec<String>, String> {
+    fn regions(&mut self, rel: &str) -> Result<Vec<String>, AuditError> {
         let text = self.text(rel)?;
         if rel.ends_with(".json") {
             return serde_json::from_str::<Vec<String>>(&text).map_err(|e| {
-                format!(
-                    "`{rel}`:{}:{}: expected a JSON array of region labels: {e}",
-                    e.line(),
-                    e.column()
+                malformed_at(
+                    rel,
+                    &e,
+                    format!("expected a JSON array of region labels: {e}"),
                 )
             });
         }
@@ -149,7 +260,7 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
     }
 }
 
-fn json_numbers(rel: &str, v: &Value) -> Result<Vec<f64>, String> {
+fn json_numbers(rel: &str, v: &Value) -> Result<Vec<f64>, AuditError> {
     match v {
         Value::Number(n) => Ok(vec![n.as_f64().unwrap_or(f64::NAN)]),
         Value::Bool(b) => Ok(vec![f64::from(u8::from(*b))]),
@@ -159,9 +270,12 @@ fn json_numbers(rel: &str, v: &Value) -> Result<Vec<f64>, String> {
             .map(|(i, x)| match x {
                 Value::Number(n) => n
                     .as_f64()
-                    .ok_or_else(|| format!("`{rel}`: item {i} is not a number")),
+                    .ok_or_else(|| malformed(rel, format!("item {i} is not a number"))),
                 Value::Bool(b) => Ok(f64::from(u8::from(*b))),
-                _ => Err(format!("`{rel}`: item {i} is {x}, expected a number")),
+                _ => Err(malformed(
+                    rel,
+                    format!("item {i} is {x}, expected a number"),
+                )),
             })
             .collect(),
         Value::Object(m) if m.contains_key("scores") => match &m["scores"] {
@@ -169,46 +283,50 @@ fn json_numbers(rel: &str, v: &Value) -> Result<Vec<f64>, String> {
                 .iter()
                 .map(|(k, x)| {
                     x.as_f64()
-                        .ok_or_else(|| format!("`{rel}`: score of `{k}` is not a number"))
+                        .ok_or_else(|| malformed(rel, format!("score of `{k}` is not a number")))
                 })
                 .collect(),
-            _ => Err(format!("`{rel}`: `scores` is not an object")),
+            _ => Err(malformed(rel, "`scores` is not an object")),
         },
-        _ => Err(format!(
-            "`{rel}`: expected a number or an array of numbers (or give `field`)"
+        _ => Err(malformed(
+            rel,
+            "expected a number or an array of numbers (or give `field`)",
         )),
     }
 }
 
 /// The `field` column (else the last) of a CSV with a header.
-fn csv_column(rel: &str, text: &str, field: Option<&str>) -> Result<Vec<f64>, String> {
+fn csv_column(rel: &str, text: &str, field: Option<&str>) -> Result<Vec<f64>, AuditError> {
     let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
     let headers = reader
         .headers()
-        .map_err(|e| format!("`{rel}`: cannot read the header: {e}"))?
+        .map_err(|e| malformed(rel, format!("cannot read the header: {e}")))?
         .clone();
     let col = match field {
-        Some(f) => headers.iter().position(|h| h == f).ok_or_else(|| {
-            format!(
-                "`{rel}` has no column `{f}` (columns: {})",
-                headers.iter().collect::<Vec<_>>().join(", ")
-            )
-        })?,
+        Some(f) => headers
+            .iter()
+            .position(|h| h == f)
+            .ok_or_else(|| no_column(rel, f, &headers))?,
         None => headers
             .len()
             .checked_sub(1)
-            .ok_or_else(|| format!("`{rel}` has an empty header"))?,
+            .ok_or_else(|| AuditError::EmptyHeader {
+                path: rel.to_owned(),
+            })?,
     };
     let mut out = Vec::new();
     for (row, rec) in reader.records().enumerate() {
-        let rec = rec.map_err(|e| format!("`{rel}`: row {}: {e}", row + 1))?;
+        let rec = rec.map_err(|e| malformed(rel, format!("row {}: {e}", row + 1)))?;
         let cell = rec.get(col).unwrap_or("");
         let x: f64 = cell.trim().parse().map_err(|_| {
-            format!(
-                "`{rel}`: row {} (line {}), column `{}`: expected a number, found `{cell}`",
-                row + 1,
-                row + 2,
-                &headers[col]
+            malformed(
+                rel,
+                format!(
+                    "row {} (line {}), column `{}`: expected a number, found `{cell}`",
+                    row + 1,
+                    row + 2,
+                    &headers[col]
+                ),
             )
         })?;
         out.push(x);
@@ -216,21 +334,36 @@ fn csv_column(rel: &str, text: &str, field: Option<&str>) -> Result<Vec<f64>, St
     Ok(out)
 }
 
-fn str_field<'a>(fields: &'a BTreeMap<String, Value>, name: &str) -> Result<&'a str, String> {
+/// `column` is not among the `headers` of CSV file `path`.
+fn no_column(path: &str, column: &str, headers: &csv::StringRecord) -> AuditError {
+    AuditError::NoColumn {
+        path: path.to_owned(),
+        column: column.to_owned(),
+        columns: headers.iter().map(str::to_owned).collect(),
+    }
+}
+
+fn missing(name: &str) -> AuditError {
+    AuditError::MissingField {
+        name: name.to_owned(),
+    }
+}
+
+fn str_field<'a>(fields: &'a BTreeMap<String, Value>, name: &str) -> Result<&'a str, AuditError> {
     fields
         .get(name)
         .and_then(Value::as_str)
-        .ok_or_else(|| format!("field `{name}` is missing"))
+        .ok_or_else(|| missing(name))
 }
 
-fn list_field(fields: &BTreeMap<String, Value>, name: &str) -> Result<Vec<String>, String> {
+fn list_field(fields: &BTreeMap<String, Value>, name: &str) -> Result<Vec<String>, AuditError> {
     match fields.get(name) {
         Some(Value::String(s)) => Ok(vec![s.clone()]),
         Some(Value::Array(items)) => Ok(items
             .iter()
             .filter_map(|v| v.as_str().map(str::to_owned))
             .collect()),
-        _ => Err(format!("field `{name}` is missing")),
+        _ => Err(missing(name)),
     }
 }
 
@@ -251,17 +384,20 @@ fn bootstrap(fields: &BTreeMap<String, Value>) -> Option<Bootstrap> {
     })
 }
 
-fn horizon(fields: &BTreeMap<String, Value>) -> Result<(usize, usize), String> {
+fn horizon(fields: &BTreeMap<String, Value>) -> Result<(usize, usize), AuditError> {
     let h = fields
         .get("horizon")
         .and_then(Value::as_array)
-        .ok_or("field `horizon` is missing")?;
+        .ok_or_else(|| missing("horizon"))?;
     match (
         h.first().and_then(Value::as_u64),
         h.get(1).and_then(Value::as_u64),
     ) {
         (Some(a), Some(b)) => Ok((a as usize, b as usize)),
-        _ => Err("`horizon` must be `[start, end]`".to_owned()),
+        _ => Err(AuditError::Field {
+            name: "horizon".to_owned(),
+            why: "must be `[start, end]`".to_owned(),
+        }),
     }
 }
 
@@ -295,9 +431,8 @@ pub fn pointer_token(key: &str) -> String {
     key.replace('~', "~0").replace('/', "~1")
 }
 
-fn to_value<T: serde::Serialize>(r: Result<T, stats::StatsError>) -> Result<Value, String> {
-    let v = r.map_err(|e| e.to_string())?;
-    serde_json::to_value(v).map_err(|e| e.to_string())
+fn to_value<T: serde::Serialize>(r: Result<T, StatsError>) -> Result<Value, AuditError> {
+    serde_json::to_value(r?).map_err(AuditError::Serialize)
 }
 
 /// The environment expressions over audit results are evaluated in (`derive`, `conformal`
@@ -316,25 +451,31 @@ fn eval(
     expr: &str,
     audits: &BTreeMap<String, Value>,
     this: Option<(&str, &Value)>,
-) -> Result<Value, String> {
+) -> Result<Value, AuditError> {
     let env = expression_env();
     let e = env
         .compile_expression(expr)
-        .map_err(|e| format!("`{expr}` does not parse: {e}"))?;
+        .map_err(|source| AuditError::ExprParse {
+            expr: expr.to_owned(),
+            source,
+        })?;
     let audits = minijinja::Value::from(minijinja::value::Serde(audits));
     let v = match this {
         Some((id, this)) => e.eval(minijinja::context! { audits => audits, id => id, this => minijinja::Value::from(minijinja::value::Serde(this)) }),
         None => e.eval(minijinja::context! { audits => audits }),
     }
-    .map_err(|e| format!("`{expr}` does not evaluate: {e}"))?;
-    serde_json::to_value(&v).map_err(|e| e.to_string())
+    .map_err(|source| AuditError::ExprEval {
+        expr: expr.to_owned(),
+        source,
+    })?;
+    serde_json::to_value(&v).map_err(AuditError::Serialize)
 }
 
 /// The text of an audit result file: `result` as pretty JSON with a final newline. What
 /// [`Job::run`] writes, and what the release verifier puts in place of an archived result when
 /// it recomputes one.
-pub fn result_text(result: &Value) -> Result<String, String> {
-    let mut text = serde_json::to_string_pretty(result).map_err(|e| e.to_string())?;
+pub fn result_text(result: &Value) -> Result<String, AuditError> {
+    let mut text = serde_json::to_string_pretty(result).map_err(AuditError::Serialize)?;
     text.push('\n');
     Ok(text)
 }
@@ -361,20 +502,26 @@ impl Job {
         }
     }
 
-    fn split(&self, field: &str) -> Result<&[u64], String> {
+    fn split(&self, field: &str) -> Result<&[u64], AuditError> {
         let name = str_field(&self.fields, field)?;
         self.splits
             .get(name)
             .map(Vec::as_slice)
-            .ok_or_else(|| format!("split `{name}` is not known"))
+            .ok_or_else(|| AuditError::UnknownSplit {
+                name: name.to_owned(),
+            })
     }
 
     /// Computes the audit and writes its result.
-    pub fn run(&self, root: &Path) -> Result<(), String> {
+    pub fn run(&self, root: &Path) -> Result<(), AuditError> {
         let value = self.compute(root)?;
         let text = result_text(&value)?;
-        crate::base::atomic::write(&root.join(&self.result), text.as_bytes())
-            .map_err(|e| format!("cannot write `{}`: {e}", self.result))
+        crate::base::atomic::write(&root.join(&self.result), text.as_bytes()).map_err(|source| {
+            AuditError::Write {
+                path: self.result.clone(),
+                source,
+            }
+        })
     }
 
     /// The result: the kind's fields, then `kind`, `status`, `inputs`, `params`, and
@@ -385,7 +532,7 @@ impl Job {
     /// and `replica_scores`: the replicas) has the weakest status of those alone, and
     /// `field_status` maps the JSON pointer of every part whose status differs from
     /// `status` to it (absent when none does). A value inside a part has the part's status.
-    pub fn compute<T: Tree + ?Sized>(&self, root: &T) -> Result<Value, String> {
+    pub fn compute<T: Tree + ?Sized>(&self, root: &T) -> Result<Value, AuditError> {
         let mut inputs = Inputs {
             root,
             read: BTreeMap::new(),
@@ -407,7 +554,7 @@ impl Job {
             .map(|(pointer, st)| (pointer, crate::ledger::rules::status_str(st)))
             .collect();
         let Value::Object(map) = &mut value else {
-            return Err("an audit result must be an object".to_owned());
+            return Err(AuditError::NotObject);
         };
         map.insert("kind".to_owned(), json!(self.kind));
         map.insert(
@@ -432,7 +579,7 @@ impl Job {
         &self,
         inp: &mut Inputs<'_, T>,
         parts: &mut BTreeMap<String, Status>,
-    ) -> Result<(Value, Option<Status>), String> {
+    ) -> Result<(Value, Option<Status>), AuditError> {
         let f = &self.fields;
         let field = f.get("field").and_then(Value::as_str);
         let v = match self.kind {
@@ -440,11 +587,10 @@ impl Job {
                 let outcomes = inp.numbers(str_field(f, "outcomes")?, field)?;
                 let k = outcomes.iter().filter(|&&x| x == 1.0).count() as u64;
                 if let Some(bad) = outcomes.iter().position(|&x| x != 0.0 && x != 1.0) {
-                    return Err(format!(
-                        "outcome {} is {}, expected 0 or 1",
-                        bad + 1,
-                        outcomes[bad]
-                    ));
+                    return Err(AuditError::Outcome {
+                        index: bad + 1,
+                        value: outcomes[bad],
+                    });
                 }
                 to_value(stats::proportion::wilson(
                     k,
@@ -478,15 +624,13 @@ impl Job {
                     self.split("members")?,
                     str_field(f, "members")?,
                     src,
-                )
-                .map_err(|e| e.to_string())?;
+                )?;
                 let nonmembers = stats::membership::align(
                     &scores,
                     self.split("nonmembers")?,
                     str_field(f, "nonmembers")?,
                     src,
-                )
-                .map_err(|e| e.to_string())?;
+                )?;
                 let lower = f
                     .get("lower_is_member")
                     .and_then(Value::as_bool)
@@ -494,9 +638,9 @@ impl Job {
                 if self.kind == AuditKind::Auc {
                     to_value(stats::rank::auc(&members, &nonmembers, lower, bootstrap(f)))?
                 } else {
-                    let n = u64_field(f, "permutations").ok_or("field `permutations` is missing")?
+                    let n = u64_field(f, "permutations").ok_or_else(|| missing("permutations"))?
                         as usize;
-                    let seed = u64_field(f, "seed").ok_or("field `seed` is missing")?;
+                    let seed = u64_field(f, "seed").ok_or_else(|| missing("seed"))?;
                     to_value(stats::rank::permutation(
                         &members,
                         &nonmembers,
@@ -512,15 +656,11 @@ impl Job {
                 let members = self.split("members")?;
                 let members_name = str_field(f, "members")?;
                 let model = inp.losses(model_src)?.per_episode();
-                let model = stats::membership::align(&model, members, members_name, model_src)
-                    .map_err(|e| e.to_string())?;
+                let model = stats::membership::align(&model, members, members_name, model_src)?;
                 let mut refs = Vec::new();
                 for r in list_field(f, "references")? {
                     let l = inp.losses(&r)?.per_episode();
-                    refs.push(
-                        stats::membership::align(&l, members, members_name, &r)
-                            .map_err(|e| e.to_string())?,
-                    );
+                    refs.push(stats::membership::align(&l, members, members_name, &r)?);
                 }
                 to_value(stats::membership::lira(&model, &refs))?
             }
@@ -548,15 +688,21 @@ impl Job {
                 to_value(stats::bank::floor(&banks, &regions, horizon(f)?))?
             }
             AuditKind::Closure => {
-                let read = |inp: &mut Inputs<'_, T>, name: &str| -> Result<Value, String> {
+                let read = |inp: &mut Inputs<'_, T>, name: &str| -> Result<Value, AuditError> {
                     inp.audit(str_field(f, name)?)
                 };
+                let not = |name: &'static str, what: &'static str| {
+                    move |e: serde_json::Error| AuditError::Field {
+                        name: name.to_owned(),
+                        why: format!("is not a {what} result: {e}"),
+                    }
+                };
                 let model: stats::bank::Divergence = serde_json::from_value(read(inp, "model")?)
-                    .map_err(|e| format!("`model` is not a divergence result: {e}"))?;
+                    .map_err(not("model", "divergence"))?;
                 let base: stats::bank::Divergence = serde_json::from_value(read(inp, "base")?)
-                    .map_err(|e| format!("`base` is not a divergence result: {e}"))?;
-                let floor: stats::bank::Floor = serde_json::from_value(read(inp, "floor")?)
-                    .map_err(|e| format!("`floor` is not a floor result: {e}"))?;
+                    .map_err(not("base", "divergence"))?;
+                let floor: stats::bank::Floor =
+                    serde_json::from_value(read(inp, "floor")?).map_err(not("floor", "floor"))?;
                 to_value(stats::bank::closure(&model, &base, &floor, bootstrap(f)))?
             }
             AuditKind::Conformal => self.conformal(inp, parts)?,
@@ -612,16 +758,12 @@ impl Job {
         inp: &mut Inputs<'_, T>,
         src: &str,
         by: &str,
-    ) -> Result<Vec<Option<String>>, String> {
+    ) -> Result<Vec<Option<String>>, AuditError> {
         let text = inp.text(src)?;
         if src.ends_with(".json") {
             let rows: Vec<serde_json::Map<String, Value>> =
                 serde_json::from_str(&text).map_err(|e| {
-                    format!(
-                        "`{src}`:{}:{}: expected a JSON array of objects: {e}",
-                        e.line(),
-                        e.column()
-                    )
+                    malformed_at(src, &e, format!("expected a JSON array of objects: {e}"))
                 })?;
             return rows
                 .iter()
@@ -630,21 +772,19 @@ impl Job {
                     Some(Value::String(s)) => Ok((!s.trim().is_empty()).then(|| s.clone())),
                     Some(Value::Null) => Ok(None),
                     Some(v) => Ok(Some(v.to_string())),
-                    None => Err(format!("`{src}`: row {} has no `{by}`", i + 1)),
+                    None => Err(malformed(src, format!("row {} has no `{by}`", i + 1))),
                 })
                 .collect();
         }
         let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
         let headers = reader
             .headers()
-            .map_err(|e| format!("`{src}`: cannot read the header: {e}"))?
+            .map_err(|e| malformed(src, format!("cannot read the header: {e}")))?
             .clone();
-        let col = headers.iter().position(|h| h == by).ok_or_else(|| {
-            format!(
-                "`{src}` has no column `{by}` (columns: {})",
-                headers.iter().collect::<Vec<_>>().join(", ")
-            )
-        })?;
+        let col = headers
+            .iter()
+            .position(|h| h == by)
+            .ok_or_else(|| no_column(src, by, &headers))?;
         reader
             .records()
             .enumerate()
@@ -653,12 +793,12 @@ impl Job {
                     let cell = r.get(col).unwrap_or("");
                     (!cell.trim().is_empty()).then(|| cell.to_owned())
                 })
-                .map_err(|e| format!("`{src}`: row {}: {e}", i + 1))
+                .map_err(|e| malformed(src, format!("row {}: {e}", i + 1)))
             })
             .collect()
     }
 
-    fn mia<T: Tree + ?Sized>(&self, inp: &mut Inputs<'_, T>) -> Result<Value, String> {
+    fn mia<T: Tree + ?Sized>(&self, inp: &mut Inputs<'_, T>) -> Result<Value, AuditError> {
         let f = &self.fields;
         let members = self.split("members")?.to_vec();
         let nonmembers = self.split("nonmembers")?.to_vec();
@@ -670,17 +810,18 @@ impl Job {
         let frames = u64_field(f, "frames").map(|n| n as usize);
         let draws = u64_field(f, "draws").unwrap_or(1);
         let frame_seed = u64_field(f, "frame_seed").unwrap_or(0);
-        let per_draw = |l: &Losses| -> Result<Vec<BTreeMap<u64, f64>>, String> {
+        let per_draw = |l: &Losses| -> Result<Vec<BTreeMap<u64, f64>>, AuditError> {
             match (l, frames) {
                 (Losses::Frames(all), Some(n)) => (0..draws)
                     .map(|d| {
                         stats::membership::draw_frames(all, n, d, frame_seed)
-                            .map_err(|e| e.to_string())
+                            .map_err(AuditError::from)
                     })
                     .collect(),
-                (Losses::Episodes(_), Some(_)) => {
-                    Err("`frames` is given but the losses are per episode".to_owned())
-                }
+                (Losses::Episodes(_), Some(_)) => Err(AuditError::Field {
+                    name: "frames".to_owned(),
+                    why: "is given but the losses are per episode".to_owned(),
+                }),
                 (l, None) => Ok(vec![l.per_episode()]),
             }
         };
@@ -718,7 +859,7 @@ impl Job {
         &self,
         inp: &mut Inputs<'_, T>,
         parts: &mut BTreeMap<String, Status>,
-    ) -> Result<Value, String> {
+    ) -> Result<Value, AuditError> {
         let f = &self.fields;
         let coords = list_field(f, "coordinates")?;
         let replicas = list_field(f, "replicas")?;
@@ -744,13 +885,16 @@ impl Job {
                 calibration.max(status_of(c)),
             );
         }
-        let vector = |id: &str| -> Result<Vec<f64>, String> {
+        let vector = |id: &str| -> Result<Vec<f64>, AuditError> {
             coords
                 .iter()
                 .map(|c| {
                     let v = eval(c, &audits, Some((id, &audits[id])))?;
-                    v.as_f64()
-                        .ok_or_else(|| format!("coordinate `{c}` of `{id}` is {v}, not a number"))
+                    v.as_f64().ok_or_else(|| AuditError::Coordinate {
+                        coordinate: c.clone(),
+                        id: id.to_owned(),
+                        value: v,
+                    })
                 })
                 .collect()
         };
@@ -758,12 +902,12 @@ impl Job {
             .iter()
             .map(|r| vector(r))
             .collect::<Result<Vec<_>, _>>()?;
-        let cal = stats::conformal::Calibration::new(&reps).map_err(|e| e.to_string())?;
+        let cal = stats::conformal::Calibration::new(&reps)?;
         let mut out = serde_json::Map::new();
         let mut replica_scores = Value::Null;
         for c in &candidates {
-            let r = cal.test(&vector(c)?, alpha).map_err(|e| e.to_string())?;
-            let v = serde_json::to_value(&r).map_err(|e| e.to_string())?;
+            let r = cal.test(&vector(c)?, alpha)?;
+            let v = serde_json::to_value(&r).map_err(AuditError::Serialize)?;
             replica_scores = v.get("replica_scores").cloned().unwrap_or(Value::Null);
             let mut one = v.as_object().cloned().unwrap_or_default();
             one.remove("replica_scores");
@@ -1021,5 +1165,84 @@ mod declared {
         }
         let all: std::collections::BTreeSet<AuditKind> = KINDS.iter().map(|k| k.kind).collect();
         assert_eq!(seen, all, "every kind is run");
+    }
+}
+
+#[cfg(test)]
+mod messages {
+    //! The text of the auditor's errors (what a failed stage reports), variant by variant.
+
+    use std::collections::BTreeMap;
+
+    use serde_json::{Value, json};
+
+    use super::Job;
+    use crate::base::tree::Tree;
+    use crate::project::kinds::AuditKind;
+    use crate::project::manifest::Status;
+
+    /// Files in memory.
+    struct Files(BTreeMap<&'static str, &'static str>);
+
+    impl Tree for Files {
+        fn read(&self, rel: &str) -> std::io::Result<Vec<u8>> {
+            self.0
+                .get(rel)
+                .map(|t| t.as_bytes().to_vec())
+                .ok_or_else(|| std::io::Error::other("absent"))
+        }
+    }
+
+    fn error(kind: &str, fields: Value) -> String {
+        let files = Files(BTreeMap::from([
+            ("o.csv", "trial,ok\n1,1\n2,x\n"),
+            ("o.json", "{\"ok\": [1, 2]}"),
+            ("bad.json", "{\"ok\": "),
+        ]));
+        let job = Job {
+            id: "a".to_owned(),
+            kind: AuditKind::parse(kind).unwrap(),
+            fields: serde_json::from_value(fields).unwrap(),
+            splits: BTreeMap::new(),
+            split_hashes: BTreeMap::new(),
+            status: Status::Exploratory,
+            result: crate::project::campaign::audit_result_path("a"),
+            reads_only_audits: false,
+        };
+        job.compute(&files).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn each_error_says_what_was_wrong_and_where() {
+        assert_eq!(error("wilson", json!({})), "field `outcomes` is missing");
+        assert_eq!(
+            error("wilson", json!({"outcomes": "none.csv"})),
+            "cannot read `none.csv`: absent"
+        );
+        assert_eq!(
+            error("wilson", json!({"outcomes": "o.csv"})),
+            "`o.csv`: row 2 (line 3), column `ok`: expected a number, found `x`"
+        );
+        assert_eq!(
+            error("wilson", json!({"outcomes": "o.csv", "field": "n"})),
+            "`o.csv` has no column `n` (columns: trial, ok)"
+        );
+        assert_eq!(
+            error("wilson", json!({"outcomes": "o.json", "field": "n"})),
+            "`o.json` has no field `n` (expected an object with a number or an array of numbers under `n`)"
+        );
+        assert_eq!(
+            error("wilson", json!({"outcomes": "o.json", "field": "ok"})),
+            "outcome 2 is 2, expected 0 or 1"
+        );
+        assert_eq!(
+            error("wilson", json!({"outcomes": "bad.json"})),
+            "`bad.json`:1:7: not JSON: EOF while parsing a value at line 1 column 7"
+        );
+        assert!(
+            error("derive", json!({"expr": "1 +"})).starts_with("`1 +` does not parse: "),
+            "{}",
+            error("derive", json!({"expr": "1 +"}))
+        );
     }
 }

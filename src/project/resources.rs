@@ -3,6 +3,43 @@
 
 use crate::project::campaign::Resources;
 
+/// Why a `resources:` value (or `run --partition`) is refused; the message is what the
+/// validator reports after the field's name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ResourceError {
+    /// Not a `--mem` size.
+    #[error(
+        "`{0}` is not a memory size: expected a number of megabytes, or a number with `K`, `M`, `G` or `T` (e.g. `4G`)"
+    )]
+    Mem(String),
+    /// Not a Slurm `--time` limit.
+    #[error(
+        "`{0}` is not a Slurm time limit: expected `MINUTES`, `MINUTES:SECONDS`, `HOURS:MINUTES:SECONDS`, `DAYS-HOURS`, `DAYS-HOURS:MINUTES`, `DAYS-HOURS:MINUTES:SECONDS` or `UNLIMITED`"
+    )]
+    Time(String),
+    /// A time limit of zero seconds.
+    #[error("`{0}` is a time limit of zero")]
+    ZeroTime(String),
+    /// Not a partition name (or list of them).
+    #[error(
+        "`{0}` is not a partition name (letters, digits, `_`, `.`, `-`; a list separated by commas)"
+    )]
+    Partition(String),
+    /// A count of zero.
+    #[error("must be at least 1 (leave it out to ask for none)")]
+    ZeroCount,
+    /// An extra `sbatch` argument that is not an option.
+    #[error(
+        "`{0}` is not an `sbatch` option: each item is one option, e.g. `--constraint=avx2` or `--qos=short`"
+    )]
+    NotOption(String),
+    /// An extra `sbatch` argument that sets `option`, which dossier sets itself.
+    #[error(
+        "`{arg}`: dossier sets `{option}` itself for every job (it names, follows and records the job by it)"
+    )]
+    Reserved { arg: String, option: &'static str },
+}
+
 /// `sbatch` options dossier sets itself for every job (or that would break how it follows a
 /// job); `resources.sbatch` may not give them.
 const RESERVED: &[(&str, &str)] = &[
@@ -19,29 +56,23 @@ const RESERVED: &[(&str, &str)] = &[
 ];
 
 /// Checks `--mem`: digits with an optional `K`, `M`, `G` or `T` (megabytes without).
-pub fn check_mem(text: &str) -> Result<(), String> {
+pub fn check_mem(text: &str) -> Result<(), ResourceError> {
     let digits = text.trim_end_matches(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']);
     let suffix = text.len() - digits.len();
     if digits.is_empty() || suffix > 1 || !digits.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(format!(
-            "`{text}` is not a memory size: expected a number of megabytes, or a number with `K`, `M`, `G` or `T` (e.g. `4G`)"
-        ));
+        return Err(ResourceError::Mem(text.to_owned()));
     }
     Ok(())
 }
 
 /// Checks `--time` in one of Slurm's forms: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M`, `D-H:M:S`,
 /// or `UNLIMITED`/`INFINITE`. The result is the limit in seconds (`None`: unlimited).
-pub fn check_time(text: &str) -> Result<Option<u64>, String> {
-    let bad = || {
-        format!(
-            "`{text}` is not a Slurm time limit: expected `MINUTES`, `MINUTES:SECONDS`, `HOURS:MINUTES:SECONDS`, `DAYS-HOURS`, `DAYS-HOURS:MINUTES`, `DAYS-HOURS:MINUTES:SECONDS` or `UNLIMITED`"
-        )
-    };
+pub fn check_time(text: &str) -> Result<Option<u64>, ResourceError> {
+    let bad = || ResourceError::Time(text.to_owned());
     if matches!(text, "UNLIMITED" | "INFINITE" | "unlimited" | "infinite") {
         return Ok(None);
     }
-    let number = |s: &str| -> Result<u64, String> {
+    let number = |s: &str| -> Result<u64, ResourceError> {
         if s.is_empty() || s.len() > 9 || !s.bytes().all(|b| b.is_ascii_digit()) {
             return Err(bad());
         }
@@ -62,13 +93,13 @@ pub fn check_time(text: &str) -> Result<Option<u64>, String> {
         _ => return Err(bad()),
     };
     if secs == 0 {
-        return Err(format!("`{text}` is a time limit of zero"));
+        return Err(ResourceError::ZeroTime(text.to_owned()));
     }
     Ok(Some(secs))
 }
 
 /// Checks a partition name (or a comma-separated list of them).
-pub fn check_partition(text: &str) -> Result<(), String> {
+pub fn check_partition(text: &str) -> Result<(), ResourceError> {
     let ok = !text.is_empty()
         && text.split(',').all(|p| {
             !p.is_empty()
@@ -78,34 +109,31 @@ pub fn check_partition(text: &str) -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err(format!(
-            "`{text}` is not a partition name (letters, digits, `_`, `.`, `-`; a list separated by commas)"
-        ))
+        Err(ResourceError::Partition(text.to_owned()))
     }
 }
 
 /// Checks a count (`cpus`, `gpus`): at least 1.
-pub fn check_count(n: u32) -> Result<(), String> {
+pub fn check_count(n: u32) -> Result<(), ResourceError> {
     if n == 0 {
-        return Err("must be at least 1 (leave it out to ask for none)".to_owned());
+        return Err(ResourceError::ZeroCount);
     }
     Ok(())
 }
 
 /// Checks one extra `sbatch` argument: an option, and not one dossier sets itself.
-pub fn check_sbatch_arg(arg: &str) -> Result<(), String> {
+pub fn check_sbatch_arg(arg: &str) -> Result<(), ResourceError> {
     if !arg.starts_with('-') || arg == "-" || arg == "--" {
-        return Err(format!(
-            "`{arg}` is not an `sbatch` option: each item is one option, e.g. `--constraint=avx2` or `--qos=short`"
-        ));
+        return Err(ResourceError::NotOption(arg.to_owned()));
     }
     let name = arg.split_once('=').map_or(arg, |(n, _)| n);
     for (long, short) in RESERVED {
         let short_hit = !short.is_empty() && arg.starts_with(short) && !arg.starts_with("--");
         if name == *long || short_hit {
-            return Err(format!(
-                "`{arg}`: dossier sets `{long}` itself for every job (it names, follows and records the job by it)"
-            ));
+            return Err(ResourceError::Reserved {
+                arg: arg.to_owned(),
+                option: long,
+            });
         }
     }
     Ok(())
@@ -197,6 +225,30 @@ mod tests {
         }
         // A long option that merely starts with a reserved short option's letters is fine.
         assert_eq!(check_sbatch_arg("--overcommit"), Ok(()));
+    }
+
+    #[test]
+    fn messages_name_the_value_and_what_was_expected() {
+        let text = |r: Result<(), ResourceError>| r.unwrap_err().to_string();
+        assert_eq!(
+            text(check_mem("4GB")),
+            "`4GB` is not a memory size: expected a number of megabytes, or a number with `K`, `M`, `G` or `T` (e.g. `4G`)"
+        );
+        assert_eq!(
+            text(check_time("0").map(|_| ())),
+            "`0` is a time limit of zero"
+        );
+        assert!(text(check_time("1h").map(|_| ())).starts_with("`1h` is not a Slurm time limit: "));
+        assert_eq!(
+            text(check_count(0)),
+            "must be at least 1 (leave it out to ask for none)"
+        );
+        assert_eq!(
+            text(check_sbatch_arg("-Jx")),
+            "`-Jx`: dossier sets `--job-name` itself for every job (it names, follows and records the job by it)"
+        );
+        assert!(text(check_sbatch_arg("qos")).starts_with("`qos` is not an `sbatch` option: "));
+        assert!(text(check_partition("a b")).starts_with("`a b` is not a partition name "));
     }
 
     #[test]

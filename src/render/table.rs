@@ -6,7 +6,7 @@
 //! its sha256 and effective status, the predictions, the runs' statuses, the splits and the
 //! table's `context`, `require` and `allow`. A refused cell (R4) renders `refused` and fails the
 //! table (the refused render is written, the lock keeps none of it); a placeholder is reported,
-//! and fails it under `dossier run --strict`.
+//! and fails it under `dossier run --strict`. Every failure is a [`TableError`].
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -16,7 +16,41 @@ use serde_json::{Value, json};
 use crate::base::tree::Tree;
 use crate::project::campaign::{Campaign, Stage, StageKind};
 use crate::project::manifest::Status;
-use crate::render::latex::{AuditInput, TableInput};
+use crate::render::latex::{AuditInput, RenderError, TableInput};
+
+/// Why a table could not be rendered or written, or why it fails. The message of each variant
+/// is what the failed stage reports (and what the release verifier quotes).
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    /// A project template that could not be read.
+    #[error("cannot read template `{template}`: {source}")]
+    ReadTemplate {
+        template: String,
+        source: std::io::Error,
+    },
+    /// A project template that is not UTF-8 text.
+    #[error("template `{template}` is not UTF-8 text")]
+    TemplateNotUtf8 { template: String },
+    /// The template does not render.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The sidecar could not be turned into JSON.
+    #[error(transparent)]
+    Serialize(serde_json::Error),
+    /// An output could not be written.
+    #[error("cannot write `{path}`: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+    /// Cells (or predictions) refused under R4: the message starts with [`REFUSED`] and names
+    /// each refused audit and its status.
+    #[error("{0}")]
+    Refused(String),
+    /// Placeholders under `dossier run --strict`: the message says what each one lacks.
+    #[error("{0}")]
+    Strict(String),
+}
 
 /// The revision of the renderer's output (the `.tex` and its sidecar), part of every table key:
 /// bump it whenever the renderer writes something else for the same inputs (2: a cell takes
@@ -36,7 +70,7 @@ pub fn is_refusal(message: &str) -> bool {
 pub struct Job {
     pub id: String,
     pub template: String,
-    pub source: Result<String, String>,
+    pub source: Result<String, TableError>,
     pub audits: BTreeMap<String, AuditInput>,
     pub predictions: Value,
     pub runs: Value,
@@ -51,14 +85,19 @@ pub struct Job {
 }
 
 /// The text of `template`: a built-in name, or a project path.
-pub fn template_source<T: Tree + ?Sized>(root: &T, template: &str) -> Result<String, String> {
+pub fn template_source<T: Tree + ?Sized>(root: &T, template: &str) -> Result<String, TableError> {
     if let Some(s) = crate::project::builtins::builtin(template) {
         return Ok(s.to_owned());
     }
     let bytes = root
         .read(template)
-        .map_err(|e| format!("cannot read template `{template}`: {e}"))?;
-    String::from_utf8(bytes).map_err(|_| format!("template `{template}` is not UTF-8 text"))
+        .map_err(|source| TableError::ReadTemplate {
+            template: template.to_owned(),
+            source,
+        })?;
+    String::from_utf8(bytes).map_err(|_| TableError::TemplateNotUtf8 {
+        template: template.to_owned(),
+    })
 }
 
 /// `table X has N placeholders (…): what is missing` for an up-to-date table whose sidecar
@@ -295,18 +334,23 @@ impl Job {
     }
 
     /// Writes the `.tex` and its sidecar.
-    fn write(&self, root: &Path, out: &Output) -> Result<(), String> {
-        crate::base::atomic::write(&root.join(&self.tex), out.tex.as_bytes())
-            .map_err(|e| format!("cannot write `{}`: {e}", self.tex))?;
-        crate::base::atomic::write(&root.join(&self.sidecar), out.sidecar.as_bytes())
-            .map_err(|e| format!("cannot write `{}`: {e}", self.sidecar))
+    fn write(&self, root: &Path, out: &Output) -> Result<(), TableError> {
+        for (path, text) in [(&self.tex, &out.tex), (&self.sidecar, &out.sidecar)] {
+            crate::base::atomic::write(&root.join(path), text.as_bytes()).map_err(|source| {
+                TableError::Write {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
+        }
+        Ok(())
     }
 
     /// What a table with refused cells (R4) fails with: each refused audit (or prediction)
     /// and its status.
     /// It starts with [`REFUSED`], which is how the scheduler tells a refusal (that table alone
     /// fails; everything else runs) from a failure.
-    fn refusal(&self, refused: &[String]) -> String {
+    fn refusal(&self, refused: &[String]) -> TableError {
         let what: Vec<String> = refused
             .iter()
             .map(|a| match self.audits.get(a) {
@@ -322,17 +366,17 @@ impl Job {
         } else {
             ""
         };
-        format!(
+        TableError::Refused(format!(
             "{REFUSED}`{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
              so those cells show `refused` (R4){hint}",
             self.id,
             what.join(", "),
             crate::ledger::rules::status_str(self.require),
-        )
+        ))
     }
 
     /// Renders the table, writing nothing (the verifier compares it with the archived files).
-    pub fn render(&mut self) -> Result<Output, String> {
+    pub fn render(&mut self) -> Result<Output, TableError> {
         let source = std::mem::replace(&mut self.source, Ok(String::new()))?;
         let mut input = TableInput::new(&self.template, &source, &self.audits, &self.markers);
         input.predictions = std::mem::take(&mut self.predictions);
@@ -347,11 +391,11 @@ impl Job {
             self.require,
             &self.allow,
         );
-        let mut rendered = crate::render::latex::render(&input).map_err(|e| e.to_string())?;
+        let mut rendered = crate::render::latex::render(&input)?;
         rendered.refused.extend(refused_predictions);
         let sidecar_value = serde_json::to_value(&rendered.sidecar).unwrap_or(Value::Null);
         let mut sidecar =
-            serde_json::to_string_pretty(&rendered.sidecar).map_err(|e| e.to_string())?;
+            serde_json::to_string_pretty(&rendered.sidecar).map_err(TableError::Serialize)?;
         sidecar.push('\n');
         Ok(Output {
             tex: rendered.tex,
@@ -363,7 +407,7 @@ impl Job {
     }
 
     /// Renders and writes the table; `Ok` carries the warnings to report (placeholders).
-    pub fn run(mut self, root: &Path) -> Result<Vec<String>, String> {
+    pub fn run(mut self, root: &Path) -> Result<Vec<String>, TableError> {
         let out = self.render()?;
         let n = out.placeholders;
         if !out.refused.is_empty() {
@@ -373,7 +417,10 @@ impl Job {
             return Err(self.refusal(&out.refused));
         }
         if n > 0 && self.strict {
-            return Err(with_details(head(&self.id, n, true), &out.sidecar_value));
+            return Err(TableError::Strict(with_details(
+                head(&self.id, n, true),
+                &out.sidecar_value,
+            )));
         }
         self.write(root, &out)?;
         Ok(if n > 0 {

@@ -880,7 +880,9 @@ impl Executor<'_> {
                 let job =
                     crate::audit::job::Job::new(self.campaign, stage, self.statuses.stages[s]);
                 Work::Internal(Box::new(move |root: &Path| {
-                    job.run(root).map(|()| Vec::new())
+                    job.run(root)
+                        .map(|()| Vec::new())
+                        .map_err(|e| e.to_string())
                 }))
             }
             StageKind::Table => {
@@ -893,7 +895,9 @@ impl Executor<'_> {
                     &self.config.markers,
                     self.strict,
                 );
-                Work::Internal(Box::new(move |root: &Path| job.run(root)))
+                Work::Internal(Box::new(move |root: &Path| {
+                    job.run(root).map_err(|e| e.to_string())
+                }))
             }
         }
     }

@@ -262,7 +262,7 @@ impl Validator<'_> {
                 }
             }
             // The string fields, each compiled once: (field, template text, check).
-            type Check = fn(&str) -> Result<(), String>;
+            type Check = fn(&str) -> Result<(), check::ResourceError>;
             let time: Check = |t| check::check_time(t).map(|_| ());
             let mut fields: Vec<(String, &Sp<String>, Check)> = Vec::new();
             if let Some(m) = &res.mem {
