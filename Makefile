@@ -44,7 +44,7 @@ check:
 campaign:
 	cargo run --release -- run --strict
 
-# Regenerate the checked-in JSON Schema after changing src/manifest.rs or src/audit_kind.rs.
+# Regenerate the checked-in JSON Schema after changing src/project/manifest.rs or src/project/kinds.rs.
 schema: build
 	$(DOSSIER) schema > schemas/dossier.schema.json
 

@@ -12,8 +12,8 @@
 //! One file per statistic family: [`proportion`] (Wilson, McNemar), [`location`] (Welch,
 //! summary), [`combine`] (Stouffer), [`rank`] (AUC, its bootstrap, the permutation test),
 //! [`conformal`] (the joint retrain-consistency test), [`membership`] (MIA, LiRA), [`bank`]
-//! (action-bank divergence, the retrain floor, gap closure); [`artifact`] reads the files they
-//! are computed from.
+//! (action-bank divergence, the retrain floor, gap closure). The files they are computed from
+//! are read by `audit::inputs`; nothing here touches a file.
 
 pub mod bank;
 pub mod combine;

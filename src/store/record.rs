@@ -195,3 +195,29 @@ pub fn problems(text: &str, stage: &str) -> Vec<(usize, String)> {
 }
 
 pub const FORMAT_VERSION: u32 = VERSION;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const STARTED: &str = r#"{"_type":"started","version":1,"execution":"e1","stage":"s","key":"k","command":"true","start":"2026-12-16T06:37:49.295678Z","host":"h"}"#;
+
+    #[test]
+    fn a_torn_last_line_is_dropped_and_a_torn_middle_line_is_a_problem() {
+        // A crash mid-append leaves the last line cut short: readers drop it.
+        let torn = &STARTED[..STARTED.len() / 2];
+        let text = format!("{STARTED}\n{torn}");
+        assert_eq!(parse(&text).len(), 1);
+        assert!(
+            problems(&text, "s").is_empty(),
+            "{:?}",
+            problems(&text, "s")
+        );
+        // The same bytes before another line are not a torn append but a damaged record.
+        let text = format!("{torn}\n{STARTED}\n");
+        assert_eq!(parse(&text).len(), 1);
+        let found = problems(&text, "s");
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(found[0].0, 1);
+    }
+}

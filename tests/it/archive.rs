@@ -1066,6 +1066,36 @@ fn random_damage_never_panics() {
 }
 
 #[test]
+fn a_file_still_sealed_is_never_packed() {
+    let manifest = format!(
+        "{MANIFEST}sealed:\n  map:\n    path: secret/map.json\n    purpose: the blind map\n"
+    );
+    let p = Project::with_manifest(&manifest)
+        .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
+        .file("scripts/train.sh", "echo \"$1\"\n")
+        .file(
+            "templates/t.tex.j2",
+            "mean & {{ audits[context.audit].mean | num(2) }} \\\\\n",
+        )
+        .file("archive/checklist.yaml", CHECKLIST)
+        .file("secret/map.json", "{\"1\": \"a\"}\n");
+    ok(&p, &["freeze", "plan", "--yes"]);
+    ok(&p, &["seal", "map"]);
+    ok(&p, &["run"]);
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let files = files_of(&bytes);
+    assert!(
+        !files.iter().any(|f| f.0.contains("secret/map.json")),
+        "a still-sealed file was packed"
+    );
+    let secret = b"{\"1\": \"a\"}";
+    assert!(
+        !bytes.windows(secret.len()).any(|w| w == secret),
+        "the sealed bytes are somewhere in the archive"
+    );
+}
+
+#[test]
 fn an_unsealed_file_replaced_or_missing_in_the_release_is_found() {
     let manifest = format!(
         "{MANIFEST}sealed:\n  map:\n    path: secret/map.json\n    purpose: the blind map\n"

@@ -16,7 +16,7 @@
 //! behind, even by a `kill -9`).
 //!
 //! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
-//! codes are listed in README.md ("Release").
+//! codes are listed in docs/release.md ("Finding codes").
 
 mod bag;
 mod read;
