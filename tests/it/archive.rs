@@ -1065,8 +1065,8 @@ fn random_damage_never_panics() {
     }
 }
 
-#[test]
-fn a_file_still_sealed_is_never_packed() {
+/// A project whose `secret/map.json` is sealed, frozen and run (not unsealed).
+fn sealed_and_run() -> Project {
     let manifest = format!(
         "{MANIFEST}sealed:\n  map:\n    path: secret/map.json\n    purpose: the blind map\n"
     );
@@ -1082,6 +1082,12 @@ fn a_file_still_sealed_is_never_packed() {
     ok(&p, &["freeze", "plan", "--yes"]);
     ok(&p, &["seal", "map"]);
     ok(&p, &["run"]);
+    p
+}
+
+#[test]
+fn a_file_still_sealed_is_never_packed() {
+    let p = sealed_and_run();
     let (bytes, _, _) = pack(&p, "1700000000", None);
     let files = files_of(&bytes);
     assert!(
@@ -1097,21 +1103,7 @@ fn a_file_still_sealed_is_never_packed() {
 
 #[test]
 fn an_unsealed_file_replaced_or_missing_in_the_release_is_found() {
-    let manifest = format!(
-        "{MANIFEST}sealed:\n  map:\n    path: secret/map.json\n    purpose: the blind map\n"
-    );
-    let p = Project::with_manifest(&manifest)
-        .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
-        .file("scripts/train.sh", "echo \"$1\"\n")
-        .file(
-            "templates/t.tex.j2",
-            "mean & {{ audits[context.audit].mean | num(2) }} \\\\\n",
-        )
-        .file("archive/checklist.yaml", CHECKLIST)
-        .file("secret/map.json", "{\"1\": \"a\"}\n");
-    ok(&p, &["freeze", "plan", "--yes"]);
-    ok(&p, &["seal", "map"]);
-    ok(&p, &["run"]);
+    let p = sealed_and_run();
     ok(&p, &["unseal", "map"]);
     let (bytes, _, _) = pack(&p, "1700000000", None);
     let files = files_of(&bytes);

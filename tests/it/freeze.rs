@@ -254,15 +254,21 @@ fn an_amendment_carries_the_new_version_of_a_frozen_file_and_marks_what_reads_it
     assert_eq!(status_of(&p, "explore@k=1"), "exploratory");
 }
 
-#[test]
-fn an_amendment_commits_the_new_declaration_of_a_run_it_affects() {
-    let p = project();
+/// Freezes `plan`, then changes `train`'s rate and declares (without freezing) the amendment
+/// `new-rate` that carries the change.
+fn amend_the_rate(p: &Project) {
     ok(&p, &["freeze", "plan", "--yes"]);
     edit(&p, "lr: \"0.1\"", "lr: \"0.5\"");
     add(
         &p,
         "amendments:\n  new-rate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the rate was a typo\n    affects: [\"train@*\"]\n",
     );
+}
+
+#[test]
+fn an_amendment_commits_the_new_declaration_of_a_run_it_affects() {
+    let p = project();
+    amend_the_rate(&p);
     let err = fails(&p, &["validate"]);
     assert!(
         err.contains("`dossier freeze new-rate` commits it"),
@@ -295,12 +301,7 @@ fn an_amendment_commits_the_new_declaration_of_a_run_it_affects() {
 #[test]
 fn freezing_a_preregistration_again_after_a_frozen_amendment_is_a_no_op() {
     let p = project();
-    ok(&p, &["freeze", "plan", "--yes"]);
-    edit(&p, "lr: \"0.1\"", "lr: \"0.5\"");
-    add(
-        &p,
-        "amendments:\n  new-rate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the rate was a typo\n    affects: [\"train@*\"]\n",
-    );
+    amend_the_rate(&p);
     // Before the amendment is frozen, the change is R2: freezing again says so.
     let err = fails(&p, &["freeze", "plan", "--yes"]);
     assert!(err.contains("(R2)"), "{err}");
@@ -344,12 +345,7 @@ fn an_audit_changed_by_an_amendment_is_amended() {
 #[test]
 fn a_declined_amendment_freeze_leaves_the_change_refused() {
     let p = project();
-    ok(&p, &["freeze", "plan", "--yes"]);
-    edit(&p, "lr: \"0.1\"", "lr: \"0.5\"");
-    add(
-        &p,
-        "amendments:\n  new-rate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the rate was a typo\n    affects: [\"train@*\"]\n",
-    );
+    amend_the_rate(&p);
     // Without `--yes` off a terminal the freeze refuses; the campaign checked under the
     // amendment must not be remembered as valid.
     assert_eq!(p.run(&["freeze", "new-rate"]).code, 2);
