@@ -257,10 +257,10 @@ fn an_amendment_carries_the_new_version_of_a_frozen_file_and_marks_what_reads_it
 /// Freezes `plan`, then changes `train`'s rate and declares (without freezing) the amendment
 /// `new-rate` that carries the change.
 fn amend_the_rate(p: &Project) {
-    ok(&p, &["freeze", "plan", "--yes"]);
-    edit(&p, "lr: \"0.1\"", "lr: \"0.5\"");
+    ok(p, &["freeze", "plan", "--yes"]);
+    edit(p, "lr: \"0.1\"", "lr: \"0.5\"");
     add(
-        &p,
+        p,
         "amendments:\n  new-rate:\n    amends: plan\n    date: \"2026-12-01\"\n    reason: the rate was a typo\n    affects: [\"train@*\"]\n",
     );
 }
