@@ -616,6 +616,10 @@ impl Job {
                 let values = inp.numbers_all(&list_field(f, "values")?, field)?;
                 to_value(stats::location::summary(&values))?
             }
+            AuditKind::Quantiles => {
+                let values = inp.numbers_all(&list_field(f, "values")?, field)?;
+                to_value(stats::location::quantiles(&values, &[]))?
+            }
             AuditKind::Auc | AuditKind::Permutation => {
                 let scores = inp.losses(str_field(f, "scores")?)?.per_episode();
                 let src = str_field(f, "scores")?;
@@ -1082,6 +1086,7 @@ mod declared {
             job("s2", "summary", json!({"values": ["b.txt"]})),
             job("s3", "summary", json!({"values": ["a.txt", "b.txt"]})),
             job("s4", "summary", json!({"values": ["p.txt"]})),
+            job("quantiles", "quantiles", json!({"values": ["a.txt"]})),
             job(
                 "auc",
                 "auc",

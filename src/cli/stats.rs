@@ -109,6 +109,14 @@ pub enum StatsKind {
         #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         values: String,
     },
+    /// The 5th, 25th, 50th, 75th and 95th percentiles of a list (numpy's linear interpolation).
+    Quantiles {
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        values: String,
+        /// More levels, each in [0, 1], e.g. `0.1,0.9`.
+        #[arg(long, value_name = "LIST", value_delimiter = ',')]
+        levels: Vec<f64>,
+    },
 }
 
 /// Member and non-member scores and their orientation.
@@ -233,6 +241,7 @@ enum Output {
     Permutation(stats::Permutation),
     Conformal(stats::Conformal),
     Summary(stats::Summary),
+    Quantiles(stats::Quantiles),
 }
 
 fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
@@ -309,6 +318,10 @@ fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
         StatsKind::Summary { values } => {
             Output::Summary(stats::summary(&inputs.numbers("values", &values)?)?)
         }
+        StatsKind::Quantiles { values, levels } => Output::Quantiles(stats::quantiles(
+            &inputs.numbers("values", &values)?,
+            &levels,
+        )?),
     })
 }
 
@@ -355,6 +368,7 @@ impl Output {
             Output::Permutation(r) => to_json(r),
             Output::Conformal(r) => to_json(r),
             Output::Summary(r) => to_json(r),
+            Output::Quantiles(r) => to_json(r),
         }
     }
 
@@ -449,6 +463,21 @@ impl Output {
                 g(r.median),
                 g(r.max)
             ),
+            Output::Quantiles(r) => {
+                let mut text = format!(
+                    "n = {}, q05 {}, q25 {}, q50 {}, q75 {}, q95 {}",
+                    r.n,
+                    g(r.q05),
+                    g(r.q25),
+                    g(r.q50),
+                    g(r.q75),
+                    g(r.q95)
+                );
+                for q in &r.at {
+                    text.push_str(&format!(", q({}) {}", g(q.level), g(q.value)));
+                }
+                text
+            }
         }
     }
 }

@@ -529,6 +529,16 @@ kinds! {
             opt("field", Name, "the value to read from each file"),
         ],
     },
+    Quantiles => KindSpec {
+        name: "quantiles",
+        revision: 1,
+        doc: "the 5th, 25th, 50th, 75th and 95th percentiles of a list of numbers (numpy's linear interpolation)",
+        result: &["n", "q05", "q25", "q50", "q75", "q95"],
+        fields: &[
+            req("values", Sources, "the numbers"),
+            opt("field", Name, "the value to read from each file"),
+        ],
+    },
     Derive => KindSpec {
         name: "derive",
         revision: 1,

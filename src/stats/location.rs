@@ -85,6 +85,58 @@ pub fn summary(values: &[f64]) -> Result<Summary, StatsError> {
     })
 }
 
+/// A quantile summary of one sample, by numpy's default (linear) interpolation: what a
+/// box-and-whisker plot draws.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Quantiles {
+    pub n: usize,
+    pub q05: f64,
+    pub q25: f64,
+    pub q50: f64,
+    pub q75: f64,
+    pub q95: f64,
+    /// The quantiles at other levels, when asked for (`dossier stats quantiles --levels`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub at: Vec<Quantile>,
+}
+
+/// One quantile: its level and its value.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Quantile {
+    pub level: f64,
+    pub value: f64,
+}
+
+/// The 5th, 25th, 50th, 75th and 95th percentiles of `values` (and those at `levels`, each in
+/// [0, 1]), as `numpy.quantile` computes them.
+pub fn quantiles(values: &[f64], levels: &[f64]) -> Result<Quantiles, StatsError> {
+    finite("values", values)?;
+    if let Some(&value) = levels.iter().find(|l| !(0.0..=1.0).contains(*l)) {
+        return Err(StatsError::Unit {
+            what: "levels",
+            value,
+        });
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_unstable_by(f64::total_cmp);
+    let q = |level: f64| quantile_sorted(&sorted, level);
+    Ok(Quantiles {
+        n: values.len(),
+        q05: q(0.05),
+        q25: q(0.25),
+        q50: q(0.5),
+        q75: q(0.75),
+        q95: q(0.95),
+        at: levels
+            .iter()
+            .map(|&level| Quantile {
+                level,
+                value: q(level),
+            })
+            .collect(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,6 +188,42 @@ mod tests {
 
     /// numpy: mean, std(ddof=1), min, max, median of the gate seeds a (stats_reference.py,
     /// `summary`).
+    #[test]
+    fn quantiles_match_numpy() {
+        // numpy.quantile(xs, [0.05, 0.25, 0.5, 0.75, 0.95]) and at [0.1, 0.9]
+        // (tests/reference/stats_reference.py, `quantile_summary`).
+        let xs = [3.1, 0.4, 2.2, 9.7, 5.5, 1.0, 7.3, 4.4];
+        let q = quantiles(&xs, &[0.1, 0.9]).unwrap();
+        assert_eq!(q.n, 8);
+        assert_eq!(
+            [q.q05, q.q25, q.q50, q.q75, q.q95],
+            [
+                0.6100000000000001,
+                1.9000000000000001,
+                3.75,
+                5.95,
+                8.859999999999998
+            ]
+        );
+        assert_eq!(
+            q.at,
+            vec![
+                Quantile {
+                    level: 0.1,
+                    value: 0.8200000000000001
+                },
+                Quantile {
+                    level: 0.9,
+                    value: 8.02
+                },
+            ]
+        );
+        let one = quantiles(&[2.5], &[]).unwrap();
+        assert_eq!([one.q05, one.q50, one.q95], [2.5, 2.5, 2.5]);
+        assert!(quantiles(&[], &[]).is_err());
+        assert!(quantiles(&[1.0], &[1.5]).is_err());
+    }
+
     #[test]
     fn summary_matches_numpy() {
         let s = summary(&GATE_A).unwrap();

@@ -44,7 +44,7 @@ pub struct Array {
 pub use bank::{Bank, Closure, Divergence, Floor, closure, divergence, floor};
 pub use combine::{Stouffer, stouffer};
 pub use conformal::{Calibration, Conformal, conformal};
-pub use location::{Summary, Welch, summary, welch};
+pub use location::{Quantile, Quantiles, Summary, Welch, quantiles, summary, welch};
 pub use membership::{Lira, Mia, lira, mia};
 pub use proportion::{McNemar, Wilson, mcnemar, mcnemar_counts, wilson};
 pub use rank::{Auc, Bootstrap, Permutation, auc, permutation};
@@ -68,6 +68,8 @@ pub enum StatsError {
     },
     #[error("`{what}` must lie strictly between 0 and 1, got {value}")]
     OpenUnit { what: &'static str, value: f64 },
+    #[error("`{what}` must lie between 0 and 1, got {value}")]
+    Unit { what: &'static str, value: f64 },
     #[error("`{what}` must lie strictly between 0 and 1, got {value} at position {index}")]
     NotInOpenUnit {
         what: &'static str,

@@ -35,6 +35,14 @@ def quantiles():
     print("numpy.std ddof=1:", r(np.std([2, 4, 4, 4, 5, 5, 7, 9], ddof=1)))
 
 
+def quantile_summary():
+    # The `quantiles` audit kind and `dossier stats quantiles` (numpy's default, linear).
+    xs = [3.1, 0.4, 2.2, 9.7, 5.5, 1.0, 7.3, 4.4]
+    print("quantiles q05 q25 q50 q75 q95:", [r(v) for v in np.quantile(xs, [0.05, 0.25, 0.5, 0.75, 0.95])])
+    print("quantiles q10 q90:", [r(v) for v in np.quantile(xs, [0.1, 0.9])])
+    print("quantiles of one value:", [r(v) for v in np.quantile([2.5], [0.05, 0.5, 0.95])])
+
+
 def wilson():
     for k, n, level in [(18, 20, 0.95), (5, 20, 0.95), (0, 7, 0.95), (3, 11, 0.9)]:
         lo, hi = proportion_confint(k, n, round(1 - level, 12), method="wilson")
@@ -141,7 +149,7 @@ def conformal():
     print("replica scores:", json.dumps([float(x) for x in loo]))
 
 
-SECTIONS = {f.__name__: f for f in [quantiles, wilson, mcnemar, welch, stouffer, auc, conformal]}
+SECTIONS = {f.__name__: f for f in [quantiles, quantile_summary, wilson, mcnemar, welch, stouffer, auc, conformal]}
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or SECTIONS:
