@@ -362,21 +362,10 @@ fn every_relative_link_of_the_docs_resolves() {
 
 #[test]
 fn the_docs_name_nothing_a_user_does_not_have() {
-    // "issue 7", "Issue #12", "issues 3", the tracker, the spec.
-    let issue = |line: &str| {
-        let lower = line.to_lowercase();
-        ["issue ", "issue #", "issues "].iter().any(|w| {
-            lower.match_indices(w).any(|(i, _)| {
-                lower[i + w.len()..].starts_with(|c: char| c.is_ascii_digit() || c == '#')
-            })
-        }) || lower.contains("the tracker")
-            || lower.contains("the spec ")
-            || lower.contains("the spec.")
-    };
     let mut problems = Vec::new();
     for page in pages() {
         for (n, line) in read(&page).lines().enumerate() {
-            if line.contains("SPEC") || line.contains("../shared") || issue(line) {
+            if crate::tidy::cites_what_a_user_lacks(line) {
                 problems.push(format!("{}:{}: {line}", page.display(), n + 1));
             }
         }

@@ -120,9 +120,6 @@ const PURE_FORBIDDEN_WORDS: &[&str] = &[
     "SystemClock",
     "Instant",
     "SystemTime",
-    "std::",
-    "core::",
-    "alloc::",
 ];
 
 /// The files that may call `base::process` (spawn a process), besides itself.
@@ -190,7 +187,7 @@ fn starts_fn(code: &str) -> bool {
 /// The findings about `allow(clippy::disallowed_methods)` in the file `rel` whose text is
 /// `text`: outside the owners, for a whole module, on anything but a function, and an owner
 /// that allows nothing.
-fn disallowed_allows(rel: &str, text: &str, found: &mut Vec<String>) {
+fn disallowed_allows(rel: &str, text: &str, code: &str, found: &mut Vec<String>) {
     let owner = DISALLOWED_OWNERS.iter().find(|(f, _)| *f == rel);
     let lines: Vec<&str> = text.lines().collect();
     let mut allows = 0;
@@ -251,7 +248,7 @@ fn disallowed_allows(rel: &str, text: &str, found: &mut Vec<String>) {
     }
     let mentions = DISALLOWED_LINTS
         .iter()
-        .map(|l| code_only(text).matches(l).count())
+        .map(|l| code.matches(l).count())
         .sum::<usize>();
     if mentions > allows {
         found.push(format!(
@@ -649,7 +646,7 @@ fn code_rules(
             }
         }
         let squeezed: String = code.chars().filter(|c| !c.is_whitespace()).collect();
-        for w in PURE_FORBIDDEN_WORDS.iter().filter(|w| !w.ends_with("::")) {
+        for w in PURE_FORBIDDEN_WORDS {
             if squeezed.contains(w) {
                 found.push(format!(
                     "{rel}: `{w}` here: pure code touches no file, clock, process or environment"
@@ -660,19 +657,31 @@ fn code_rules(
     // What a user's repository must not cite: the design reference, issue numbers, paths
     // outside the repository.
     for (n, l) in text.lines().enumerate() {
-        let lower = l.to_lowercase();
-        let issue = ["issue ", "issue #", "issues "].iter().any(|w| {
-            lower.match_indices(w).any(|(i, _)| {
-                lower[i + w.len()..].starts_with(|c: char| c.is_ascii_digit() || c == '#')
-            })
-        });
-        if l.contains("SPEC") || l.contains("../shared") || issue {
+        if cites_what_a_user_lacks(l) {
             found.push(format!(
                 "{rel}:{}: cites the design reference, an issue number or a path outside the repository",
                 n + 1
             ));
         }
     }
+}
+
+/// Whether a line cites what a user of the repository does not have: the design reference
+/// ("SPEC", "the spec"), an issue ("issue 7", "Issue #12", "issues 3", "the tracker"), or a path
+/// outside the repository (`../shared`). Used for the sources, `--help` and the docs.
+pub(crate) fn cites_what_a_user_lacks(line: &str) -> bool {
+    let lower = line.to_lowercase();
+    let issue = ["issue ", "issue #", "issues "].iter().any(|w| {
+        lower.match_indices(w).any(|(i, _)| {
+            lower[i + w.len()..].starts_with(|c: char| c.is_ascii_digit() || c == '#')
+        })
+    });
+    issue
+        || line.contains("SPEC")
+        || line.contains("../shared")
+        || lower.contains("the tracker")
+        || lower.contains("the spec ")
+        || lower.contains("the spec.")
 }
 
 /// Every violation of the house rules in the crate at `root` (with `src/` and optionally an
@@ -692,7 +701,8 @@ fn check(root: &Path) -> Vec<String> {
         if !text.starts_with("//!") {
             found.push(format!("{rel}: does not open with a `//!` header"));
         }
-        disallowed_allows(&rel, &text, &mut found);
+        let code = code_only(&text);
+        disallowed_allows(&rel, &text, &code, &mut found);
         let module = module_of(&src, file);
         let own = module.first().map(String::as_str).unwrap_or("");
         let own_layer = layer(own);
@@ -701,7 +711,6 @@ fn check(root: &Path) -> Vec<String> {
                 "{rel}: `{own}` is not one of the layers {LAYERS:?} (a new top-level module needs a place in the order)"
             ));
         }
-        let code = code_only(&text);
         code_rules(&rel, &module, own_layer, &text, &code, &mut found);
         for (n, line) in text.lines().enumerate() {
             let (_, comment) = split_comment(line);
@@ -847,12 +856,8 @@ fn no_help_text_cites_what_a_user_does_not_have() {
     }
     assert!(texts.len() > 20, "{} help texts", texts.len());
     for (what, text) in texts {
-        let lower = text.to_lowercase();
         assert!(
-            !text.contains("SPEC")
-                && !text.contains("../shared")
-                && !lower.contains("issue ")
-                && !lower.contains("the tracker"),
+            !text.lines().any(cites_what_a_user_lacks) && !text.to_lowercase().contains("issue "),
             "{what} cites what a user does not have:\n{text}"
         );
     }

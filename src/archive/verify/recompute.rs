@@ -9,8 +9,9 @@ use super::{Archived, Finding};
 use crate::ledger::chain::Ledger;
 use crate::project::campaign::{Campaign, StageKind};
 
-/// Stage 4, `--recompute`: every audit is recomputed from the archived artifacts and must equal its archived result field for field (numbers within
-/// 1e-12 relative: another platform's libm may differ in the last bit; `recompute-mismatch`);
+/// Stage 4, `--recompute`: every audit is recomputed from the archived artifacts and must
+/// equal its archived result field for field (numbers within 1e-12 relative: another
+/// platform's libm may differ in the last bit; `recompute-mismatch`);
 /// every table is re-rendered from the recomputed results and must equal the archived `.tex`
 /// and sidecar byte for byte (`table-mismatch`). Everything is computed in memory: a
 /// recomputed result stands in for the archived one for what reads it next.
