@@ -260,7 +260,7 @@ fn collect(
                     p.add(d, None);
                 }
             }
-            StageKind::Table => {
+            StageKind::Table | StageKind::Figure => {
                 if let Some(t) = s.template() {
                     p.add(t, None);
                 }
@@ -308,7 +308,7 @@ fn collect(
     }
     // The built-in templates the tables used, as this build of dossier has them.
     for s in &c.stages {
-        if s.kind() == crate::project::campaign::StageKind::Table
+        if s.kind().is_rendered()
             && let Some(name) = s.template()
             && let Some(source) = crate::project::builtins::builtin(name)
         {
@@ -440,7 +440,7 @@ pub fn pack(
         ));
     }
     // Placeholders.
-    for s in c.stages.iter().filter(|s| s.kind() == StageKind::Table) {
+    for s in c.stages.iter().filter(|s| s.kind().is_rendered()) {
         if let Some(tex) = s.outs.get("tex")
             && let Ok(text) = std::fs::read_to_string(root.join(tex))
         {

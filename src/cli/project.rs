@@ -34,6 +34,7 @@ struct Counts {
     runs: usize,
     audits: usize,
     tables: usize,
+    figures: usize,
     splits: usize,
     preregistrations: usize,
 }
@@ -47,7 +48,8 @@ impl Counts {
             stages: c.stages.len(),
             runs,
             audits,
-            tables: c.stages.len() - runs - audits,
+            tables: count(StageKind::Table),
+            figures: count(StageKind::Figure),
             splits: c.splits.len(),
             preregistrations: c.counts.get("preregistrations").copied().unwrap_or(0),
         }
@@ -55,8 +57,12 @@ impl Counts {
 
     /// `ok: …`, the line `validate` prints.
     fn line(&self) -> String {
+        let figures = match self.figures {
+            0 => String::new(),
+            n => format!(", {n} figures"),
+        };
         format!(
-            "ok: {} stages ({} runs, {} audits, {} tables), {} splits, {} preregistrations\n",
+            "ok: {} stages ({} runs, {} audits, {} tables{figures}), {} splits, {} preregistrations\n",
             self.stages, self.runs, self.audits, self.tables, self.splits, self.preregistrations,
         )
     }
@@ -174,7 +180,7 @@ fn graph_text(c: &Campaign) -> String {
     out
 }
 
-/// A Graphviz digraph; runs are boxes, audits ellipses, tables notes.
+/// A Graphviz digraph; runs are boxes, audits ellipses, tables notes, figures components.
 fn graph_dot(c: &Campaign) -> String {
     let mut out = String::from("digraph dossier {\n  rankdir=LR;\n");
     for &i in &c.order {
@@ -183,6 +189,7 @@ fn graph_dot(c: &Campaign) -> String {
             StageKind::Run => "box",
             StageKind::Audit => "ellipse",
             StageKind::Table => "note",
+            StageKind::Figure => "component",
         };
         let _ = writeln!(out, "  {} [shape={shape}];", dot_quote(&s.id));
     }

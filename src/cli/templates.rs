@@ -1,4 +1,4 @@
-//! `dossier templates`: list the built-in table templates, or print one to copy and adapt.
+//! `dossier templates`: list the built-in table and figure templates, or print one to copy and adapt.
 //! The templates are those of `templates/`, embedded in the binary.
 
 use std::io::Write;
@@ -27,14 +27,26 @@ pub(super) fn run(args: TemplatesArgs) -> i32 {
     let mut out = std::io::stdout().lock();
     match args.action {
         None => {
-            let width = builtins::builtins()
-                .iter()
-                .map(|(n, _)| n.len())
-                .max()
-                .unwrap_or(0);
-            for (name, source) in builtins::builtins() {
-                let _ = writeln!(out, "{name:width$}  {}", builtins::description(source));
+            let all = builtins::builtins();
+            let width = all.iter().map(|b| b.name.len()).max().unwrap_or(0);
+            for (figures, heading) in [(false, "tables:"), (true, "figures:")] {
+                if figures {
+                    let _ = writeln!(out);
+                }
+                let _ = writeln!(out, "{heading}");
+                for b in all.iter().filter(|b| b.figure == figures) {
+                    let name = b.name;
+                    let _ = writeln!(out, "  {name:width$}  {}", builtins::description(b.source));
+                    let keys = builtins::context_keys(b.source);
+                    if !keys.is_empty() {
+                        let _ = writeln!(out, "  {:width$}  context: {}", "", keys.join(", "));
+                    }
+                }
             }
+            let _ = writeln!(
+                out,
+                "\n`dossier templates show NAME` prints one, with what each context key means."
+            );
             exit_code::OK
         }
         Some(TemplatesAction::Show { name }) => match builtins::builtin(&name) {
@@ -43,7 +55,7 @@ pub(super) fn run(args: TemplatesArgs) -> i32 {
                 exit_code::OK
             }
             None => {
-                let names = builtins::builtins().iter().map(|(n, _)| *n);
+                let names = builtins::builtins().iter().map(|b| b.name);
                 let mut msg = format!("error: no built-in template `{name}`");
                 match crate::base::diagnostic::did_you_mean(&name, names) {
                     Some(h) => msg.push_str(&format!("\n  = hint: {h}")),

@@ -1,37 +1,78 @@
-//! The built-in table templates, embedded from `templates/` (a manifest names one by name
+//! The built-in table and figure templates, embedded from `templates/` (a manifest names one by name
 //! instead of a path), and where a release keeps those its tables used.
 
-/// The built-in templates, embedded from `templates/`: name and source.
-const BUILTINS: &[(&str, &str)] = &[
-    ("two-axis", include_str!("../../templates/two-axis.tex.j2")),
-    (
+/// A built-in template.
+#[derive(Clone, Copy, Debug)]
+pub struct Builtin {
+    pub name: &'static str,
+    pub source: &'static str,
+    /// A figure template (a pgfplots picture, for `figures:`), not a table template.
+    pub figure: bool,
+}
+
+const fn table(name: &'static str, source: &'static str) -> Builtin {
+    Builtin {
+        name,
+        source,
+        figure: false,
+    }
+}
+
+const fn figure(name: &'static str, source: &'static str) -> Builtin {
+    Builtin {
+        name,
+        source,
+        figure: true,
+    }
+}
+
+/// The built-in templates, embedded from `templates/`, tables first.
+const BUILTINS: &[Builtin] = &[
+    table("two-axis", include_str!("../../templates/two-axis.tex.j2")),
+    table(
         "evidence-ladder",
         include_str!("../../templates/evidence-ladder.tex.j2"),
     ),
-    ("trials", include_str!("../../templates/trials.tex.j2")),
-    (
+    table("trials", include_str!("../../templates/trials.tex.j2")),
+    table(
         "conformal",
         include_str!("../../templates/conformal.tex.j2"),
     ),
-    ("floor", include_str!("../../templates/floor.tex.j2")),
-    (
+    table("floor", include_str!("../../templates/floor.tex.j2")),
+    table(
         "pusht-gate",
         include_str!("../../templates/pusht-gate.tex.j2"),
     ),
-    (
+    table(
         "predictions",
         include_str!("../../templates/predictions.tex.j2"),
     ),
+    table("values", include_str!("../../templates/values.tex.j2")),
+    figure("profile", include_str!("../../templates/profile.tex.j2")),
+    figure("ladder", include_str!("../../templates/ladder.tex.j2")),
+    figure(
+        "intervals",
+        include_str!("../../templates/intervals.tex.j2"),
+    ),
+    figure(
+        "quantiles",
+        include_str!("../../templates/quantiles.tex.j2"),
+    ),
 ];
 
-/// Every built-in template: name and source, in the order `dossier templates` lists them.
-pub fn builtins() -> &'static [(&'static str, &'static str)] {
+/// Every built-in template, in the order `dossier templates` lists them.
+pub fn builtins() -> &'static [Builtin] {
     BUILTINS
+}
+
+/// The built-in template `name`.
+pub fn find(name: &str) -> Option<&'static Builtin> {
+    BUILTINS.iter().find(|b| b.name == name)
 }
 
 /// The source of the built-in template `name`.
 pub fn builtin(name: &str) -> Option<&'static str> {
-    BUILTINS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+    find(name).map(|b| b.source)
 }
 
 /// A template's one-line description: the first line of its leading `{# #}` comment.
@@ -50,6 +91,41 @@ pub fn description(source: &str) -> String {
         .trim_end_matches('-')
         .trim()
         .to_owned()
+}
+
+/// The top-level keys of a template's `context:`, as its leading comment documents them (the
+/// lines indented by two spaces under `context:`).
+pub fn context_keys(source: &str) -> Vec<String> {
+    let s = source.trim_start();
+    let Some(body) = s.strip_prefix("{#") else {
+        return Vec::new();
+    };
+    let end = body.find("#}").unwrap_or(body.len());
+    let mut keys = Vec::new();
+    let mut inside = false;
+    for line in body[..end].lines() {
+        if line.trim_end() == "context:" {
+            inside = true;
+            continue;
+        }
+        if !inside {
+            continue;
+        }
+        let Some(rest) = line.strip_prefix("  ") else {
+            if !line.trim().is_empty() {
+                break;
+            }
+            continue;
+        };
+        if rest.starts_with(' ') {
+            continue;
+        }
+        let key = rest.split([':', ' ']).next().unwrap_or("");
+        if !key.is_empty() && !keys.iter().any(|k| k == key) {
+            keys.push(key.to_owned());
+        }
+    }
+    keys
 }
 
 /// Where a release's payload keeps the built-in template `name` its tables used.

@@ -16,6 +16,7 @@ pub enum StageKind {
     Run,
     Audit,
     Table,
+    Figure,
 }
 
 impl StageKind {
@@ -24,7 +25,13 @@ impl StageKind {
             StageKind::Run => "run",
             StageKind::Audit => "audit",
             StageKind::Table => "table",
+            StageKind::Figure => "figure",
         }
+    }
+
+    /// A table or a figure: a `.tex` and its sidecar, rendered by dossier from a template.
+    pub fn is_rendered(self) -> bool {
+        matches!(self, StageKind::Table | StageKind::Figure)
     }
 }
 
@@ -38,6 +45,8 @@ pub enum Work {
     Audit { kind: AuditKind },
     /// A table dossier renders from `template`: a built-in template's name or a project path.
     Table { template: String },
+    /// A figure (a pgfplots `tikzpicture`) dossier renders from `template`, as a table.
+    Figure { template: String },
 }
 
 impl Work {
@@ -46,6 +55,7 @@ impl Work {
             Work::Run { .. } => StageKind::Run,
             Work::Audit { .. } => StageKind::Audit,
             Work::Table { .. } => StageKind::Table,
+            Work::Figure { .. } => StageKind::Figure,
         }
     }
 }
@@ -129,10 +139,10 @@ impl Stage {
         }
     }
 
-    /// A table's template.
+    /// A table's or a figure's template.
     pub fn template(&self) -> Option<&str> {
         match &self.work {
-            Work::Table { template } => Some(template),
+            Work::Table { template } | Work::Figure { template } => Some(template),
             _ => None,
         }
     }

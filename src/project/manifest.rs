@@ -344,6 +344,10 @@ pub struct ManifestFile {
     pub audits: Decls<Sp<AuditDecl>>,
     #[serde(default)]
     pub tables: Decls<Sp<TableDecl>>,
+    /// Figures: pgfplots pictures rendered like tables, from a built-in figure template or the
+    /// project's own.
+    #[serde(default)]
+    pub figures: Decls<Sp<TableDecl>>,
     #[serde(default)]
     pub release: Option<Sp<ReleaseDecl>>,
 }

@@ -107,6 +107,7 @@ fn singular(section: &str) -> Option<&'static str> {
         "runs" => "run",
         "audits" => "audit",
         "tables" => "table",
+        "figures" => "figure",
         _ => return None,
     })
 }

@@ -769,7 +769,7 @@ impl Executor<'_> {
                 match self.start(s, &env, &mut facts, launcher, &launchers.tx, sink) {
                     Ok(false) => {
                         let stage = &campaign.stages[s];
-                        let note = if stage.kind() == StageKind::Table {
+                        let note = if stage.kind().is_rendered() {
                             crate::render::table::placeholder_note(self.root, stage, self.strict)
                         } else {
                             None
@@ -885,7 +885,7 @@ impl Executor<'_> {
                         .map_err(|e| e.to_string())
                 }))
             }
-            StageKind::Table => {
+            StageKind::Table | StageKind::Figure => {
                 let job = crate::render::table::Job::new(
                     self.root,
                     self.campaign,

@@ -252,7 +252,7 @@ impl Keys<'_> {
             })
             .collect();
         let params = match stage.kind() {
-            StageKind::Table => crate::render::table::shown_params(
+            StageKind::Table | StageKind::Figure => crate::render::table::shown_params(
                 self.root,
                 self.campaign,
                 stage,
@@ -509,6 +509,10 @@ pub fn command(stage: &Stage) -> String {
         }
         Work::Table { template } => format!(
             "dossier {version} table {template} r{}",
+            crate::render::table::REVISION
+        ),
+        Work::Figure { template } => format!(
+            "dossier {version} figure {template} r{}",
             crate::render::table::REVISION
         ),
     }

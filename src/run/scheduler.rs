@@ -329,7 +329,7 @@ impl<'r> Scheduler<'r> {
             self.summary.failed += 1;
             self.skip_downstream(s);
             // A table's R4 refusal fails that table alone: everything else runs.
-            let refusal = self.stages[s].kind() == StageKind::Table
+            let refusal = self.stages[s].kind().is_rendered()
                 && f.message
                     .as_deref()
                     .is_some_and(crate::render::table::is_refusal);

@@ -66,7 +66,7 @@ pub fn recompute(
                     }
                 }
             }
-            StageKind::Table => out.extend(rerender(
+            StageKind::Table | StageKind::Figure => out.extend(rerender(
                 &tree,
                 campaign,
                 stage,

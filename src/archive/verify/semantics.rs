@@ -411,7 +411,7 @@ pub(super) fn semantics(
         report.checked.tables = c
             .stages
             .iter()
-            .filter(|s| s.kind() == StageKind::Table)
+            .filter(|s| s.kind().is_rendered())
             .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
             .count();
         if opts.recompute {
@@ -775,7 +775,7 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
     let declared: BTreeSet<&str> = c
         .stages
         .iter()
-        .filter(|s| s.kind() == StageKind::Table)
+        .filter(|s| s.kind().is_rendered())
         .filter_map(|s| s.outs.get("sidecar").map(String::as_str))
         .collect();
     for (path, f) in &a.files {
@@ -801,7 +801,7 @@ fn table_checks(c: &Campaign, a: &Archived) -> Vec<Finding> {
             ));
         }
     }
-    for s in c.stages.iter().filter(|s| s.kind() == StageKind::Table) {
+    for s in c.stages.iter().filter(|s| s.kind().is_rendered()) {
         let (Some(tex), Some(sidecar)) = (s.outs.get("tex"), s.outs.get("sidecar")) else {
             continue;
         };
@@ -914,7 +914,7 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
             c.splits.len(),
             c.stages
                 .iter()
-                .filter(|s| s.kind() == StageKind::Table)
+                .filter(|s| s.kind().is_rendered())
                 .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
                 .count(),
         ),
@@ -971,7 +971,7 @@ fn split_checks(campaign: &Campaign, a: &Archived) -> Vec<Finding> {
 
 /// Plain verify: every archived table re-rendered in memory from the archived results (with
 /// this build's own copy of a built-in template) must equal the archived `.tex` and sidecar
-/// byte for byte (`table-mismatch`).
+/// byte for byte (`table-mismatch`; `figure-mismatch` for a figure).
 fn rerender_checks(
     c: &Campaign,
     a: &Archived,
@@ -980,7 +980,7 @@ fn rerender_checks(
     markers: &BTreeMap<crate::project::manifest::Status, String>,
 ) -> Vec<Finding> {
     let mut out = Vec::new();
-    for stage in c.stages.iter().filter(|s| s.kind() == StageKind::Table) {
+    for stage in c.stages.iter().filter(|s| s.kind().is_rendered()) {
         if stage
             .outs
             .get("tex")
@@ -1032,7 +1032,11 @@ pub(super) fn rerender<T: Tree + ?Sized>(
             return vec![Finding::new(
                 "recompute-failed",
                 format!("data/{tex}"),
-                format!("table `{}` could not be re-rendered: {why}", stage.id),
+                format!(
+                    "{} `{}` could not be re-rendered: {why}",
+                    stage.kind().as_str(),
+                    stage.id
+                ),
             )];
         }
     };
@@ -1043,11 +1047,16 @@ pub(super) fn rerender<T: Tree + ?Sized>(
             let at = archived
                 .map(|b| first_line_difference(&String::from_utf8_lossy(b), &now))
                 .unwrap_or_default();
+            let code = match stage.kind() {
+                StageKind::Figure => "figure-mismatch",
+                _ => "table-mismatch",
+            };
             out.push(Finding::new(
-                "table-mismatch",
+                code,
                 format!("data/{rel}"),
                 format!(
-                    "table `{}` re-rendered from {from} differs from the archived file{at}",
+                    "{} `{}` re-rendered from {from} differs from the archived file{at}",
+                    stage.kind().as_str(),
                     stage.id
                 ),
             ));
@@ -1236,7 +1245,7 @@ fn key_checks(
             .filter_map(|s| c.splits.get(s).map(|x| (s.clone(), x.hash.clone())))
             .collect();
         let params = match stage.kind() {
-            StageKind::Table => {
+            StageKind::Table | StageKind::Figure => {
                 crate::render::table::shown_params(a, c, stage, statuses, ledger, markers)
             }
             _ => stage.params.clone().unwrap_or(serde_json::Value::Null),

@@ -42,7 +42,7 @@ struct Entry<'a, T> {
 }
 
 /// The sections in the order their ids are registered (and reported).
-const SECTIONS: [(&str, &str); 9] = [
+const SECTIONS: [(&str, &str); 10] = [
     ("splits", "split"),
     ("preregistrations", "preregistration"),
     ("amendments", "amendment"),
@@ -52,6 +52,7 @@ const SECTIONS: [(&str, &str); 9] = [
     ("runs", "run"),
     ("audits", "audit"),
     ("tables", "table"),
+    ("figures", "figure"),
 ];
 
 struct Validator<'a> {
@@ -133,6 +134,7 @@ impl<'a> Validator<'a> {
         let runs = entries(files, |m| &m.runs);
         let audits = entries(files, |m| &m.audits);
         let tables = entries(files, |m| &m.tables);
+        let figures = entries(files, |m| &m.figures);
 
         let mut campaign = Campaign::default();
         for ((section, _), n) in SECTIONS.iter().zip([
@@ -145,6 +147,7 @@ impl<'a> Validator<'a> {
             runs.len(),
             audits.len(),
             tables.len(),
+            figures.len(),
         ]) {
             campaign.counts.insert((*section).to_owned(), n);
         }
@@ -159,6 +162,7 @@ impl<'a> Validator<'a> {
             ids_of(&runs, 6),
             ids_of(&audits, 7),
             ids_of(&tables, 8),
+            ids_of(&figures, 9),
         ]);
         self.check_root_config();
         self.check_release();
@@ -263,7 +267,8 @@ impl<'a> Validator<'a> {
                 }
             }
         }
-        self.expand_tables(&tables, &templates, &rule_audits, &mut stages);
+        self.expand_tables(&tables, false, &templates, &rule_audits, &mut stages);
+        self.expand_tables(&figures, true, &templates, &rule_audits, &mut stages);
         internal_stages(&mut stages);
 
         for e in &preregs {
@@ -1080,7 +1085,7 @@ fn internal_stages(stages: &mut [Stage]) {
                     crate::project::campaign::audit_result_path(&s.id),
                 );
             }
-            StageKind::Table => {
+            StageKind::Table | StageKind::Figure => {
                 let template = s.template().unwrap_or_default().to_owned();
                 s.params = Some(serde_json::Value::Object(
                     s.fields

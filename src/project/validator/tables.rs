@@ -1,4 +1,4 @@
-//! Tables: their template, output path and the audits their context names.
+//! Tables and figures: their template, output path and the audits their context names.
 
 use super::*;
 
@@ -6,6 +6,7 @@ impl Validator<'_> {
     pub(super) fn expand_tables(
         &mut self,
         tables: &[Entry<'_, TableDecl>],
+        figure: bool,
         templates: &Templates,
         rule_audits: &BTreeSet<String>,
         stages: &mut Vec<Stage>,
@@ -21,7 +22,8 @@ impl Validator<'_> {
         }
         for e in tables {
             let d = &e.decl.value;
-            let what = format!("table `{}`", e.id.value);
+            let noun = if figure { "figure" } else { "table" };
+            let what = format!("{noun} `{}`", e.id.value);
             let t = &d.template.value;
             if t.contains('/') || t.ends_with(".j2") {
                 self.check_existing_file(
@@ -30,8 +32,29 @@ impl Validator<'_> {
                     d.template.loc,
                     &format!("`template` of {what}"),
                 );
-            } else if crate::project::builtins::builtin(t).is_none() {
-                let names = crate::project::builtins::builtins().iter().map(|(n, _)| *n);
+            } else if let Some(b) = crate::project::builtins::find(t) {
+                if b.figure != figure {
+                    let (is, want) = if b.figure {
+                        ("figure", "table")
+                    } else {
+                        ("table", "figure")
+                    };
+                    self.push(
+                        Diagnostic::at(
+                            format!("`{t}` is a built-in {is} template, not a {want} template, in {what}"),
+                            e.file,
+                            d.template.loc,
+                        )
+                        .with_hint(format!(
+                            "declare it under `{is}s:`, or name a {want} template (`dossier templates` lists them)"
+                        )),
+                    );
+                }
+            } else {
+                let names = crate::project::builtins::builtins()
+                    .iter()
+                    .filter(|b| b.figure == figure)
+                    .map(|b| b.name);
                 let hint = crate::base::diagnostic::did_you_mean(t, names).unwrap_or_else(|| {
                     "`dossier templates` lists the built-in templates; or give the path of a \
                      `.tex.j2` file of the project"
@@ -59,6 +82,11 @@ impl Validator<'_> {
                         "to show invalidated cells in an exhibit, write `allow: [invalidated]`",
                     ),
                 );
+            }
+            if t == "values"
+                && let Some(ctx) = &d.context
+            {
+                self.check_values(&ctx.value, &what, e.file, ctx.loc);
             }
             let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
             else {
@@ -105,8 +133,14 @@ impl Validator<'_> {
             }
             let mut failures = FirstFailure::default();
             for vars in expansions {
-                let work = Work::Table {
-                    template: t.clone(),
+                let work = if figure {
+                    Work::Figure {
+                        template: t.clone(),
+                    }
+                } else {
+                    Work::Table {
+                        template: t.clone(),
+                    }
                 };
                 let mut s = new_stage(e.id, &vars, work, e.file, None, None);
                 s.after = reads.clone();
@@ -140,6 +174,53 @@ impl Validator<'_> {
             failures.finish(self);
         }
     }
+}
+
+impl Validator<'_> {
+    /// The entries of a `values` table: each a mapping with a `key` that `\dv{key}` can name
+    /// (`[a-z0-9][a-z0-9.-]*`), given once, and an `audit`.
+    fn check_values(&mut self, ctx: &serde_json::Value, what: &str, file: FileId, loc: Loc) {
+        let entries = ctx.get("values").unwrap_or(ctx);
+        let Some(list) = entries.as_array() else {
+            self.push(
+                Diagnostic::at(format!("the context of {what} lists no values"), file, loc)
+                    .with_hint("write `context: {values: [{key, audit, field, format}, ...]}`"),
+            );
+            return;
+        };
+        let mut seen = BTreeSet::new();
+        for (i, entry) in list.iter().enumerate() {
+            let key = entry.get("key").and_then(|k| k.as_str());
+            let problem = match key {
+                None => Some(format!("value {} of {what} has no `key`", i + 1)),
+                Some(k) if !is_value_key(k) => Some(format!(
+                    "value key `{k}` of {what} is not of the form `[a-z0-9][a-z0-9.-]*`"
+                )),
+                Some(k) if !seen.insert(k.to_owned()) => {
+                    Some(format!("value key `{k}` is given twice in {what}"))
+                }
+                Some(_) if entry.get("audit").and_then(|a| a.as_str()).is_none() => Some(format!(
+                    "value `{}` of {what} names no `audit`",
+                    key.unwrap_or("")
+                )),
+                Some(_) => None,
+            };
+            if let Some(p) = problem {
+                self.push(Diagnostic::at(p, file, loc).with_hint(
+                    "each value is `{key, audit, field, format}`; `\\dv{key}` prints it in the paper",
+                ));
+            }
+        }
+    }
+}
+
+/// A key `\dv{key}` can name: `[a-z0-9][a-z0-9.-]*`.
+pub fn is_value_key(k: &str) -> bool {
+    let mut chars = k.chars();
+    chars
+        .next()
+        .is_some_and(|c| c.is_ascii_lowercase() || c.is_ascii_digit())
+        && chars.all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || matches!(c, '.' | '-'))
 }
 
 /// What validation learned of a table's template.

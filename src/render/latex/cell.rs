@@ -115,6 +115,8 @@ pub struct Shown {
     pub look: Look,
     /// The weakest status of the fields read ([`status_at`]).
     pub status: Option<Status>,
+    /// Where a figure plots it (set by `coord`).
+    pub plot: Option<super::sidecar::Plot>,
 }
 
 /// A value from an audit result.

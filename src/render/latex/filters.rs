@@ -128,6 +128,7 @@ fn apply(
                     .filter_map(|p| status_at(&c.origin, p))
                     .max()
                     .or(c.origin.status),
+                plot: None,
             }),
         )),
         None => Ok(match look {

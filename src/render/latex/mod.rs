@@ -35,6 +35,7 @@
 pub mod cell;
 pub mod filters;
 pub mod format;
+pub mod plot;
 pub mod sidecar;
 
 use std::collections::BTreeMap;
@@ -47,7 +48,7 @@ use minijinja::{AutoEscape, Environment, Error, UndefinedBehavior};
 use crate::project::manifest::Status;
 use cell::{Audits, Cell, Look, Origin, path_string};
 use sidecar::Emitted;
-pub use sidecar::{Shown, Sidecar, SidecarCell};
+pub use sidecar::{Plot, Shown, Sidecar, SidecarCell};
 
 /// What a value that does not exist renders as.
 pub const PLACEHOLDER: &str = "\\textcolor{red}{\\textbf{??}}";
@@ -167,6 +168,7 @@ pub fn marker(markers: &BTreeMap<Status, String>, status: Status) -> Option<Stri
 }
 
 /// How the formatter treats cells.
+#[derive(Clone)]
 struct Policy {
     markers: BTreeMap<Status, String>,
     require: Status,
@@ -205,6 +207,7 @@ fn emit(cell: &Cell, policy: &Policy) -> Result<Emitted, Error> {
         reason: None,
         text: String::new(),
         marker: None,
+        plot: cell.shown.as_ref().and_then(|s| s.plot.clone()),
     };
     if o.result.is_none() {
         e.shown = Shown::Placeholder;
@@ -255,12 +258,20 @@ fn emit(cell: &Cell, policy: &Policy) -> Result<Emitted, Error> {
         Look::Null(reason) => {
             e.shown = Shown::Null;
             e.reason = reason;
-            e.text = NULL_TEXT.to_owned();
+            // A coordinate pgfplots skips, rather than text it cannot read.
+            e.text = if filter == Some("coord") {
+                plot::NAN.to_owned()
+            } else {
+                NULL_TEXT.to_owned()
+            };
         }
         Look::Text(t) => e.text = t,
     }
-    // Appended by `sidecar::finish`, once per cell group.
-    e.marker = status.and_then(|s| marker(&policy.markers, s));
+    // Appended by `sidecar::finish`, once per cell group; a coordinate carries none (its
+    // series' legend entry does, through `mark`).
+    if filter != Some("coord") {
+        e.marker = status.and_then(|s| marker(&policy.markers, s));
+    }
     Ok(e)
 }
 
@@ -275,6 +286,7 @@ fn placeholder_for_undefined() -> Emitted {
         reason: None,
         text: PLACEHOLDER.to_owned(),
         marker: None,
+        plot: None,
     }
 }
 
@@ -336,6 +348,11 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
     if let Ok(s) = syntax.build() {
         env.set_syntax(s);
     }
+    let test_policy = policy.clone();
+    env.add_test("plottable", move |v: &Value| {
+        plot::plottable(v, |s| test_policy.refuses(s))
+    });
+    env.add_test("missing", plot::missing);
     env.set_formatter(move |out, _state, value| {
         let e = if let Some(cell) = value.downcast_object_ref::<Cell>() {
             emit(cell, &policy)?
@@ -365,6 +382,9 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
     env.add_filter("at", filters::at);
     env.add_filter("label", filters::label);
     env.add_filter("raw", filters::raw);
+    env.add_filter("coord", plot::coord);
+    env.add_filter("mark", plot::mark);
+    env.add_filter("fmt", plot::fmt);
     env
 }
 

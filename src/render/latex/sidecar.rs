@@ -59,6 +59,20 @@ pub struct Emitted {
     pub text: String,
     /// The marker of its status, if any: [`finish`] appends it once per cell group.
     pub marker: Option<String>,
+    /// Where a figure plots it (the `coord` filter's `series`, `x` and `role`).
+    pub plot: Option<Plot>,
+}
+
+/// Where a figure plots a value: its series, its x, and what it is to the point (`y`, `lo`,
+/// `hi`, `q25`, ...). Absent from the sidecar for a table's cells.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Plot {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub series: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x: Option<serde_json::Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub role: Option<String>,
 }
 
 /// One cell of the sidecar.
@@ -82,6 +96,9 @@ pub struct SidecarCell {
     /// lookup).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub missing: Option<String>,
+    /// A figure's value: its series, x and role.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub plot: Option<Plot>,
     /// The LaTeX inserted, marker included.
     pub text: String,
 }
@@ -206,6 +223,7 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
                 shown: e.shown,
                 reason: e.reason.clone(),
                 missing: None,
+                plot: e.plot.clone(),
                 text: e.text.clone(),
             });
             continue;
@@ -280,6 +298,7 @@ mod tests {
             reason: None,
             text: text.into(),
             marker: None,
+            plot: None,
         }
     }
 

@@ -1,0 +1,276 @@
+//! What figures add to the table filters: `coord` (a value as a pgfplots coordinate), `mark`
+//! (a series' status marker for its legend entry), the test `plottable`, and `fmt` (a filter
+//! named by data, for the `values` template).
+//!
+//! A coordinate is a cell like any other, so its audit, fields, hash and status reach the
+//! sidecar, with the series, x and role the template gives. It never carries a status marker
+//! (text inside `coordinates {…}` must be a number), and a null value becomes `nan`, which
+//! pgfplots skips. A value that does not exist must not be plotted at all: templates test
+//! `is plottable` first and draw [`super::PLACEHOLDER`] where the point would be, and in the
+//! series' legend entry, where `mark` shows it (so it is counted as a placeholder).
+
+use minijinja::value::{Kwargs, Value};
+use minijinja::{Error, ErrorKind};
+
+use super::cell::{Cell, Look, Read, Shown, path_string, status_at};
+use super::sidecar::Plot;
+use crate::project::manifest::Status;
+
+/// What a null coordinate is written as: pgfplots skips it.
+pub const NAN: &str = "nan";
+
+fn invalid(msg: String) -> Error {
+    Error::new(ErrorKind::InvalidOperation, msg)
+}
+
+fn unformatted<'a>(name: &str, value: &'a Value) -> Result<Option<&'a Cell>, Error> {
+    match value.downcast_object_ref::<Cell>() {
+        Some(c) if c.shown.is_some() => Err(invalid(format!(
+            "`{name}` cannot take `{}` of `{}`: it is already formatted",
+            path_string(&c.path),
+            c.origin.audit
+        ))),
+        other => Ok(other),
+    }
+}
+
+/// A JSON value as pgfplots reads a number (`-0.25`, `1e-05`), or why it is none.
+fn number_text(v: &serde_json::Value) -> Result<String, String> {
+    match v {
+        serde_json::Value::Number(n) if n.as_f64().is_some_and(f64::is_finite) => Ok(n.to_string()),
+        serde_json::Value::Number(_) => Ok(NAN.to_owned()),
+        other => Err(format!(
+            "it is {}, not a number",
+            match other {
+                serde_json::Value::Bool(_) => "a boolean",
+                serde_json::Value::String(_) => "a string",
+                serde_json::Value::Array(_) => "a list",
+                _ => "a mapping",
+            }
+        )),
+    }
+}
+
+/// `coord(series=…, x=…, role=…)`: a value as a pgfplots coordinate, plain digits and no
+/// marker; the keyword arguments are recorded in the sidecar. Plain data (a `context`
+/// number, an x position) comes out as its digits, unrecorded.
+pub fn coord(value: Value, kwargs: Kwargs) -> Result<Value, Error> {
+    let series: Option<Value> = kwargs.get("series")?;
+    let x: Option<Value> = kwargs.get("x")?;
+    let role: Option<String> = kwargs.get("role")?;
+    kwargs.assert_all_used()?;
+    let Some(cell) = unformatted("coord", &value)? else {
+        if value.is_undefined() {
+            return Ok(Value::UNDEFINED);
+        }
+        let json = serde_json::to_value(&value)
+            .map_err(|e| invalid(format!("`coord` cannot read its input: {e}")))?;
+        return number_text(&json)
+            .map(Value::from_safe_string)
+            .map_err(|why| invalid(format!("`coord` cannot plot {json}: {why}")));
+    };
+    let look = match cell.read_at(&cell.path) {
+        Read::Missing => Look::Missing,
+        Read::Null(reason) => Look::Null(reason),
+        Read::Value(v) => Look::Text(number_text(v).map_err(|why| {
+            invalid(format!(
+                "`coord` cannot plot `{}` of `{}`: {why}",
+                path_string(&cell.path),
+                cell.origin.audit
+            ))
+        })?),
+    };
+    let plain = |v: Option<Value>| {
+        v.filter(|v| !v.is_undefined() && !v.is_none())
+            .and_then(|v| match v.downcast_object_ref::<Cell>() {
+                Some(c) => c.node().cloned(),
+                None => serde_json::to_value(&v).ok(),
+            })
+    };
+    let plot = Plot {
+        series: plain(series).map(|s| match s {
+            serde_json::Value::String(s) => s,
+            other => other.to_string(),
+        }),
+        x: plain(x),
+        role,
+    };
+    Ok(Value::from_object(cell.with_shown(Shown {
+        filter: "coord",
+        reads: vec![path_string(&cell.path)],
+        look,
+        status: status_at(&cell.origin, &cell.path),
+        plot: Some(plot),
+    })))
+}
+
+/// The cells `value` holds: one cell, or a list of them (plain items are ignored).
+fn cells(name: &str, value: &Value) -> Result<Vec<Cell>, Error> {
+    if let Some(c) = unformatted(name, value)? {
+        return Ok(vec![c.clone()]);
+    }
+    let mut out = Vec::new();
+    if let Ok(items) = value.try_iter() {
+        for item in items {
+            if let Some(c) = unformatted(name, &item)? {
+                out.push(c.clone());
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn exists(c: &Cell) -> bool {
+    matches!(c.read_at(&c.path), Read::Value(_) | Read::Null(_))
+}
+
+/// `mark`: the status marker of a cell, or of a series of cells (a list): nothing for
+/// confirmatory values, the weakest status's marker otherwise, the placeholder when any value
+/// does not exist, `refused` when the weakest is refused. For a legend entry.
+pub fn mark(value: Value) -> Result<Value, Error> {
+    let list = cells("mark", &value)?;
+    if list.is_empty() {
+        // Nothing to show a status of: a value that does not exist.
+        return Ok(Value::UNDEFINED);
+    }
+    let chosen = list.iter().find(|c| !exists(c)).unwrap_or_else(|| {
+        list.iter()
+            .max_by_key(|c| status_at(&c.origin, &c.path).unwrap_or(Status::Invalidated))
+            .unwrap_or(&list[0])
+    });
+    let look = if exists(chosen) {
+        Look::Text(String::new())
+    } else {
+        Look::Missing
+    };
+    Ok(Value::from_object(chosen.with_shown(Shown {
+        filter: "mark",
+        reads: vec![path_string(&chosen.path)],
+        look,
+        status: status_at(&chosen.origin, &chosen.path),
+        plot: None,
+    })))
+}
+
+/// The test `plottable`: a value that exists, is a number (not null), and whose audit's status
+/// the figure accepts (`refuses` says which it does not).
+pub fn plottable(value: &Value, refuses: impl Fn(Status) -> bool) -> bool {
+    let Some(c) = value.downcast_object_ref::<Cell>() else {
+        return !value.is_undefined() && !value.is_none() && value.as_str().is_none();
+    };
+    if c.shown.is_some() {
+        return false;
+    }
+    let numeric =
+        matches!(c.read_at(&c.path), Read::Value(v) if v.as_f64().is_some_and(f64::is_finite));
+    numeric && !c.origin.status.is_some_and(refuses)
+}
+
+/// The test `missing`: a value that does not exist (its audit has no result, or the result
+/// lacks a field it needs), formatted or not; it renders as the placeholder.
+pub fn missing(value: &Value) -> bool {
+    let Some(c) = value.downcast_object_ref::<Cell>() else {
+        return value.is_undefined();
+    };
+    if c.origin.result.is_none() {
+        return true;
+    }
+    match &c.shown {
+        Some(s) => s.look == Look::Missing,
+        None => matches!(c.read_at(&c.path), Read::Missing),
+    }
+}
+
+/// One filter call parsed from data: `num(3)`, `pct(1)`, `ci(2)`, `p(3, "p")`, `frac`.
+fn parse_spec(spec: &str) -> Result<(&str, Vec<Value>), String> {
+    let spec = spec.trim();
+    let (name, rest) = match spec.find('(') {
+        Some(i) => (&spec[..i], Some(&spec[i + 1..])),
+        None => (spec, None),
+    };
+    let name = name.trim();
+    let mut args = Vec::new();
+    if let Some(rest) = rest {
+        let inner = rest
+            .strip_suffix(')')
+            .ok_or_else(|| format!("`{spec}` lacks its closing `)`"))?;
+        for a in inner.split(',').map(str::trim).filter(|a| !a.is_empty()) {
+            if let Ok(n) = a.parse::<u32>() {
+                args.push(Value::from(n));
+            } else if let Some(s) = a
+                .strip_prefix('"')
+                .and_then(|a| a.strip_suffix('"'))
+                .or_else(|| a.strip_prefix('\'').and_then(|a| a.strip_suffix('\'')))
+            {
+                args.push(Value::from(s));
+            } else {
+                return Err(format!(
+                    "`{a}` in `{spec}` is neither a whole number nor a quoted string"
+                ));
+            }
+        }
+    }
+    Ok((name, args))
+}
+
+/// `fmt(spec)`: applies the table filter that `spec` names, with its arguments (`num(3)`,
+/// `pct(1)`, `signed(2)`, `ci(2)`, `pm(2)`, `p(3)`, `frac`; empty: the value as it is).
+pub fn fmt(value: Value, spec: String) -> Result<Value, Error> {
+    use super::filters;
+    let (name, args) = parse_spec(&spec).map_err(invalid)?;
+    let n = |i: usize| -> Result<Option<u32>, Error> {
+        match args.get(i) {
+            None => Ok(None),
+            Some(v) => u32::try_from(v.clone()).map(Some).map_err(|_| {
+                invalid(format!(
+                    "argument {} of `{spec}` must be a whole number",
+                    i + 1
+                ))
+            }),
+        }
+    };
+    let s = |i: usize| args.get(i).and_then(|v| v.as_str().map(str::to_owned));
+    let most = |k: usize| {
+        if args.len() > k {
+            Err(invalid(format!("`{spec}` takes at most {k} argument(s)")))
+        } else {
+            Ok(())
+        }
+    };
+    match name {
+        "" => Ok(value),
+        "num" => most(1).and_then(|()| filters::num(value, n(0)?)),
+        "pct" => most(1).and_then(|()| filters::pct(value, n(0)?)),
+        "signed" => most(1).and_then(|()| filters::signed_filter(value, n(0)?)),
+        "ci" => most(2).and_then(|()| filters::ci(value, n(0)?, s(1))),
+        "pm" => most(2).and_then(|()| filters::pm(value, n(0)?, n(1)?)),
+        "p" => most(2).and_then(|()| filters::p(value, n(0)?, s(1))),
+        "frac" => most(0).and_then(|()| filters::frac(value)),
+        other => Err(invalid(format!(
+            "unknown format `{other}` in `{spec}`: one of num, pct, signed, ci, pm, p, frac"
+        ))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_with_their_arguments() {
+        assert_eq!(parse_spec("num(3)").unwrap().0, "num");
+        assert_eq!(parse_spec("num(3)").unwrap().1.len(), 1);
+        assert_eq!(parse_spec(" frac ").unwrap(), ("frac", Vec::new()));
+        let (name, args) = parse_spec("p(3, \"p\")").unwrap();
+        assert_eq!((name, args[1].as_str()), ("p", Some("p")));
+        assert!(parse_spec("num(3").is_err());
+        assert!(parse_spec("num(x)").is_err());
+    }
+
+    #[test]
+    fn numbers_are_plain_digits_for_pgfplots() {
+        assert_eq!(number_text(&serde_json::json!(-0.25)).unwrap(), "-0.25");
+        assert_eq!(number_text(&serde_json::json!(3)).unwrap(), "3");
+        assert!(number_text(&serde_json::json!("x")).is_err());
+    }
+}
