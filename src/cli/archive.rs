@@ -200,6 +200,9 @@ fn checked_line(c: &verifier::Checked) -> String {
         n(c.tables, "table re-rendered", "tables re-rendered"),
         n(c.split_lists, "split list", "split lists"),
     ];
+    if c.figures > 0 {
+        parts.insert(2, n(c.figures, "figure re-rendered", "figures re-rendered"));
+    }
     if c.audits > 0 {
         parts.push(n(c.audits, "audit recomputed", "audits recomputed"));
     }

@@ -120,9 +120,13 @@ pub fn context_keys(source: &str) -> Vec<String> {
         if rest.starts_with(' ') {
             continue;
         }
-        let key = rest.split([':', ' ']).next().unwrap_or("");
-        if !key.is_empty() && !keys.iter().any(|k| k == key) {
-            keys.push(key.to_owned());
+        let Some((head, _)) = rest.split_once(':') else {
+            continue;
+        };
+        for key in head.split(',').map(str::trim) {
+            if !key.is_empty() && !key.contains(' ') && !keys.iter().any(|k| k == key) {
+                keys.push(key.to_owned());
+            }
         }
     }
     keys

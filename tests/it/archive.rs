@@ -2218,3 +2218,75 @@ fn every_success_of_the_locked_key_must_agree_with_the_lock_runs_too() {
         out.stderr
     );
 }
+
+/// A figure and a values file, like a table: re-rendered by every verify from the archived
+/// results, so one coordinate edited by hand (the bag redone) is a `figure-mismatch`, and an
+/// edited value a `table-mismatch`.
+#[test]
+fn a_figure_and_its_values_are_recomputed_and_an_edited_coordinate_is_caught() {
+    let manifest = r#"runs:
+  gen:
+    matrix: {seed: [1, 2, 3, 4]}
+    cmd: echo {{ seed }}.25 > {{ outs.o }}
+    outs: {o: "out/v{{ seed }}.txt"}
+    status: exploratory
+audits:
+  q:
+    kind: quantiles
+    values: out("gen@*", "o")
+figures:
+  box:
+    template: quantiles
+    out: figures/box.tex
+    context: {ylabel: value, groups: [{label: all seeds, audit: q}]}
+tables:
+  vals:
+    template: values
+    out: values.tex
+    context: {values: [{key: median, audit: q, field: q50, format: num(3)}]}
+"#;
+    let p = Project::with_manifest(manifest);
+    ok(&p, &["run", "--strict"]);
+    let sidecar: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(p.join("figures/box.tex.json")).unwrap()).unwrap();
+    let q50 = sidecar["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["role"] == "q50")
+        .expect("the median is listed");
+    assert_eq!(q50["text"], "2.75");
+    assert_eq!(q50["series"], "all seeds");
+    let result = std::fs::read(p.join("results/audits/q.json")).unwrap();
+    assert_eq!(q50["hash"], sha256_hex(&result));
+
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, json) = verify(&bytes, &["--recompute"]);
+    assert_eq!(out.code, 0, "{json}");
+    assert_eq!(findings(&json), Vec::<(String, String)>::new());
+
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/figures/box.tex", |b| {
+        *b = String::from_utf8_lossy(b)
+            .replacen("2.75", "2.5", 1)
+            .into_bytes()
+    });
+    rebag(&mut f);
+    for args in [&[][..], &["--recompute"][..]] {
+        let (_, json) = verify(&tar_of(&f), args);
+        assert!(
+            has(&json, "figure-mismatch", "data/figures/box.tex"),
+            "{json}"
+        );
+    }
+
+    let mut f = files_of(&bytes);
+    edit(&mut f, "data/values.tex", |b| {
+        *b = String::from_utf8_lossy(b)
+            .replace("{2.750", "{2.700")
+            .into_bytes()
+    });
+    rebag(&mut f);
+    let (_, json) = verify(&tar_of(&f), &["--recompute"]);
+    assert!(has(&json, "table-mismatch", "data/values.tex"), "{json}");
+}

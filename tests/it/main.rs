@@ -12,6 +12,7 @@ mod audits;
 mod campaign;
 mod cli;
 mod docs;
+mod figures;
 mod freeze;
 mod fresh;
 mod fuzz_loader;

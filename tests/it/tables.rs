@@ -17,14 +17,14 @@ use serde_json::{Value, json};
 use crate::harness::{Project, run_in};
 
 /// Audit results and a context for one template.
-struct Fixture {
-    audits: BTreeMap<String, AuditInput>,
-    context: Value,
+pub(crate) struct Fixture {
+    pub(crate) audits: BTreeMap<String, AuditInput>,
+    pub(crate) context: Value,
     predictions: Value,
 }
 
 impl Fixture {
-    fn new(context: Value) -> Fixture {
+    pub(crate) fn new(context: Value) -> Fixture {
         Fixture {
             audits: BTreeMap::new(),
             context,
@@ -32,7 +32,7 @@ impl Fixture {
         }
     }
 
-    fn add(&mut self, id: &str, status: Status, result: Value) {
+    pub(crate) fn add(&mut self, id: &str, status: Status, result: Value) {
         let hash = dossier::base::canonical::sha256_hex(&serde_json::to_vec(&result).unwrap());
         self.audits.insert(
             id.to_owned(),
@@ -44,7 +44,7 @@ impl Fixture {
         );
     }
 
-    fn render(&self, name: &str) -> Rendered {
+    pub(crate) fn render(&self, name: &str) -> Rendered {
         let markers = BTreeMap::new();
         let source = dossier::project::builtins::builtin(name).expect("a built-in template");
         let mut input = TableInput::new(name, source, &self.audits, &markers);
@@ -54,17 +54,17 @@ impl Fixture {
     }
 }
 
-const C: Status = Status::Confirmatory;
-const E: Status = Status::Exploratory;
+pub(crate) const C: Status = Status::Confirmatory;
+pub(crate) const E: Status = Status::Exploratory;
 
-fn mia(auc: f64, lo: f64, hi: f64, null: f64, mem: f64) -> Value {
+pub(crate) fn mia(auc: f64, lo: f64, hi: f64, null: f64, mem: f64) -> Value {
     json!({"kind": "mia", "auc": auc, "auc_lo": lo, "auc_hi": hi, "null_auc_mean": null,
            "null_auc_sd": 0.0521, "vs_null": auc - null, "mem_over_null": mem,
            "mem_over_null_lo": mem * 0.9, "mem_over_null_hi": mem * 1.1,
            "n_members": 30, "n_nonmembers": 10})
 }
 
-fn closure(pct: f64) -> Value {
+pub(crate) fn closure(pct: f64) -> Value {
     json!({"kind": "closure", "regions": {"BRANCH": {"closure_pct": pct, "lo": pct - 6.0,
            "hi": pct + 6.0, "reason": null}}})
 }
@@ -335,6 +335,15 @@ fn predictions() -> Fixture {
     f
 }
 
+/// The fixture of the built-in table template `name`.
+pub(crate) fn fixture(name: &str) -> Fixture {
+    fixtures()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, f)| f)
+        .unwrap_or_else(|| panic!("no fixture for `{name}`"))
+}
+
 fn fixtures() -> Vec<(&'static str, Fixture)> {
     vec![
         ("two-axis", two_axis()),
@@ -344,14 +353,32 @@ fn fixtures() -> Vec<(&'static str, Fixture)> {
         ("floor", floor()),
         ("pusht-gate", pusht_gate()),
         ("predictions", predictions()),
+        ("values", values()),
     ]
+}
+
+/// The numbers of a paper's prose: a closure with its CI, a Wilson count, an exploratory AUC,
+/// and a value whose audit has not run.
+fn values() -> Fixture {
+    let mut f = Fixture::new(json!({"values": [
+        {"key": "r200-closure", "audit": "closure-r200", "field": "regions.BRANCH.closure_pct", "format": "num(1)"},
+        {"key": "r200-closure-ci", "audit": "closure-r200", "field": "regions.BRANCH", "format": "ci(1)"},
+        {"key": "ceiling", "audit": "w-ceiling", "format": "frac"},
+        {"key": "mia.r200", "audit": "mia-r200", "field": "auc", "format": "num(3)"},
+        {"key": "not-run", "audit": "mia-missing", "field": "auc", "format": "num(3)"}
+    ]}));
+    f.add("closure-r200", C, closure(73.21));
+    f.add("w-ceiling", C, wilson(19, 20, 0.764, 0.991));
+    f.add("mia-r200", E, mia(0.562, 0.38, 0.75, 0.434, 0.96));
+    f
 }
 
 #[test]
 fn tables_every_builtin_has_a_fixture() {
     let mut names: Vec<_> = dossier::project::builtins::builtins()
         .iter()
-        .map(|(n, _)| *n)
+        .filter(|b| !b.figure)
+        .map(|b| b.name)
         .collect();
     let mut covered: Vec<_> = fixtures().into_iter().map(|(n, _)| n).collect();
     names.sort_unstable();
@@ -480,7 +507,7 @@ pub(crate) fn pdflatex() -> Option<&'static str> {
 
 pub(crate) fn compile(dir: &Path, name: &str, tex: &str) -> Result<(), String> {
     let doc = format!(
-        "\\documentclass{{article}}\n\\usepackage{{booktabs,xcolor,amsmath}}\n\\begin{{document}}\n{tex}\\end{{document}}\n"
+        "\\documentclass{{article}}\n\\usepackage{{booktabs,xcolor,amsmath,pgfplots}}\n\\pgfplotsset{{compat=1.18}}\n\\begin{{document}}\n{tex}\\end{{document}}\n"
     );
     let file = format!("{name}.tex");
     std::fs::write(dir.join(&file), doc).unwrap();
@@ -527,7 +554,8 @@ fn tables_templates_lists_every_builtin() {
 fn tables_templates_show_prints_the_embedded_file() {
     let dir = tempfile::tempdir().unwrap();
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for (name, _) in dossier::project::builtins::builtins() {
+    for b in dossier::project::builtins::builtins() {
+        let name = b.name;
         let out = run_in(dir.path(), &["templates", "show", name]);
         assert_eq!(out.code, 0, "{}", out.stderr);
         let file = std::fs::read_to_string(repo.join(format!("templates/{name}.tex.j2"))).unwrap();

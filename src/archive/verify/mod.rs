@@ -114,6 +114,8 @@ pub struct Checked {
     pub stage_keys: usize,
     /// Tables re-rendered (from the archived results, or with `--recompute` the recomputed).
     pub tables: usize,
+    /// Figures re-rendered, as tables are.
+    pub figures: usize,
     pub split_lists: usize,
     /// Audits recomputed (`--recompute`).
     pub audits: usize,

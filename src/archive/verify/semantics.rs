@@ -408,12 +408,15 @@ pub(super) fn semantics(
         out.extend(table_checks(c, a));
         out.extend(split_checks(c, a));
         report.checked.split_lists = c.splits.len();
-        report.checked.tables = c
-            .stages
-            .iter()
-            .filter(|s| s.kind().is_rendered())
-            .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
-            .count();
+        let rendered = |kind| {
+            c.stages
+                .iter()
+                .filter(|s| s.kind() == kind)
+                .filter(|s| s.outs.get("tex").is_some_and(|t| a.payload(t).is_some()))
+                .count()
+        };
+        report.checked.tables = rendered(StageKind::Table);
+        report.checked.figures = rendered(StageKind::Figure);
         if opts.recompute {
             report.checked.audits = c
                 .stages
