@@ -322,7 +322,8 @@ fn a_missing_result_iterates_as_empty_and_is_false() {
 #[test]
 fn descriptions_are_the_first_comment_line() {
     use crate::project::builtins::{builtin, builtins, description};
-    for (name, source) in builtins() {
+    for b in builtins() {
+        let (name, source) = (b.name, b.source);
         let d = description(source);
         assert!(!d.is_empty() && !d.contains('\n'), "{name}: {d:?}");
         check(name, source).unwrap();
