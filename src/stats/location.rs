@@ -190,7 +190,8 @@ mod tests {
     /// `summary`).
     #[test]
     fn quantiles_match_numpy() {
-        // numpy.quantile(xs, [0.05, 0.25, 0.5, 0.75, 0.95]) and at [0.1, 0.9]
+        // numpy.quantile(xs, [0.05, 0.25, 0.5, 0.75, 0.95]) and at [0.1, 0.9], which is
+        // numpy.percentile(xs, [5, 25, 50, 75, 95]) and at [10, 90]
         // (tests/reference/stats_reference.py, `quantile_summary`).
         let xs = [3.1, 0.4, 2.2, 9.7, 5.5, 1.0, 7.3, 4.4];
         let q = quantiles(&xs, &[0.1, 0.9]).unwrap();

@@ -667,3 +667,33 @@ fn lists_may_start_with_a_negative_number() {
     );
     assert!(f(&v, "score") > 0.0, "{v}");
 }
+
+/// `dossier stats quantiles`: numpy's default (linear) interpolation. Reference:
+/// `numpy.percentile(xs, [5, 25, 50, 75, 95, 10, 90])` on these eight numbers
+/// (stats_reference.py, `quantile_summary`, which prints the same with `numpy.quantile`).
+#[test]
+fn quantiles_match_numpy_percentile() {
+    let p = Project::empty();
+    let xs = "3.1,0.4,2.2,9.7,5.5,1.0,7.3,4.4";
+    let v = json(&p, &["quantiles", "--values", xs, "--levels", "0.1,0.9"]);
+    assert_eq!(v["n"], 8);
+    let numpy = [
+        ("q05", 0.6100000000000001),
+        ("q25", 1.9000000000000001),
+        ("q50", 3.75),
+        ("q75", 5.95),
+        ("q95", 8.859999999999998),
+    ];
+    for (key, want) in numpy {
+        assert!((f(&v, key) - want).abs() < 1e-12, "{key}: {v}");
+    }
+    let text = stats(&p, &["quantiles", "--values", xs, "--levels", "0.1,0.9"]);
+    assert_eq!(text.code, 0, "{}", text.stderr);
+    assert!(
+        text.stdout.contains("q(0.1) 0.82, q(0.9) 8.02"),
+        "{}",
+        text.stdout
+    );
+    let err = fails(&p, &["quantiles", "--values", xs, "--levels", "1.5"], 2);
+    assert!(err.contains("1.5"), "{err}");
+}
