@@ -60,7 +60,7 @@ figures:
     template: intervals
     out: paper/figures/closure.tex
     context:
-      ylabel: gap closed at BRANCH (\%)
+      ylabel: gap closed at BRANCH (%)
       y: regions.BRANCH.closure_pct
       lo: regions.BRANCH.lo
       hi: regions.BRANCH.hi

@@ -43,8 +43,8 @@ pub enum TableError {
         path: String,
         source: std::io::Error,
     },
-    /// Cells (or predictions) refused under R4: the message starts with [`REFUSED`] and names
-    /// each refused audit and its status.
+    /// Cells (or predictions) refused under R4: the message starts with `table ` or `figure `,
+    /// names each refused audit and its status, and [`is_refusal`] tells it.
     #[error("{0}")]
     Refused(String),
     /// Placeholders under `dossier run --strict`: the message says what each one lacks.
@@ -58,17 +58,17 @@ pub enum TableError {
 /// the field its result lacks).
 pub const REVISION: u32 = 2;
 
-/// How a table's R4 refusal message begins.
-pub const REFUSED: &str = "table ";
-
-/// Whether a table stage's failure `message` is an R4 refusal.
+/// Whether a table or figure stage's failure `message` is an R4 refusal.
 pub fn is_refusal(message: &str) -> bool {
-    message.starts_with(REFUSED) && message.contains("so those cells show `refused` (R4)")
+    (message.starts_with("table ") || message.starts_with("figure "))
+        && message.contains("so those cells show `refused` (R4)")
 }
 
 /// One table to render.
 pub struct Job {
     pub id: String,
+    /// `table` or `figure`, for what it reports.
+    pub noun: &'static str,
     pub template: String,
     pub source: Result<String, TableError>,
     pub audits: BTreeMap<String, AuditInput>,
@@ -106,14 +106,15 @@ pub fn placeholder_note(root: &Path, stage: &Stage, strict: bool) -> Option<Stri
     let sidecar = stage.outs.get("sidecar")?;
     let v: Value = serde_json::from_slice(&std::fs::read(root.join(sidecar)).ok()?).ok()?;
     let n = v.get("placeholders")?.as_u64()?;
-    (n > 0).then(|| with_details(head(&stage.id, n as usize, strict), &v))
+    let noun = stage.kind().as_str();
+    (n > 0).then(|| with_details(head(noun, &stage.id, n as usize, strict), &v))
 }
 
-fn head(id: &str, n: usize, strict: bool) -> String {
+fn head(noun: &str, id: &str, n: usize, strict: bool) -> String {
     if strict {
-        format!("{}, and `--strict` refuses any", placeholders(id, n))
+        format!("{}, and `--strict` refuses any", placeholders(noun, id, n))
     } else {
-        placeholders(id, n)
+        placeholders(noun, id, n)
     }
 }
 
@@ -191,10 +192,11 @@ fn shown_predictions(
     refused
 }
 
-/// `table `ID` has N placeholder(s) (…)`: what is reported of a table's placeholders.
-fn placeholders(id: &str, n: usize) -> String {
+/// `table `ID` has N placeholder(s) (…)`: what is reported of a table's (or figure's)
+/// placeholders.
+fn placeholders(noun: &str, id: &str, n: usize) -> String {
     format!(
-        "table `{id}` has {n} placeholder{} (`??`: a value that does not exist)",
+        "{noun} `{id}` has {n} placeholder{} (`??`: a value that does not exist)",
         if n == 1 { "" } else { "s" }
     )
 }
@@ -312,6 +314,7 @@ impl Job {
         let predictions = predictions_value(root, c, ledger);
         let field = |name: &str| stage.fields.get(name).cloned();
         Job {
+            noun: stage.kind().as_str(),
             id: stage.id.clone(),
             source: template_source(root, &template),
             template,
@@ -348,8 +351,8 @@ impl Job {
 
     /// What a table with refused cells (R4) fails with: each refused audit (or prediction)
     /// and its status.
-    /// It starts with [`REFUSED`], which is how the scheduler tells a refusal (that table alone
-    /// fails; everything else runs) from a failure.
+    /// [`is_refusal`] is how the scheduler tells a refusal (that table alone fails;
+    /// everything else runs) from a failure.
     fn refusal(&self, refused: &[String]) -> TableError {
         let what: Vec<String> = refused
             .iter()
@@ -367,8 +370,9 @@ impl Job {
             ""
         };
         TableError::Refused(format!(
-            "{REFUSED}`{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
+            "{} `{}` refuses {}: weaker than its `require` ({}) and not in its `allow`, \
              so those cells show `refused` (R4){hint}",
+            self.noun,
             self.id,
             what.join(", "),
             crate::ledger::rules::status_str(self.require),
@@ -418,13 +422,16 @@ impl Job {
         }
         if n > 0 && self.strict {
             return Err(TableError::Strict(with_details(
-                head(&self.id, n, true),
+                head(self.noun, &self.id, n, true),
                 &out.sidecar_value,
             )));
         }
         self.write(root, &out)?;
         Ok(if n > 0 {
-            vec![with_details(head(&self.id, n, false), &out.sidecar_value)]
+            vec![with_details(
+                head(self.noun, &self.id, n, false),
+                &out.sidecar_value,
+            )]
         } else {
             Vec::new()
         })

@@ -291,3 +291,139 @@ fn values_define_every_key_with_its_marker_and_a_missing_one_warns() {
     );
     assert!(!log.contains("r200-closure' is missing"), "{log}");
 }
+
+/// Renders a project template (text) over the ladder fixture's audits.
+fn render_text(source: &str, f: &Fixture) -> Result<dossier::render::latex::Rendered, String> {
+    let markers = Default::default();
+    let mut input = dossier::render::latex::TableInput::new("own", source, &f.audits, &markers);
+    input.context = f.context.clone();
+    dossier::render::latex::render(&input).map_err(|e| e.to_string())
+}
+
+#[test]
+fn figures_a_point_without_its_interval_is_not_drawn_silently() {
+    // `hi` names a field the results lack: every point is a placeholder, in the plot and in
+    // the legend, and no row is drawn.
+    let mut f = ladder(false);
+    f.context["series"][0]["hi"] = json!("auc_hix");
+    let r = f.render("ladder");
+    assert_eq!(r.placeholders, 3 + 1, "{}", r.tex);
+    assert!(!r.tex.contains(r"\addplot+[thick"), "{}", r.tex);
+    // A null bound: the point is not drawn, and `---` says so where it would be.
+    let mut f = ladder(false);
+    let mut a = f.audits["mia-a100"].result.clone();
+    a["auc_lo"] = Value::Null;
+    f.add("mia-a100", E, a);
+    let r = f.render("ladder");
+    assert_eq!(r.placeholders, 0, "{}", r.tex);
+    assert!(
+        r.tex
+            .lines()
+            .any(|l| l.starts_with(r"\node[text=red") && l.ends_with("{---};")),
+        "{}",
+        r.tex
+    );
+    assert!(!r.tex.contains("\n100 0.83"), "{}", r.tex);
+}
+
+#[test]
+fn figures_contexts_a_template_cannot_draw_fail_with_a_reason() {
+    let mut f = ladder(false);
+    f.context["series"][0]["points"][0]["x"] = json!(0);
+    let source = dossier::project::builtins::builtin("ladder").unwrap();
+    let err = render_text(source, &f).unwrap_err();
+    assert!(err.contains("cannot be drawn on a log axis"), "{err}");
+    f.context["series"] = json!([]);
+    let err = render_text(source, &f).unwrap_err();
+    assert!(err.contains("at least one series"), "{err}");
+    // The profile's steps come from the profiles; a `steps` too small is refused.
+    let mut f = profile(false);
+    f.context.as_object_mut().unwrap().remove("steps");
+    let r = f.render("profile");
+    assert!(r.tex.contains("xmax=18-0.5"), "{}", r.tex);
+    f.context["steps"] = json!(2);
+    let err = render_text(dossier::project::builtins::builtin("profile").unwrap(), &f).unwrap_err();
+    assert!(err.contains("longest profile (6 steps)"), "{err}");
+}
+
+#[test]
+fn a_value_captured_and_cut_or_replaced_is_still_the_value() {
+    let f = ladder(false);
+    // `replace` sees only the cell's bracket, never its digits.
+    let r = render_text(
+        r#"{% set x %}{{ audits["mia-a50"].auc | coord(series="s", x=1, role="y") }}{% endset %}{{ x | replace("0.61", "0.99") }}"#,
+        &f,
+    )
+    .unwrap();
+    assert_eq!(r.tex, "0.61\n");
+    assert_eq!(r.sidecar.cells[0].text, "0.61");
+    // Cutting it breaks the bracket, which fails the rendering.
+    for cut in ["x[1:]", "x[:-1]", "x[2:]"] {
+        let t = format!(
+            r#"{{% set x %}}{{{{ audits["mia-a50"].auc | coord }}}}{{% endset %}}{{{{ {cut} }}}}"#
+        );
+        let r = render_text(&t, &f);
+        assert!(
+            r.is_err() || !r.as_ref().unwrap().tex.contains('6'),
+            "{cut}: {r:?}"
+        );
+    }
+    // A plotted value must come from an audit result.
+    let err = render_text(r#"{{ 0.5 | coord(series="s", role="y") }}"#, &f).unwrap_err();
+    assert!(err.contains("plain data"), "{err}");
+    // A label with a blank line is one line: the options of an axis hold no paragraph break.
+    let mut f = intervals(false);
+    f.context["rows"][0]["label"] = json!("a\n\nb");
+    let r = f.render("intervals");
+    assert!(r.tex.contains("{a b}"), "{}", r.tex);
+}
+
+/// What a built-in figure's or values table's context names is checked by `validate`, with
+/// the manifest's position: an undeclared audit, a format that is no filter (or that smuggles
+/// LaTeX in a name), a value without a field.
+#[test]
+fn validate_checks_figure_and_values_contexts() {
+    let manifest = r#"runs:
+  gen:
+    cmd: echo 1.5 > {{ outs.o }}
+    outs: {o: out/v.txt}
+    status: exploratory
+audits:
+  q:
+    kind: quantiles
+    values: out("gen", "o")
+figures:
+  box:
+    template: quantiles
+    out: figures/box.tex
+    context: {groups: [{label: all, audit: qq}]}
+  wrong-kind:
+    template: trials
+    out: figures/t.tex
+tables:
+  vals:
+    template: values
+    out: values.tex
+    context:
+      values:
+        - {key: a, audit: q, field: q50, format: 'p(3, "\mbox{0.049}")'}
+        - {key: b, audit: q, format: num(2)}
+        - {key: c, audit: q, field: q50, format: bogus(1)}
+        - {key: D, audit: q, field: q50}
+"#;
+    let p = crate::harness::Project::with_manifest(manifest);
+    let out = p.run(&["validate"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    for want in [
+        "the context of figure `box` names audit `qq`, which is not declared",
+        "did you mean `q`?",
+        "`trials` is a built-in table template, not a figure template, in figure `wrong-kind`",
+        r"`\mbox{0.049}` in `p(3, ",
+        "value `b` of table `vals` has no `field`",
+        "unknown format `bogus`",
+        "value key `D` of table `vals` is not of the form",
+        "manifests/main.yaml:",
+    ] {
+        assert!(out.stderr.contains(want), "{want}:\n{}", out.stderr);
+    }
+}

@@ -122,6 +122,18 @@ impl Validator<'_> {
                 }
                 globals = r.globals;
             }
+            if let Some(ctx) = &d.context
+                && crate::project::builtins::builtin(t).is_some()
+            {
+                self.check_context_audits(
+                    &ctx.value,
+                    &what,
+                    e.file,
+                    ctx.loc,
+                    &audit_by_id,
+                    &audit_by_decl,
+                );
+            }
             if let Some(ctx) = &d.context {
                 collect_strings(&ctx.value, &mut |s| {
                     if let Some(&i) = audit_by_id.get(s) {
@@ -199,11 +211,31 @@ impl Validator<'_> {
                 Some(k) if !seen.insert(k.to_owned()) => {
                     Some(format!("value key `{k}` is given twice in {what}"))
                 }
-                Some(_) if entry.get("audit").and_then(|a| a.as_str()).is_none() => Some(format!(
-                    "value `{}` of {what} names no `audit`",
-                    key.unwrap_or("")
-                )),
-                Some(_) => None,
+                Some(k) if entry.get("audit").and_then(|a| a.as_str()).is_none() => {
+                    Some(format!("value `{k}` of {what} names no `audit`"))
+                }
+                Some(k) => {
+                    let format = entry.get("format").and_then(|f| f.as_str()).unwrap_or("");
+                    match crate::project::builtins::value_format(format) {
+                        Err(why) => Some(format!("the `format` of value `{k}` of {what}: {why}")),
+                        // Without a field, the format reads the whole result: only those that
+                        // read a mapping can.
+                        Ok((name, _))
+                            if entry.get("field").is_none()
+                                && !matches!(name, "frac" | "ci" | "pm") =>
+                        {
+                            Some(format!(
+                                "value `{k}` of {what} has no `field`, and `{}` formats one value, not a whole result",
+                                if name.is_empty() {
+                                    "the value as it is"
+                                } else {
+                                    name
+                                }
+                            ))
+                        }
+                        Ok(_) => None,
+                    }
+                }
             };
             if let Some(p) = problem {
                 self.push(Diagnostic::at(p, file, loc).with_hint(
@@ -211,6 +243,60 @@ impl Validator<'_> {
                 ));
             }
         }
+    }
+}
+
+impl Validator<'_> {
+    /// Every `audit:` (and `audits:` list) of a built-in template's context must name a
+    /// declared audit: the template would show a placeholder for ever otherwise.
+    fn check_context_audits(
+        &mut self,
+        ctx: &serde_json::Value,
+        what: &str,
+        file: FileId,
+        loc: Loc,
+        by_id: &HashMap<String, usize>,
+        by_decl: &HashMap<String, Vec<usize>>,
+    ) {
+        let mut named = Vec::new();
+        collect_audit_keys(ctx, &mut named);
+        let mut told = BTreeSet::new();
+        for name in named {
+            if by_id.contains_key(&name)
+                || by_decl.contains_key(&name)
+                || !told.insert(name.clone())
+            {
+                continue;
+            }
+            let all = by_id.keys().chain(by_decl.keys()).map(String::as_str);
+            self.push(
+                Diagnostic::at(
+                    format!("the context of {what} names audit `{name}`, which is not declared"),
+                    file,
+                    loc,
+                )
+                .with_hint_opt(did_you_mean(&name, all)),
+            );
+        }
+    }
+}
+
+/// The strings under `audit` keys, and in `audits` lists, anywhere in `v`.
+fn collect_audit_keys(v: &serde_json::Value, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Array(items) => items.iter().for_each(|i| collect_audit_keys(i, out)),
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                match (k.as_str(), x) {
+                    ("audit", serde_json::Value::String(s)) => out.push(s.clone()),
+                    ("audits", serde_json::Value::Array(list)) => {
+                        out.extend(list.iter().filter_map(|a| a.as_str().map(str::to_owned)))
+                    }
+                    _ => collect_audit_keys(x, out),
+                }
+            }
+        }
+        _ => {}
     }
 }
 

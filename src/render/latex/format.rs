@@ -15,7 +15,7 @@ pub const OPEN: char = '\u{E000}';
 pub const CLOSE: char = '\u{E001}';
 
 /// The most digits a filter accepts (more is a template mistake, not a precision).
-pub const MAX_DIGITS: u32 = 12;
+pub const MAX_DIGITS: u32 = crate::project::builtins::MAX_FORMAT_DIGITS;
 
 /// A text-mode minus sign.
 pub const TEXT_MINUS: &str = "\\ensuremath{-}";
@@ -24,8 +24,17 @@ pub const TEXT_MINUS: &str = "\\ensuremath{-}";
 /// font encoding would print as `¡` and `¿`).
 pub fn escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
-    for ch in s.chars() {
+    let mut chars = s.chars().peekable();
+    while let Some(ch) = chars.next() {
         match ch {
+            // A line break in text is a space: a blank line would be a paragraph break, which
+            // a table cell or a figure's options cannot hold.
+            '\n' | '\r' => {
+                while chars.next_if(|c| c.is_whitespace()).is_some() {}
+                if !out.ends_with(' ') {
+                    out.push(' ');
+                }
+            }
             '&' | '%' | '$' | '#' | '_' | '{' | '}' => {
                 out.push('\\');
                 out.push(ch);

@@ -350,8 +350,13 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
     }
     let test_policy = policy.clone();
     env.add_test("plottable", move |v: &Value| {
-        plot::plottable(v, |s| test_policy.refuses(s))
+        plot::plottable(v, &|s| test_policy.refuses(s))
     });
+    let hole_policy = policy.clone();
+    env.add_filter("hole", move |v: Value| {
+        plot::hole(v, |s| hole_policy.refuses(s))
+    });
+    env.add_function("fail", plot::fail);
     env.add_test("missing", plot::missing);
     env.set_formatter(move |out, _state, value| {
         let e = if let Some(cell) = value.downcast_object_ref::<Cell>() {
@@ -362,13 +367,14 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
             out.write_str(&plain(value))?;
             return Ok(());
         };
-        let text = e.text.clone();
         let index = {
             let mut log = lock(&log);
             log.push(e);
             log.len() - 1
         };
-        write!(out, "{}{index}{}{text}", format::OPEN, format::CLOSE)?;
+        // Only the bracket: the text is put in by `sidecar::finish`, so no string operation on
+        // captured output can alter a value the sidecar lists.
+        write!(out, "{}{index}{}", format::OPEN, format::CLOSE)?;
         Ok(())
     });
     env.add_filter("num", filters::num);

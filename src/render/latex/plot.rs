@@ -1,6 +1,7 @@
 //! What figures add to the table filters: `coord` (a value as a pgfplots coordinate), `mark`
-//! (a series' status marker for its legend entry), the test `plottable`, and `fmt` (a filter
-//! named by data, for the `values` template).
+//! (a series' status marker for its legend entry), `hole` (why a point is not drawn), the
+//! tests `plottable` and `missing`, the function `fail`, and `fmt` (a filter named by data,
+//! for the `values` template).
 //!
 //! A coordinate is a cell like any other, so its audit, fields, hash and status reach the
 //! sidecar, with the series, x and role the template gives. It never carries a status marker
@@ -62,6 +63,12 @@ pub fn coord(value: Value, kwargs: Kwargs) -> Result<Value, Error> {
     let Some(cell) = unformatted("coord", &value)? else {
         if value.is_undefined() {
             return Ok(Value::UNDEFINED);
+        }
+        if series.is_some() || role.is_some() {
+            return Err(invalid(format!(
+                "`coord(series=…, role=…)` is for audit values, and {value} is plain data: a \
+                 plotted value must come from an audit result"
+            )));
         }
         let json = serde_json::to_value(&value)
             .map_err(|e| invalid(format!("`coord` cannot read its input: {e}")))?;
@@ -154,8 +161,15 @@ pub fn mark(value: Value) -> Result<Value, Error> {
 
 /// The test `plottable`: a value that exists, is a number (not null), and whose audit's status
 /// the figure accepts (`refuses` says which it does not).
-pub fn plottable(value: &Value, refuses: impl Fn(Status) -> bool) -> bool {
+pub fn plottable(value: &Value, refuses: &dyn Fn(Status) -> bool) -> bool {
     let Some(c) = value.downcast_object_ref::<Cell>() else {
+        // A list: every value in it.
+        if let Ok(items) = value.try_iter()
+            && value.as_str().is_none()
+        {
+            let items: Vec<Value> = items.collect();
+            return !items.is_empty() && items.iter().all(|v| plottable(v, refuses));
+        }
         return !value.is_undefined() && !value.is_none() && value.as_str().is_none();
     };
     if c.shown.is_some() {
@@ -164,6 +178,45 @@ pub fn plottable(value: &Value, refuses: impl Fn(Status) -> bool) -> bool {
     let numeric =
         matches!(c.read_at(&c.path), Read::Value(v) if v.as_f64().is_some_and(f64::is_finite));
     numeric && !c.origin.status.is_some_and(refuses)
+}
+
+/// `hole`: why a point (a value, or a list of values) cannot be plotted, shown where it would
+/// be: the placeholder for the first that does not exist, `refused` for the first whose status
+/// the figure does not accept, `---` for the first that is null; empty when every value is
+/// plottable. `refuses` is the figure's policy.
+pub fn hole(value: Value, refuses: impl Fn(Status) -> bool) -> Result<Value, Error> {
+    let list = cells("hole", &value)?;
+    if list.is_empty() {
+        return Ok(Value::UNDEFINED);
+    }
+    let refused = |c: &Cell| c.origin.status.is_some_and(&refuses);
+    let null = |c: &Cell| matches!(c.read_at(&c.path), Read::Null(_));
+    let chosen = list
+        .iter()
+        .find(|c| !exists(c))
+        .or_else(|| list.iter().find(|c| refused(c)))
+        .or_else(|| list.iter().find(|c| null(c)));
+    let Some(c) = chosen else {
+        return Ok(Value::from_safe_string(String::new()));
+    };
+    let look = match c.read_at(&c.path) {
+        Read::Missing => Look::Missing,
+        Read::Null(reason) => Look::Null(reason),
+        Read::Value(_) => Look::Text(String::new()),
+    };
+    Ok(Value::from_object(c.with_shown(Shown {
+        filter: "hole",
+        reads: vec![path_string(&c.path)],
+        look,
+        status: status_at(&c.origin, &c.path),
+        plot: None,
+    })))
+}
+
+/// `fail(message)`: stops the rendering with `message` (a template refusing a context it
+/// cannot draw: a log axis with x ≤ 0, a band without a series).
+pub fn fail(message: String) -> Result<Value, Error> {
+    Err(invalid(message))
 }
 
 /// The test `missing`: a value that does not exist (its audit has no result, or the result
@@ -181,43 +234,18 @@ pub fn missing(value: &Value) -> bool {
     }
 }
 
-/// One filter call parsed from data: `num(3)`, `pct(1)`, `ci(2)`, `p(3, "p")`, `frac`.
-fn parse_spec(spec: &str) -> Result<(&str, Vec<Value>), String> {
-    let spec = spec.trim();
-    let (name, rest) = match spec.find('(') {
-        Some(i) => (&spec[..i], Some(&spec[i + 1..])),
-        None => (spec, None),
-    };
-    let name = name.trim();
-    let mut args = Vec::new();
-    if let Some(rest) = rest {
-        let inner = rest
-            .strip_suffix(')')
-            .ok_or_else(|| format!("`{spec}` lacks its closing `)`"))?;
-        for a in inner.split(',').map(str::trim).filter(|a| !a.is_empty()) {
-            if let Ok(n) = a.parse::<u32>() {
-                args.push(Value::from(n));
-            } else if let Some(s) = a
-                .strip_prefix('"')
-                .and_then(|a| a.strip_suffix('"'))
-                .or_else(|| a.strip_prefix('\'').and_then(|a| a.strip_suffix('\'')))
-            {
-                args.push(Value::from(s));
-            } else {
-                return Err(format!(
-                    "`{a}` in `{spec}` is neither a whole number nor a quoted string"
-                ));
-            }
-        }
-    }
-    Ok((name, args))
-}
-
 /// `fmt(spec)`: applies the table filter that `spec` names, with its arguments (`num(3)`,
 /// `pct(1)`, `signed(2)`, `ci(2)`, `pm(2)`, `p(3)`, `frac`; empty: the value as it is).
 pub fn fmt(value: Value, spec: String) -> Result<Value, Error> {
     use super::filters;
-    let (name, args) = parse_spec(&spec).map_err(invalid)?;
+    let (name, args) = crate::project::builtins::value_format(&spec).map_err(invalid)?;
+    let args: Vec<Value> = args
+        .into_iter()
+        .map(|a| match a {
+            crate::project::builtins::FormatArg::Digits(d) => Value::from(d),
+            crate::project::builtins::FormatArg::Name(n) => Value::from(n),
+        })
+        .collect();
     let n = |i: usize| -> Result<Option<u32>, Error> {
         match args.get(i) {
             None => Ok(None),
@@ -246,26 +274,13 @@ pub fn fmt(value: Value, spec: String) -> Result<Value, Error> {
         "pm" => most(2).and_then(|()| filters::pm(value, n(0)?, n(1)?)),
         "p" => most(2).and_then(|()| filters::p(value, n(0)?, s(1))),
         "frac" => most(0).and_then(|()| filters::frac(value)),
-        other => Err(invalid(format!(
-            "unknown format `{other}` in `{spec}`: one of num, pct, signed, ci, pm, p, frac"
-        ))),
+        other => Err(invalid(format!("unknown format `{other}` in `{spec}`"))),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn specs_parse_with_their_arguments() {
-        assert_eq!(parse_spec("num(3)").unwrap().0, "num");
-        assert_eq!(parse_spec("num(3)").unwrap().1.len(), 1);
-        assert_eq!(parse_spec(" frac ").unwrap(), ("frac", Vec::new()));
-        let (name, args) = parse_spec("p(3, \"p\")").unwrap();
-        assert_eq!((name, args[1].as_str()), ("p", Some("p")));
-        assert!(parse_spec("num(3").is_err());
-        assert!(parse_spec("num(x)").is_err());
-    }
 
     #[test]
     fn numbers_are_plain_digits_for_pgfplots() {

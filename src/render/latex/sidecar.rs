@@ -121,7 +121,8 @@ pub struct Sidecar {
 /// or not) are one group, and the marker follows the last of them (`0.655 [0.48,
 /// 0.81]$^\ddagger$`).
 pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell>), String> {
-    let (mut out, mut cells, ends) = place(raw, emitted)?;
+    let raw = with_texts(raw, emitted);
+    let (mut out, mut cells, ends) = place(&raw, emitted)?;
     let markers: Vec<Option<&String>> = cells
         .iter()
         .zip(&ends)
@@ -150,6 +151,43 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
         }
     }
     Ok((out, cells))
+}
+
+/// The output with each cell's text put in after its bracket. The formatter writes only the
+/// bracket (`U+E000 index U+E001`), so a template that captures output (`{% set %}`) and cuts
+/// or replaces it can change no value: it can only break a bracket, which [`place`] refuses,
+/// or drop a cell whole, which then is not listed.
+fn with_texts(raw: &str, emitted: &[Emitted]) -> String {
+    let mut out = String::with_capacity(raw.len());
+    let mut rest = raw;
+    while let Some(i) = rest.find(OPEN) {
+        out.push_str(&rest[..i]);
+        let after = &rest[i + OPEN.len_utf8()..];
+        let digits_end = after
+            .find(|c: char| !c.is_ascii_digit())
+            .unwrap_or(after.len());
+        let text = after[..digits_end]
+            .parse::<usize>()
+            .ok()
+            .filter(|_| after[digits_end..].starts_with(CLOSE))
+            .and_then(|k| emitted.get(k));
+        match text {
+            Some(e) => {
+                let end = digits_end + CLOSE.len_utf8();
+                out.push(OPEN);
+                out.push_str(&after[..end]);
+                out.push_str(&e.text);
+                rest = &after[end..];
+            }
+            // A broken bracket: left as it is, for `place` to report.
+            None => {
+                out.push(OPEN);
+                rest = after;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
 }
 
 /// Where a placed cell's text ends.
@@ -302,8 +340,10 @@ mod tests {
         }
     }
 
+    /// What the formatter writes for cell `k`: only its bracket (`text` documents it).
     fn cell(k: usize, text: &str) -> String {
-        format!("{OPEN}{k}{CLOSE}{text}")
+        let _ = text;
+        format!("{OPEN}{k}{CLOSE}")
     }
 
     #[test]
@@ -349,6 +389,16 @@ mod tests {
         assert_eq!(tex, "1 1");
         assert_eq!(cells.len(), 2);
         assert_eq!(cells[1].index, 1);
+    }
+
+    #[test]
+    fn a_value_cannot_be_altered_after_it_was_formatted() {
+        // A template that captured `0.4` and replaced or sliced it sees only the bracket.
+        let (tex, cells) = finish(&format!("{OPEN}0{CLOSE}.9"), &[e("0.4")]).unwrap();
+        assert_eq!(tex, "0.4.9");
+        assert_eq!(cells[0].text, "0.4");
+        assert!(finish(&format!("0{CLOSE}"), &[e("0.4")]).is_err());
+        assert!(finish(&format!("{OPEN}0"), &[e("0.4")]).is_err());
     }
 
     #[test]
