@@ -209,6 +209,13 @@ fn checked_line(c: &verifier::Checked) -> String {
     if c.anchors > 0 {
         parts.push(n(c.anchors, "anchor", "anchors"));
     }
+    if c.typed_texts > 0 {
+        parts.push(n(
+            c.typed_texts,
+            "text searched for typed numbers",
+            "texts searched for typed numbers",
+        ));
+    }
     format!("checked: {}\n", parts.join(", "))
 }
 

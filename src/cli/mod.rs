@@ -1,7 +1,8 @@
 //! The command line: clap parses raw arguments, [`main`] resolves the project root and
 //! dispatches to the command's group. Each group (`init`, `project`, `run`, `ledger`, `stats`,
-//! `templates`, `archive`) turns its clap arguments into a typed request, calls the library and
-//! turns the typed result into output. Data goes to stdout, progress and diagnostics to stderr.
+//! `templates`, `tex`, `archive`) turns its clap arguments into a typed request, calls the
+//! library and turns the typed result into output. Data goes to stdout, progress and
+//! diagnostics to stderr.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -22,6 +23,7 @@ mod project;
 mod run;
 mod stats;
 mod templates;
+mod tex;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -88,6 +90,27 @@ pub enum Command {
     Schema,
     /// List the built-in table templates, or print one (`show NAME`).
     Templates(templates::TemplatesArgs),
+    /// Find numbers typed by hand in a paper's LaTeX that equal a computed value.
+    ///
+    /// Every number of each FILE (and of the files it `\input`s or `\include`s, with or
+    /// without `.tex`; a table dossier rendered, a `.tex` with its `.tex.json` beside it, is
+    /// skipped) is compared with every value of every audit result: a number with d decimals
+    /// equals a value that the tables would print as the same digits at d decimals, or, when
+    /// `\%` follows it, whose percentage would (`15.7\%` for 0.157); an integer equals a
+    /// whole-number value (`19` of `19/20` for `successes`). The
+    /// literal text of every template the project's tables use (outside `{{ }}`, `{% %}` and
+    /// `{# #}`) is checked too, the built-in ones included. Each finding names the value, so
+    /// that the number can be written `\dv{...}`, rendered by dossier with its status.
+    ///
+    /// Not compared: comments; the arguments of `\label`, `\ref`, `\cite`, `\input`,
+    /// `\includegraphics`, `\begin`, `\hspace`, ... and option brackets; lengths (`2pt`,
+    /// `0.5\linewidth`); integers below 10; years (1900 to 2100); numbers with one significant
+    /// digit (0.5, 0.05, 200); section-like numbers (`Table~12`, `Sec.~3.2`, `\S 4`); and the
+    /// parts of a result that declare how it was computed (`params`, `bootstrap`, `level`,
+    /// `seed`, ...). A line whose comment says `dossier: typed` is allowed.
+    ///
+    /// Prints `FILE:LINE:COL: ...` for each finding and a summary on stdout; exits 1 if any.
+    CheckTex(tex::CheckTexArgs),
     /// Print a shell completion script.
     Completions { shell: clap_complete::Shell },
 }
@@ -130,6 +153,7 @@ fn dispatch(args: Args) -> i32 {
         Command::Ledger(a) => ledger::ledger(&printer, root, a),
         Command::Stats(a) => stats::run(a, root.unwrap_or(Path::new("."))),
         Command::Templates(a) => templates::run(a),
+        Command::CheckTex(a) => tex::check_tex(&printer, root, a),
         Command::Pack(a) => archive::pack(&printer, root, a),
         Command::Verify(a) => archive::verify(&printer, &a),
         Command::Completions { shell } => {

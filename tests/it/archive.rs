@@ -108,7 +108,7 @@ fn campaign() -> Project {
 
 /// Packs `p` (to `out` relative to the project, default name when `None`); returns the
 /// archive's bytes and the identity printed.
-fn pack(p: &Project, epoch: &str, out: Option<&str>) -> (Vec<u8>, String, PathBuf) {
+pub(crate) fn pack(p: &Project, epoch: &str, out: Option<&str>) -> (Vec<u8>, String, PathBuf) {
     let mut args = vec!["pack"];
     if let Some(o) = out {
         args.extend(["--out", o]);
@@ -135,7 +135,7 @@ fn pack_despite_findings(p: &Project) -> Vec<u8> {
 }
 
 /// `dossier verify ARCHIVE --json ARGS` in an empty directory, which must stay empty.
-fn verify(archive: &[u8], args: &[&str]) -> (Output, serde_json::Value) {
+pub(crate) fn verify(archive: &[u8], args: &[&str]) -> (Output, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let cwd = tempfile::tempdir().unwrap();
     let path = dir.path().join("a.tar");
@@ -167,7 +167,7 @@ fn verify(archive: &[u8], args: &[&str]) -> (Output, serde_json::Value) {
 }
 
 /// `(code, subject)` of every finding.
-fn findings(json: &serde_json::Value) -> Vec<(String, String)> {
+pub(crate) fn findings(json: &serde_json::Value) -> Vec<(String, String)> {
     json["findings"]
         .as_array()
         .unwrap()
@@ -181,14 +181,14 @@ fn findings(json: &serde_json::Value) -> Vec<(String, String)> {
         .collect()
 }
 
-fn has(json: &serde_json::Value, code: &str, subject: &str) -> bool {
+pub(crate) fn has(json: &serde_json::Value, code: &str, subject: &str) -> bool {
     findings(json)
         .iter()
         .any(|(c, s)| c == code && s == subject)
 }
 
 /// The files of a tar: `(path, bytes, mode)`, directories left out.
-fn files_of(tar_bytes: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
+pub(crate) fn files_of(tar_bytes: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
     let mut a = tar::Archive::new(tar_bytes);
     let mut out = Vec::new();
     for e in a.entries().unwrap() {
@@ -206,7 +206,7 @@ fn files_of(tar_bytes: &[u8]) -> Vec<(String, Vec<u8>, u32)> {
 }
 
 /// Writes files into a tar with plain ustar headers (no directories).
-fn tar_of(files: &[(String, Vec<u8>, u32)]) -> Vec<u8> {
+pub(crate) fn tar_of(files: &[(String, Vec<u8>, u32)]) -> Vec<u8> {
     let mut b = tar::Builder::new(Vec::new());
     for (path, bytes, mode) in files {
         let mut h = tar::Header::new_ustar();
@@ -220,7 +220,7 @@ fn tar_of(files: &[(String, Vec<u8>, u32)]) -> Vec<u8> {
 
 /// What a forger does after editing payload: recompute both manifests, the Payload-Oxum and
 /// the tag manifest, so that only dossier's semantic checks can tell.
-fn rebag(files: &mut Vec<(String, Vec<u8>, u32)>) {
+pub(crate) fn rebag(files: &mut Vec<(String, Vec<u8>, u32)>) {
     rebag_with(files, true)
 }
 
@@ -291,7 +291,11 @@ fn rebag_with(files: &mut Vec<(String, Vec<u8>, u32)>, recompute_head: bool) {
     files.sort();
 }
 
-fn edit(files: &mut [(String, Vec<u8>, u32)], suffix: &str, f: impl FnOnce(&mut Vec<u8>)) {
+pub(crate) fn edit(
+    files: &mut [(String, Vec<u8>, u32)],
+    suffix: &str,
+    f: impl FnOnce(&mut Vec<u8>),
+) {
     let e = files
         .iter_mut()
         .find(|e| e.0.ends_with(suffix))

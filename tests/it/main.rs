@@ -10,6 +10,7 @@ mod harness;
 mod archive;
 mod audits;
 mod campaign;
+mod check_tex;
 mod cli;
 mod docs;
 mod freeze;

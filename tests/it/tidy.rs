@@ -17,8 +17,9 @@
 //!   file's module; what tidy cannot see through (`$crate`, `extern crate`, `#[path]`,
 //!   `include!`, an alias of the crate root, `allow(warnings)`, a lint switched off in
 //!   `Cargo.toml` or by rustflags) is refused;
-//! - the pure folders ([`PURE`]: the statistics, the renderer) use only [`PURE_STD`] of `std`
-//!   and name no file, clock, process or environment; only [`PROCESS_CALLERS`] use
+//! - the pure folders ([`PURE`]: the statistics, the renderer, the typed-number lint) use only
+//!   [`PURE_STD`] of `std` and name no file, clock, process or environment; only
+//!   [`PROCESS_CALLERS`] use
 //!   `base::process`; the verifier does not import the packer;
 //! - no source file and no `--help` text cites the design reference, an issue number or a path
 //!   outside the repository.
@@ -63,9 +64,10 @@ const DISALLOWED_OWNERS: &[(&str, &str)] = &[
     ("src/ledger/decide.rs", "`getrandom::fill` (`seal_nonce`)"),
 ];
 
-/// The folders whose code is pure: the statistics (numbers in, results out) and the renderer
-/// (results in, text out). They touch no file, clock, process, environment or randomness.
-const PURE: &[&str] = &["src/stats/", "src/render/latex/"];
+/// The folders whose code is pure: the statistics (numbers in, results out), the renderer
+/// (results in, text out) and the typed-number lint (results and text in, findings out). They
+/// touch no file, clock, process, environment or randomness.
+const PURE: &[&str] = &["src/stats/", "src/render/latex/", "src/render/typed.rs"];
 
 /// The modules of `std` (and `core`, `alloc`) pure code may use.
 const PURE_STD: &[&str] = &[

@@ -9,11 +9,11 @@
 //! frozen documents and seals, the archived project re-validated from memory, rules R1–R7 over
 //! the archived records, the lock against the archived artifacts and records, every locked
 //! stage's key recomputed, every table re-rendered in memory, recorded artifacts,
-//! placeholders, sidecars, and the checklist item by item. (4) `recompute`: with
-//! `--recompute`, [`recompute()`], in memory through [`crate::base::tree::Tree`]; what an audit
-//! reads that the first pass did not hold is copied by a second pass (in `read`) into a
-//! [`Spool`], one anonymous temporary file (unlinked from the start, so nothing named is left
-//! behind, even by a `kill -9`).
+//! placeholders, sidecars, numbers typed by hand (`typed`), and the checklist item by item.
+//! (4) `recompute`: with `--recompute`, [`recompute()`], in memory through
+//! [`crate::base::tree::Tree`]; what an audit reads that the first pass did not hold is copied
+//! by a second pass (in `read`) into a [`Spool`], one anonymous temporary file (unlinked from
+//! the start, so nothing named is left behind, even by a `kill -9`).
 //!
 //! Every problem is a [`Finding`] with a stable code and the file or entry it concerns; the
 //! codes are listed in docs/release.md ("Finding codes").
@@ -22,6 +22,7 @@ mod bag;
 mod read;
 mod recompute;
 mod semantics;
+mod typed;
 
 use std::io::Read;
 use std::path::Path;
@@ -121,6 +122,8 @@ pub struct Checked {
     pub expect_head: bool,
     /// How many `--anchor`s were looked for.
     pub anchors: usize,
+    /// LaTeX files and templates searched for numbers typed by hand (`typed-number`).
+    pub typed_texts: usize,
 }
 
 /// Verifies the archive read from `input`, in one pass. With `--recompute` every payload file
