@@ -40,6 +40,11 @@ pub const DECLARATIONS: &[&str] = &[
     "field_status",
 ];
 
+/// The most digits a number is compared with: a double holds 17 significant digits, and a
+/// longer run is no value typed from a result (nor is it worth formatting every value at its
+/// length).
+pub const MAX_DIGITS: usize = 24;
+
 /// What a comment on a line says to allow a number typed by hand on it.
 pub const ALLOW: &str = "dossier: typed";
 
@@ -220,6 +225,9 @@ impl Values {
         let Ok(t) = c.digits.parse::<f64>() else {
             return Vec::new();
         };
+        if !t.is_finite() {
+            return Vec::new();
+        }
         let precise = significant(&c.digits, c.decimals) >= 3;
         let mut found = Vec::new();
         if c.decimals == 0 {
@@ -240,12 +248,13 @@ impl Values {
                 }
             }
             if c.percent && precise {
+                let direct: BTreeSet<usize> = found.iter().map(|(i, _)| *i).collect();
                 for i in self.near((t - half) / 100.0, (t + half) / 100.0) {
                     let v = &self.items[i];
                     if !v.json_integer
                         && !v.in_array
+                        && !direct.contains(&i)
                         && fixed(100.0 * v.magnitude, d) == c.digits
-                        && !found.iter().any(|(j, _)| *j == i)
                     {
                         found.push((i, true));
                     }
@@ -436,13 +445,22 @@ impl Finding {
     }
 }
 
+/// What a number matched: the value to name, whether as a percentage, how many match.
+type Matched = (usize, bool, usize);
+
 /// Every number of `text` (a template's literal text when `template`) that equals one of
 /// `values`, in text order.
 pub fn check(text: &str, template: bool, values: &Values) -> Vec<Finding> {
     let mut out = Vec::new();
+    // Each number once, however often the text repeats it.
+    let mut seen: BTreeMap<(String, usize, bool), Option<Matched>> = BTreeMap::new();
     for c in candidates(text, template) {
-        let found = values.matches(&c);
-        let Some(&(first, as_percent)) = found.first() else {
+        let key = (c.digits.clone(), c.decimals, c.percent);
+        let found = *seen.entry(key).or_insert_with(|| {
+            let all = values.matches(&c);
+            all.first().map(|&(i, p)| (i, p, all.len()))
+        });
+        let Some((first, as_percent, n)) = found else {
             continue;
         };
         let v = &values.items[first];
@@ -454,7 +472,7 @@ pub fn check(text: &str, template: bool, values: &Values) -> Vec<Finding> {
             field: v.field.clone(),
             status: v.status,
             as_percent,
-            others: found.len() - 1,
+            others: n - 1,
         });
     }
     out
@@ -1041,8 +1059,12 @@ fn only_separators(between: &[char]) -> bool {
 
 /// Whether a number of these digits is worth comparing: not an integer below 10 (nor one
 /// written with decimals, `1.000`, `0.00`: it equals every whole value, a p of 1, a rate of 0),
-/// not a year (1900–2100), and with at least two significant digits.
+/// not a year (1900–2100), with at least two significant digits, and no longer than
+/// [`MAX_DIGITS`].
 fn counts(digits: &str, decimals: usize) -> bool {
+    if digits.len() > MAX_DIGITS {
+        return false;
+    }
     if decimals > 0
         && let Some((int, frac)) = digits.split_once('.')
         && int.len() == 1
@@ -1309,5 +1331,47 @@ mod tests {
             check("14", false, &v)[0].message(),
             "14 equals audits[\"t\"].counts[\"sway-and-knock\"] (confirmatory); write \\dv{...} instead"
         );
+    }
+
+    #[test]
+    fn no_text_makes_it_panic() {
+        // Every string of up to four characters over the characters the scanner treats
+        // specially, as LaTeX and as a template, with the values of the other tests.
+        let alphabet: Vec<char> = "\\{}[]()%#1.,-~a§\n$".chars().collect();
+        let v = values();
+        let mut text = Vec::new();
+        fn all(alphabet: &[char], text: &mut Vec<char>, v: &Values, depth: usize) {
+            let s: String = text.iter().collect();
+            for template in [false, true] {
+                let _ = check(&s, template, v);
+            }
+            let _ = inputs(&s);
+            if depth == 0 {
+                return;
+            }
+            for &c in alphabet {
+                text.push(c);
+                all(alphabet, text, v, depth - 1);
+                text.pop();
+            }
+        }
+        all(&alphabet, &mut text, &v, 4);
+        for odd in [
+            "\\begin{thebibliography",
+            "\\verb",
+            "\\verb|0.562",
+            "{{ 0.562",
+            "{% raw %}0.562",
+            "\\label{0.562",
+            "12{,}3",
+            "12,34",
+            "0.562\\",
+            "\\S",
+            "2026-08-1",
+            "\\cmidrule(",
+        ] {
+            let _ = check(odd, false, &v);
+            let _ = check(odd, true, &v);
+        }
     }
 }
