@@ -406,12 +406,7 @@ pub(super) fn semantics(
         report.disclosed = drawer.disclosed;
         out.extend(disclosure_count(a, report.disclosed.len()));
         out.extend(table_checks(c, a));
-        out.extend(super::typed::typed_checks(
-            c,
-            a,
-            &statuses,
-            &mut report.checked,
-        ));
+        out.extend(super::typed::checks(c, a, &statuses, &mut report.checked));
         out.extend(split_checks(c, a));
         report.checked.split_lists = c.splits.len();
         report.checked.tables = c

@@ -16,7 +16,7 @@ pub const MAX_TEXT: usize = 16 << 20;
 
 /// The findings of every archived text against the archived results; counts the texts in
 /// `checked`.
-pub(super) fn typed_checks(
+pub(super) fn checks(
     c: &Campaign,
     a: &Archived,
     statuses: &Statuses,
