@@ -216,7 +216,7 @@ impl Values {
     /// direct match before a percentage, a field outside arrays before an element, then
     /// (audit id, path) order.
     ///
-    /// An integer equals a whole-number value; a number with decimals equals a value JSON
+    /// An integer equals a whole-number value, unless `\%` follows it; a number with decimals equals a value JSON
     /// writes as a float (a count written `20` is not `20.0`), and as a percentage only when
     /// `\%` (or `percent`) follows it and it has three significant digits or more. An element
     /// of an array (per-observation profiles, replica scores: many numbers of one scale) is
@@ -230,7 +230,10 @@ impl Values {
         }
         let precise = significant(&c.digits, c.decimals) >= 3;
         let mut found = Vec::new();
-        if c.decimals == 0 {
+        if c.decimals == 0 && c.percent {
+            // A percentage is not a count (`Wilson 95\% CI` is no 95 successes), and a whole
+            // percentage is too coarse to tell a copy from a coincidence.
+        } else if c.decimals == 0 {
             for i in self.near(t, t) {
                 let v = &self.items[i];
                 if v.integral && v.magnitude == t && (precise || !v.in_array) {
@@ -1270,6 +1273,9 @@ mod tests {
         );
         // An integer matches only an integer-valued field, exactly: 64 is not 64.0042.
         assert!(found("64", false).is_empty());
+        // A whole percentage is no count: `19\%` is not the 19 successes.
+        assert!(found("a 19\\% CI", false).is_empty());
+        assert_eq!(found("19 of them", false).len(), 1);
     }
 
     #[test]
