@@ -1,9 +1,10 @@
 # Convenience targets; CI runs .ci/run.
-.PHONY: build validate test check campaign schema bench fuzz tables paper paper-tables
+.PHONY: build validate test check campaign schema bench fuzz tables paper paper-tables figure-png
 
 DOSSIER := ./target/release/dossier
-# The paper `make paper` builds: every paper/*.tex unless given (`make paper PAPER=x.tex`).
-PAPER ?= $(wildcard paper/*.tex)
+# The paper `make paper` builds: paper/main.tex unless given (`make paper PAPER=x.tex`); the
+# other paper/*.tex are its inputs (values.tex) or figure-png's page (figure.tex).
+PAPER ?= $(wildcard paper/main.tex)
 
 build:
 	cargo build --release
@@ -15,16 +16,37 @@ validate: build
 tables: build
 	$(DOSSIER) run
 
-# The tables, then the paper itself with latexmk, when there is one.
-paper: tables
+# The tables, figures and values with no placeholder (--strict), then the paper itself with
+# latexmk, when there is one. It fails on a LaTeX error, on a \dv{key} that is not defined or
+# whose value is missing (dossier's LaTeX warnings) and on an undefined reference.
+paper: build
+	$(DOSSIER) run --strict
 	@if [ -z "$(strip $(PAPER))" ]; then \
-	  echo "make paper: no paper/*.tex here, so only the tables were built (give one: make paper PAPER=path/to/paper.tex)"; \
+	  echo "make paper: no paper/main.tex here, so only the tables were built (give one: make paper PAPER=path/to/paper.tex)"; \
 	elif ! command -v latexmk >/dev/null 2>&1; then \
-	  echo "make paper: latexmk is not installed (apt-get install latexmk); the tables are rendered, the paper is not" >&2; \
+	  echo "make paper: latexmk is not installed (apt-get install latexmk texlive-pictures); the tables are rendered, the paper is not" >&2; \
 	  exit 1; \
 	else \
-	  for tex in $(PAPER); do latexmk -pdf -cd -interaction=nonstopmode -halt-on-error "$$tex" || exit 1; done; \
+	  for tex in $(PAPER); do \
+	    latexmk -pdf -cd -interaction=nonstopmode -halt-on-error "$$tex" || exit 1; \
+	    log="$${tex%.tex}.log"; \
+	    if grep -q -e 'Package dossier Warning' -e 'LaTeX Warning: Reference' -e 'LaTeX Warning: There were undefined references' "$$log"; then \
+	      echo "make paper: $$tex: a value or reference is undefined or missing ($$log):" >&2; \
+	      grep -A1 -e 'Package dossier Warning' -e 'LaTeX Warning: Reference' "$$log" >&2; \
+	      exit 1; \
+	    fi; \
+	    echo "make paper: $${tex%.tex}.pdf"; \
+	  done; \
 	fi
+
+# docs/figure.png, the README's figure: the divergence profile of paper/figures/ alone on a page
+# of its size (paper/figure.tex), rendered at 200 dpi.
+figure-png: build
+	$(DOSSIER) run --strict
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	  (cd paper && pdflatex -interaction=nonstopmode -halt-on-error -output-directory "$$tmp" figure.tex >"$$tmp/out.txt") \
+	  || { tail -n 20 "$$tmp/out.txt" >&2; exit 1; }; \
+	  pdftoppm -r 200 -png -singlefile "$$tmp/figure.pdf" docs/figure && echo "make figure-png: docs/figure.png"
 
 # The fixture that recomputes the paper's tables from transcribed inputs (examples/paper-tables);
 # --strict: a placeholder fails.
