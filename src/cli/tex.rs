@@ -3,7 +3,7 @@
 //! `\input` or `\include` (never into a table dossier rendered), and the literal text of every
 //! template the project's tables use.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use super::Printer;
@@ -57,6 +57,7 @@ pub(super) fn check_tex(printer: &Printer, root: Option<&Path>, args: CheckTexAr
             return exit_code::OK;
         }
         let values = Values::new(&results);
+        let keys = value_keys(c);
         let mut tally = Tally::default();
         let mut out = String::new();
         let mut seen = BTreeSet::new();
@@ -79,7 +80,7 @@ pub(super) fn check_tex(printer: &Printer, root: Option<&Path>, args: CheckTexAr
                     }
                 };
                 tally.files += 1;
-                report(&name, &text, false, &values, &mut out, &mut tally);
+                report(&name, &text, false, &values, &keys, &mut out, &mut tally);
                 // Depth first, in text order.
                 let mut next = Vec::new();
                 for (line, input) in typed::inputs(&text) {
@@ -101,7 +102,7 @@ pub(super) fn check_tex(printer: &Printer, root: Option<&Path>, args: CheckTexAr
             match text {
                 Ok(text) => {
                     tally.templates += 1;
-                    report(&template, &text, true, &values, &mut out, &mut tally);
+                    report(&template, &text, true, &values, &keys, &mut out, &mut tally);
                 }
                 Err(e) => eprintln!("note: cannot read template `{template}`: {e}"),
             }
@@ -122,11 +123,20 @@ fn report(
     text: &str,
     template: bool,
     values: &Values,
+    keys: &BTreeMap<(String, String), String>,
     out: &mut String,
     tally: &mut Tally,
 ) {
     for f in typed::check(text, template, values) {
-        out.push_str(&format!("{name}:{}:{}: {}\n", f.line, f.col, f.message()));
+        let key = keys
+            .get(&(f.audit.clone(), f.field.clone()))
+            .map(String::as_str);
+        out.push_str(&format!(
+            "{name}:{}:{}: {}\n",
+            f.line,
+            f.col,
+            f.message_with(key)
+        ));
         tally.findings += 1;
     }
 }
@@ -210,4 +220,23 @@ fn templates(root: &Path, c: &Campaign) -> Vec<(String, Result<String, String>)>
         }
     }
     out
+}
+
+/// The `\\dv` keys the project's `values` tables define: (audit, field) → key.
+fn value_keys(c: &Campaign) -> BTreeMap<(String, String), String> {
+    let mut keys = BTreeMap::new();
+    for s in c.stages.iter().filter(|s| s.template() == Some("values")) {
+        let Some(ctx) = s.fields.get("context") else {
+            continue;
+        };
+        let entries = ctx.get("values").unwrap_or(ctx);
+        for e in entries.as_array().into_iter().flatten() {
+            let get = |k: &str| e.get(k).and_then(|v| v.as_str()).map(str::to_owned);
+            if let (Some(key), Some(audit), Some(field)) = (get("key"), get("audit"), get("field"))
+            {
+                keys.entry((audit, field)).or_insert(key);
+            }
+        }
+    }
+    keys
 }

@@ -92,6 +92,12 @@ pub const SKIPPED_ARGS: &[(&str, usize)] = &[
     ("resizebox", 2),
     ("rule", 2),
     ("raisebox", 1),
+    ("pgfplotsset", 1),
+    ("tikzset", 1),
+    ("usetikzlibrary", 1),
+    ("usepgfplotslibrary", 1),
+    ("definecolor", 3),
+    ("geometry", 1),
 ];
 
 /// The words after which a number is a section, table, figure, ... number (matched without
@@ -425,6 +431,12 @@ impl Finding {
     /// `0.562 equals audits["mia-r200"].auc (exploratory); write \dv{...} instead`, with the
     /// percentage and the other values said.
     pub fn message(&self) -> String {
+        self.message_with(None)
+    }
+
+    /// [`Finding::message`], naming the `\dv` key that prints this value when a `values`
+    /// table has one.
+    pub fn message_with(&self, key: Option<&str>) -> String {
         let path = if self.field.starts_with('[') {
             format!("audits[{}]{}", quoted(&self.audit), self.field)
         } else {
@@ -441,9 +453,10 @@ impl Finding {
             n => format!(" (and {n} other values)"),
         };
         format!(
-            "{} equals {path}{percent} ({}){others}; write \\dv{{...}} instead",
+            "{} equals {path}{percent} ({}){others}; write \\dv{{{}}} instead",
             self.typed,
-            status_str(self.status)
+            status_str(self.status),
+            key.unwrap_or("...")
         )
     }
 }
@@ -515,7 +528,9 @@ pub fn candidates(text: &str, template: bool) -> Vec<Candidate> {
         if run.end <= start || (start..run.end).any(|k| skipped[k]) {
             continue;
         }
-        if !stands_alone(&chars, start, run.end) || is_length(&chars, run.end) {
+        // `black!10`: a colour mix's percentage.
+        let mix = start > 0 && chars[start - 1] == '!';
+        if mix || !stands_alone(&chars, start, run.end) || is_length(&chars, run.end) {
             previous = None;
             continue;
         }
@@ -1276,6 +1291,8 @@ mod tests {
         // A whole percentage is no count: `19\%` is not the 19 successes.
         assert!(found("a 19\\% CI", false).is_empty());
         assert_eq!(found("19 of them", false).len(), 1);
+        // Nor is a colour mix.
+        assert!(found("black!19", false).is_empty());
     }
 
     #[test]
