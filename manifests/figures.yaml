@@ -167,3 +167,8 @@ tables:
         - {key: loss-welch-p, audit: train-loss-welch, field: p, format: 'p(3, "p")'}
         - {key: a50-forget, audit: "ascent-ladder@budget=50", field: mean, format: num(4)}
         - {key: a400-forget, audit: "ascent-ladder@budget=400", field: mean, format: num(4)}
+
+# The paper itself is part of the release, so that `dossier verify` checks its prose for
+# numbers typed by hand (`typed-number`).
+release:
+  include: ["paper/*.tex"]

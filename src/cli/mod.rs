@@ -88,7 +88,7 @@ pub enum Command {
     Verify(archive::VerifyArgs),
     /// Print the JSON Schema of dossier.yaml and manifest files.
     Schema,
-    /// List the built-in table templates, or print one (`show NAME`).
+    /// List the built-in table and figure templates, or print one (`show NAME`).
     Templates(templates::TemplatesArgs),
     /// Find numbers typed by hand in a paper's LaTeX that equal a computed value.
     ///

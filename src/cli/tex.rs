@@ -24,6 +24,8 @@ pub struct CheckTexArgs {
 #[derive(Default)]
 struct Tally {
     findings: usize,
+    /// `\dv{key}`s no `values` table defines.
+    undefined: usize,
     files: usize,
     templates: usize,
     rendered: usize,
@@ -109,7 +111,7 @@ pub(super) fn check_tex(printer: &Printer, root: Option<&Path>, args: CheckTexAr
         }
         out.push_str(&summary(&tally, &values));
         printer.out(&out);
-        if tally.findings > 0 {
+        if tally.findings + tally.undefined > 0 {
             exit_code::PROBLEMS
         } else {
             exit_code::OK
@@ -123,12 +125,28 @@ fn report(
     text: &str,
     template: bool,
     values: &Values,
-    keys: &BTreeMap<(String, String), String>,
+    keys: &Keys,
     out: &mut String,
     tally: &mut Tally,
 ) {
+    if !template {
+        let defined: BTreeSet<&str> = keys.all.iter().map(String::as_str).collect();
+        for (line, col, key) in typed::dv_uses(text) {
+            if defined.contains(key.as_str()) {
+                continue;
+            }
+            let hint = crate::base::diagnostic::did_you_mean(&key, defined.iter().copied())
+                .map(|h| format!(" ({h})"))
+                .unwrap_or_default();
+            out.push_str(&format!(
+                "{name}:{line}:{col}: \\dv{{{key}}} is not a key of any `values` table: it prints a red ??{hint}\n"
+            ));
+            tally.undefined += 1;
+        }
+    }
     for f in typed::check(text, template, values) {
         let key = keys
+            .by_value
             .get(&(f.audit.clone(), f.field.clone()))
             .map(String::as_str);
         out.push_str(&format!(
@@ -152,10 +170,17 @@ fn summary(t: &Tally, values: &Values) -> String {
     let rendered = if t.rendered > 0 {
         format!(
             ", {} skipped",
-            n(t.rendered, "rendered table", "rendered tables")
+            n(t.rendered, "rendered file", "rendered files")
         )
     } else {
         String::new()
+    };
+    let found = match t.undefined {
+        0 => found,
+        k => format!(
+            "{found}; {}",
+            n(k, "\\dv key is not defined", "\\dv keys are not defined")
+        ),
     };
     format!(
         "{found} ({} and {} checked against {} of {}{rendered})\n",
@@ -222,9 +247,16 @@ fn templates(root: &Path, c: &Campaign) -> Vec<(String, Result<String, String>)>
     out
 }
 
-/// The `\\dv` keys the project's `values` tables define: (audit, field) → key.
-fn value_keys(c: &Campaign) -> BTreeMap<(String, String), String> {
-    let mut keys = BTreeMap::new();
+/// The `\\dv` keys the project's `values` tables define.
+#[derive(Default)]
+struct Keys {
+    /// (audit, field) → the first key that prints it.
+    by_value: BTreeMap<(String, String), String>,
+    all: BTreeSet<String>,
+}
+
+fn value_keys(c: &Campaign) -> Keys {
+    let mut keys = Keys::default();
     for s in c.stages.iter().filter(|s| s.template() == Some("values")) {
         let Some(ctx) = s.fields.get("context") else {
             continue;
@@ -232,9 +264,11 @@ fn value_keys(c: &Campaign) -> BTreeMap<(String, String), String> {
         let entries = ctx.get("values").unwrap_or(ctx);
         for e in entries.as_array().into_iter().flatten() {
             let get = |k: &str| e.get(k).and_then(|v| v.as_str()).map(str::to_owned);
-            if let (Some(key), Some(audit), Some(field)) = (get("key"), get("audit"), get("field"))
-            {
-                keys.entry((audit, field)).or_insert(key);
+            if let Some(key) = get("key") {
+                keys.all.insert(key.clone());
+                if let (Some(audit), Some(field)) = (get("audit"), get("field")) {
+                    keys.by_value.entry((audit, field)).or_insert(key);
+                }
             }
         }
     }

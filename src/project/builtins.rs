@@ -104,7 +104,8 @@ pub fn context_keys(source: &str) -> Vec<String> {
     let mut keys = Vec::new();
     let mut inside = false;
     for line in body[..end].lines() {
-        if line.trim_end() == "context:" {
+        let l = line.trim_end();
+        if l.starts_with("context") && l.ends_with(':') && !l.starts_with("context: ") {
             inside = true;
             continue;
         }

@@ -555,6 +555,33 @@ pub fn candidates(text: &str, template: bool) -> Vec<Candidate> {
     out
 }
 
+/// Every `\dv{key}` of `text` outside comments: 1-based line and column, and the key.
+pub fn dv_uses(text: &str) -> Vec<(usize, usize, String)> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let chars: Vec<char> = line.chars().collect();
+        let mut i = 0;
+        while i < chars.len() {
+            match chars[i] {
+                '%' => break,
+                '\\' if chars[i + 1..].starts_with(&['d', 'v', '{']) => {
+                    let start = i + 4;
+                    let end = chars[start..].iter().position(|&c| c == '}');
+                    if let Some(e) = end {
+                        out.push((n + 1, i + 1, chars[start..start + e].iter().collect()));
+                        i = start + e;
+                    }
+                }
+                // An escaped character (`\%`, `\\`) is no comment and no command.
+                '\\' => i += 1,
+                _ => {}
+            }
+            i += 1;
+        }
+    }
+    out
+}
+
 /// What `text` reads with `\input{x}` or `\include{x}` outside comments: the 1-based line and
 /// the name as written (the caller resolves it, with or without `.tex`).
 pub fn inputs(text: &str) -> Vec<(usize, String)> {
@@ -1293,6 +1320,14 @@ mod tests {
         assert_eq!(found("19 of them", false).len(), 1);
         // Nor is a colour mix.
         assert!(found("black!19", false).is_empty());
+    }
+
+    #[test]
+    fn dv_uses_are_found_outside_comments() {
+        let uses =
+            dv_uses("a \\dv{r200-auc} b \\% \\dv{x}\n% \\dv{no}\n\\dvx{no} \\dv{y} % \\dv{z}\n");
+        let keys: Vec<_> = uses.iter().map(|(l, c, k)| (*l, *c, k.as_str())).collect();
+        assert_eq!(keys, [(1, 3, "r200-auc"), (1, 22, "x"), (3, 10, "y")]);
     }
 
     #[test]

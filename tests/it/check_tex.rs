@@ -171,3 +171,32 @@ fn verify_finds_a_number_typed_into_a_released_paper() {
         out.stderr
     );
 }
+
+/// A `\dv{key}` no `values` table defines would print a red ?? in the PDF: check-tex names it,
+/// with the key it probably meant; a hand-typed number that a values table prints is named
+/// with its key.
+#[test]
+fn an_undefined_dv_key_is_named_and_a_typed_number_gets_its_key() {
+    let p = project(CLEAN_TEMPLATE).file(
+        "manifests/values.yaml",
+        "tables:\n  vals:\n    template: values\n    out: paper/values.tex\n    context:\n      values:\n        - {key: success-lo, audit: success, field: lo, format: num(2)}\n",
+    );
+    ok(&p, &["run"]);
+    std::fs::write(
+        p.join("paper/main.tex"),
+        "Lower bound 0.76, or \\dv{success-lo}; \\dv{succes-lo} is a typo.\n",
+    )
+    .unwrap();
+    let out = p.run(&["check-tex", "paper/main.tex"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("paper/main.tex:1:13: 0.76 equals audits[\"success\"].lo (exploratory); write \\dv{success-lo} instead"),
+        "{}",
+        out.stdout
+    );
+    assert!(
+        out.stdout.contains("paper/main.tex:1:39: \\dv{succes-lo} is not a key of any `values` table: it prints a red ?? (did you mean `success-lo`?)"),
+        "{}",
+        out.stdout
+    );
+}

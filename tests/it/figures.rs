@@ -396,7 +396,7 @@ figures:
   box:
     template: quantiles
     out: figures/box.tex
-    context: {groups: [{label: all, audit: qq}]}
+    context: {groups: [{label: all, audit: qq}], ylable: value}
   wrong-kind:
     template: trials
     out: figures/t.tex
@@ -410,6 +410,7 @@ tables:
         - {key: b, audit: q, format: num(2)}
         - {key: c, audit: q, field: q50, format: bogus(1)}
         - {key: D, audit: q, field: q50}
+        - {key: e, audit: q, field: q5O}
 "#;
     let p = crate::harness::Project::with_manifest(manifest);
     let out = p.run(&["validate"]);
@@ -422,6 +423,9 @@ tables:
         "value `b` of table `vals` has no `field`",
         "unknown format `bogus`",
         "value key `D` of table `vals` is not of the form",
+        "has the key `ylable`, which the built-in template `quantiles` does not read",
+        "did you mean `ylabel`?",
+        "value `e` of table `vals` reads `q5O` of `q`, which a `quantiles` result does not have",
         "manifests/main.yaml:",
     ] {
         assert!(out.stderr.contains(want), "{want}:\n{}", out.stderr);

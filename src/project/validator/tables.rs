@@ -86,7 +86,8 @@ impl Validator<'_> {
             if t == "values"
                 && let Some(ctx) = &d.context
             {
-                self.check_values(&ctx.value, &what, e.file, ctx.loc);
+                let kinds = audit_kinds(stages);
+                self.check_values(&ctx.value, &what, e.file, ctx.loc, &kinds);
             }
             let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
             else {
@@ -123,8 +124,9 @@ impl Validator<'_> {
                 globals = r.globals;
             }
             if let Some(ctx) = &d.context
-                && crate::project::builtins::builtin(t).is_some()
+                && let Some(b) = crate::project::builtins::find(t)
             {
+                self.check_context_keys(&ctx.value, b, &what, e.file, ctx.loc);
                 self.check_context_audits(
                     &ctx.value,
                     &what,
@@ -191,7 +193,14 @@ impl Validator<'_> {
 impl Validator<'_> {
     /// The entries of a `values` table: each a mapping with a `key` that `\dv{key}` can name
     /// (`[a-z0-9][a-z0-9.-]*`), given once, and an `audit`.
-    fn check_values(&mut self, ctx: &serde_json::Value, what: &str, file: FileId, loc: Loc) {
+    fn check_values(
+        &mut self,
+        ctx: &serde_json::Value,
+        what: &str,
+        file: FileId,
+        loc: Loc,
+        kinds: &HashMap<&str, &str>,
+    ) {
         let entries = ctx.get("values").unwrap_or(ctx);
         let Some(list) = entries.as_array() else {
             self.push(
@@ -233,7 +242,8 @@ impl Validator<'_> {
                                 }
                             ))
                         }
-                        Ok(_) => None,
+                        Ok(_) => unknown_value_field(entry, kinds)
+                            .map(|why| format!("value `{k}` of {what} reads {why}")),
                     }
                 }
             };
@@ -247,6 +257,41 @@ impl Validator<'_> {
 }
 
 impl Validator<'_> {
+    /// A built-in template's context may hold only the keys its leading comment documents (and
+    /// `KEY_tex` for a label `KEY`): a misspelt key would leave the template drawing nothing.
+    fn check_context_keys(
+        &mut self,
+        ctx: &serde_json::Value,
+        b: &crate::project::builtins::Builtin,
+        what: &str,
+        file: FileId,
+        loc: Loc,
+    ) {
+        let Some(map) = ctx.as_object() else {
+            return;
+        };
+        let known = crate::project::builtins::context_keys(b.source);
+        for key in map.keys() {
+            let base = key.strip_suffix("_tex").unwrap_or(key);
+            if known.iter().any(|k| k == key || k == base) {
+                continue;
+            }
+            let hint = match did_you_mean(key, known.iter().map(String::as_str)) {
+                Some(h) => h,
+                None if known.is_empty() => format!("`{}` reads no context", b.name),
+                None => format!("`{}` reads {}", b.name, known.join(", ")),
+            };
+            self.push(
+                Diagnostic::at(
+                    format!("the context of {what} has the key `{key}`, which the built-in template `{}` does not read", b.name),
+                    file,
+                    loc,
+                )
+                .with_hint(format!("{hint} (`dossier templates show {}`)", b.name)),
+            );
+        }
+    }
+
     /// Every `audit:` (and `audits:` list) of a built-in template's context must name a
     /// declared audit: the template would show a placeholder for ever otherwise.
     fn check_context_audits(
@@ -298,6 +343,28 @@ fn collect_audit_keys(v: &serde_json::Value, out: &mut Vec<String>) {
         }
         _ => {}
     }
+}
+
+/// What is wrong with a `values` entry's `field`, if its audit's kind has no such result field.
+fn unknown_value_field(entry: &serde_json::Value, kinds: &HashMap<&str, &str>) -> Option<String> {
+    let audit = entry.get("audit")?.as_str()?;
+    let field = entry.get("field")?.as_str()?;
+    let spec = crate::project::kinds::kind(kinds.get(audit)?)?;
+    let path: Vec<Option<&str>> = field.split('.').map(Some).collect();
+    let err = crate::project::kinds::check_result_path(spec, &path).err()?;
+    let shown = field
+        .split('.')
+        .take(err.at + 1)
+        .collect::<Vec<_>>()
+        .join(".");
+    let name = field.split('.').nth(err.at).unwrap_or("");
+    let hint = did_you_mean(name, err.expected.iter().copied())
+        .map(|h| format!(": {h}"))
+        .unwrap_or_default();
+    Some(format!(
+        "`{shown}` of `{audit}`, which a `{}` result does not have{hint}",
+        spec.name
+    ))
 }
 
 /// A key `\dv{key}` can name: `[a-z0-9][a-z0-9.-]*`.
