@@ -93,7 +93,7 @@ fn a_number_typed_by_hand_is_named_at_its_line_and_column_and_fails() {
     assert_eq!(
         lines[3],
         "3 numbers typed by hand equal computed values (2 files and 1 template checked \
-         against 5 values of 1 audit result, 1 rendered table skipped)"
+         against 5 values of 1 audit result, 1 rendered file skipped)"
     );
 }
 

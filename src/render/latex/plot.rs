@@ -150,13 +150,18 @@ pub fn mark(value: Value) -> Result<Value, Error> {
     } else {
         Look::Missing
     };
-    Ok(Value::from_object(chosen.with_shown(Shown {
-        filter: "mark",
-        reads: vec![path_string(&chosen.path)],
+    Ok(shown_as(chosen, "mark", look))
+}
+
+/// `c` as `filter` shows it: its own path read, with `look`.
+fn shown_as(c: &Cell, filter: &'static str, look: Look) -> Value {
+    Value::from_object(c.with_shown(Shown {
+        filter,
+        reads: vec![path_string(&c.path)],
         look,
-        status: status_at(&chosen.origin, &chosen.path),
+        status: status_at(&c.origin, &c.path),
         plot: None,
-    })))
+    }))
 }
 
 /// The test `plottable`: a value that exists, is a number (not null), and whose audit's status
@@ -204,13 +209,7 @@ pub fn hole(value: Value, refuses: impl Fn(Status) -> bool) -> Result<Value, Err
         Read::Null(reason) => Look::Null(reason),
         Read::Value(_) => Look::Text(String::new()),
     };
-    Ok(Value::from_object(c.with_shown(Shown {
-        filter: "hole",
-        reads: vec![path_string(&c.path)],
-        look,
-        status: status_at(&c.origin, &c.path),
-        plot: None,
-    })))
+    Ok(shown_as(c, "hole", look))
 }
 
 /// `fail(message)`: stops the rendering with `message` (a template refusing a context it
