@@ -210,10 +210,26 @@ fn out_function(s: &Mutex<Shared>, selector: &str, name: &str) -> Result<Value, 
         Ok(h) => h,
         Err(no) => {
             drop(g);
+            // `{{ }}` inside an expression is text, not a variable.
+            let hint = match selector.find("{{") {
+                Some(i) => {
+                    let var = selector[i + 2..]
+                        .split("}}")
+                        .next()
+                        .unwrap_or("")
+                        .trim()
+                        .to_owned();
+                    Some(format!(
+                        "`out(...)` is an expression: join the variable to the text, as in `out(\"{}\" ~ {var}, ...)`",
+                        &selector[..i]
+                    ))
+                }
+                None => no.hint,
+            };
             return Err(fail(
                 s,
                 format!("selector `{selector}` matches no run"),
-                no.hint,
+                hint,
                 selector,
             ));
         }

@@ -155,6 +155,15 @@ fn translate(err: &serde_saphyr::Error, text: &str) -> ParseError {
                 name_list(expected.iter().copied(), expected.len())
             ))
         });
+        if top_level
+            && (singular(field).is_some() || field == "release")
+            && expected.contains(&"include")
+        {
+            hint = Some(format!(
+                "`{field}` is a manifest section: put it in a manifest file that `include` lists \
+                 (e.g. `manifests/{field}.yaml`)"
+            ));
+        }
         if top_level {
             format!("unknown top-level key `{field}`")
         } else {

@@ -431,3 +431,38 @@ tables:
         assert!(out.stderr.contains(want), "{want}:\n{}", out.stderr);
     }
 }
+
+/// `release:` (or any manifest section) written in `dossier.yaml` says where it goes.
+#[test]
+fn a_manifest_section_in_the_root_file_says_where_it_goes() {
+    let p = crate::harness::Project::empty().file(
+        "dossier.yaml",
+        "dossier: 1\nproject: t\nversion: \"1\"\ninclude: [manifests/*.yaml]\nrelease:\n  include: [\"paper/*.tex\"]\n",
+    );
+    let out = p.run(&["validate"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("dossier.yaml:5:1")
+            && out.stderr.contains(
+                "`release` is a manifest section: put it in a manifest file that `include` lists"
+            ),
+        "{}",
+        out.stderr
+    );
+}
+
+/// `{{ var }}` inside `out("...")` is text: the hint shows the expression that was meant.
+#[test]
+fn a_template_variable_inside_an_out_selector_gets_the_expression_as_a_hint() {
+    let p = crate::harness::Project::with_manifest(
+        "runs:\n  trials:\n    matrix: {budget: [1, 2]}\n    cmd: echo {{ budget }} > {{ outs.t }}\n    outs: {t: \"out/t{{ budget }}.txt\"}\n    status: exploratory\naudits:\n  s:\n    kind: summary\n    matrix: {budget: [1, 2]}\n    values: out(\"trials@budget={{ budget }}\", \"t\")\n",
+    );
+    let out = p.run(&["validate"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("as in `out(\"trials@budget=\" ~ budget, ...)`"),
+        "{}",
+        out.stderr
+    );
+}
