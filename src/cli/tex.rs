@@ -24,7 +24,7 @@ pub struct CheckTexArgs {
 #[derive(Default)]
 struct Tally {
     findings: usize,
-    /// `\dv{key}`s no `values` table defines.
+    /// `\dv{key}`s no `values` table defines, digits touching one, and redefinitions of it.
     undefined: usize,
     files: usize,
     templates: usize,
@@ -70,7 +70,9 @@ pub(super) fn check_tex(printer: &Printer, root: Option<&Path>, args: CheckTexAr
                 if !seen.insert(path.canonicalize().unwrap_or_else(|_| path.clone())) {
                     continue;
                 }
-                if is_rendered(&path) {
+                // A file dossier rendered (with a real sidecar) is not followed: its numbers
+                // are cells.
+                if rendered(&path).is_some() {
                     tally.rendered += 1;
                     continue;
                 }
@@ -81,6 +83,7 @@ pub(super) fn check_tex(printer: &Printer, root: Option<&Path>, args: CheckTexAr
                         return exit_code::PROBLEMS;
                     }
                 };
+
                 tally.files += 1;
                 report(&name, &text, false, &values, &keys, &mut out, &mut tally);
                 // Depth first, in text order.
@@ -131,7 +134,25 @@ fn report(
 ) {
     if !template {
         let defined: BTreeSet<&str> = keys.all.iter().map(String::as_str).collect();
-        for (line, col, key) in typed::dv_uses(text) {
+        for (line, col) in typed::dv_redefinitions(text) {
+            out.push_str(&format!(
+                "{name}:{line}:{col}: redefines \\dv or what it prints: only the values file dossier renders may define it\n"
+            ));
+            tally.undefined += 1;
+        }
+        for typed::DvUse {
+            line,
+            col,
+            key,
+            touches_digit,
+        } in typed::dv_uses(text)
+        {
+            if touches_digit {
+                out.push_str(&format!(
+                    "{name}:{line}:{col}: a digit touches \\dv{{{key}}}: the number printed would not be the value\n"
+                ));
+                tally.undefined += 1;
+            }
             if defined.contains(key.as_str()) {
                 continue;
             }
@@ -179,7 +200,7 @@ fn summary(t: &Tally, values: &Values) -> String {
         0 => found,
         k => format!(
             "{found}; {}",
-            n(k, "\\dv key is not defined", "\\dv keys are not defined")
+            n(k, "problem with \\dv", "problems with \\dv")
         ),
     };
     format!(
@@ -201,11 +222,16 @@ fn shown(root: &Path, path: &Path, given: &Path) -> String {
     }
 }
 
-/// Whether `path` is a table dossier rendered: a `.tex` with its `.tex.json` sidecar beside it.
-fn is_rendered(path: &Path) -> bool {
+/// The sidecar beside `path` when it is a file dossier rendered (a `.tex` with a `.tex.json` that
+/// is a sidecar).
+fn rendered(path: &Path) -> Option<serde_json::Value> {
     let mut sidecar = path.as_os_str().to_owned();
     sidecar.push(".json");
-    path.extension().is_some_and(|e| e == "tex") && Path::new(&sidecar).is_file()
+    if path.extension().is_none_or(|e| e != "tex") {
+        return None;
+    }
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&sidecar).ok()?).ok()?;
+    (v.get("cells").is_some() && v.get("template").is_some()).then_some(v)
 }
 
 /// The file `\input{name}` reads: `name` or `name.tex`, in the first of `dirs` that has it.

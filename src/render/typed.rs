@@ -535,7 +535,8 @@ pub fn candidates(text: &str, template: bool) -> Vec<Candidate> {
             continue;
         }
         // `Tables 12--13 and 14`, `Sections 3.1 and 3.2`: the numbers of a list after one.
-        let section = section_like(&chars, start)
+        // A section number never starts with `0.` (`Sec. 0.566` is no section).
+        let section = (section_like(&chars, start) && !run.digits.starts_with("0."))
             || (run.decimals <= 1
                 && previous.is_some_and(|(end, s)| s && only_separators(&chars[end..start])));
         previous = Some((run.end, section));
@@ -555,28 +556,92 @@ pub fn candidates(text: &str, template: bool) -> Vec<Candidate> {
     out
 }
 
-/// Every `\dv{key}` of `text` outside comments: 1-based line and column, and the key.
-pub fn dv_uses(text: &str) -> Vec<(usize, usize, String)> {
+/// A `\dv{key}` of a paper.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DvUse {
+    /// 1-based line and column.
+    pub line: usize,
+    pub col: usize,
+    pub key: String,
+    /// A digit (or a decimal point) right before `\dv` or right after its `}`: the number
+    /// printed would not be the value (`1\dv{auc}`).
+    pub touches_digit: bool,
+}
+
+/// The text of each line before its comment (an unescaped `%`).
+fn before_comment(line: &str) -> &str {
+    let b = line.as_bytes();
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'\\' => i += 2,
+            b'%' => return &line[..i],
+            _ => i += 1,
+        }
+    }
+    line
+}
+
+/// Every `\dv{key}` of `text` outside comments.
+pub fn dv_uses(text: &str) -> Vec<DvUse> {
     let mut out = Vec::new();
     for (n, line) in text.lines().enumerate() {
-        let chars: Vec<char> = line.chars().collect();
+        let chars: Vec<char> = before_comment(line).chars().collect();
         let mut i = 0;
         while i < chars.len() {
-            match chars[i] {
-                '%' => break,
-                '\\' if chars[i + 1..].starts_with(&['d', 'v', '{']) => {
-                    let start = i + 4;
-                    let end = chars[start..].iter().position(|&c| c == '}');
-                    if let Some(e) = end {
-                        out.push((n + 1, i + 1, chars[start..start + e].iter().collect()));
-                        i = start + e;
-                    }
+            if chars[i] == '\\' && chars[i + 1..].starts_with(&['d', 'v', '{']) {
+                let start = i + 4;
+                if let Some(e) = chars[start..].iter().position(|&c| c == '}') {
+                    let digit = |k: Option<usize>| {
+                        k.and_then(|k| chars.get(k))
+                            .is_some_and(|c| c.is_ascii_digit())
+                    };
+                    let dot = |k: Option<usize>| k.and_then(|k| chars.get(k)) == Some(&'.');
+                    let (b, a) = (i.checked_sub(1), Some(start + e + 1));
+                    // `1\dv{x}`, `0.\dv{x}`, `\dv{x}7`, `\dv{x}.5`; a full stop ends a sentence.
+                    let touches = digit(b)
+                        || (dot(b) && digit(i.checked_sub(2)))
+                        || digit(a)
+                        || (dot(a) && digit(Some(start + e + 2)));
+                    out.push(DvUse {
+                        line: n + 1,
+                        col: i + 1,
+                        key: chars[start..start + e].iter().collect(),
+                        touches_digit: touches,
+                    });
+                    i = start + e;
                 }
-                // An escaped character (`\%`, `\\`) is no comment and no command.
-                '\\' => i += 1,
-                _ => {}
+            } else if chars[i] == '\\' {
+                // An escaped character (`\\`, `\{`) is no command.
+                i += 1;
             }
             i += 1;
+        }
+    }
+    out
+}
+
+/// Where `text` defines or redefines `\dv` or what it prints (`\dv@key`, `\dvmissing`):
+/// only the rendered values file may, or a paper could print any number for a key.
+pub fn dv_redefinitions(text: &str) -> Vec<(usize, usize)> {
+    const PATTERNS: &[&str] = &[
+        "dv@",
+        "\\dvmissing",
+        "\\def\\dv",
+        "\\gdef\\dv",
+        "\\edef\\dv",
+        "\\xdef\\dv",
+        "\\let\\dv",
+        "command{\\dv}",
+        "command*{\\dv}",
+        "command\\dv",
+        "command*\\dv",
+    ];
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let code = before_comment(line);
+        if let Some(at) = PATTERNS.iter().filter_map(|p| code.find(p)).min() {
+            out.push((n + 1, code[..at].chars().count() + 1));
         }
     }
     out
@@ -1325,9 +1390,25 @@ mod tests {
     #[test]
     fn dv_uses_are_found_outside_comments() {
         let uses =
-            dv_uses("a \\dv{r200-auc} b \\% \\dv{x}\n% \\dv{no}\n\\dvx{no} \\dv{y} % \\dv{z}\n");
-        let keys: Vec<_> = uses.iter().map(|(l, c, k)| (*l, *c, k.as_str())).collect();
-        assert_eq!(keys, [(1, 3, "r200-auc"), (1, 22, "x"), (3, 10, "y")]);
+            dv_uses("a \\dv{r200-auc} b \\% \\dv{x}\n% \\dv{no}\n\\dvx{no} 1\\dv{y} % \\dv{z}\n");
+        let keys: Vec<_> = uses
+            .iter()
+            .map(|u| (u.line, u.col, u.key.as_str(), u.touches_digit))
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                (1, 3, "r200-auc", false),
+                (1, 22, "x", false),
+                (3, 11, "y", true)
+            ]
+        );
+    }
+
+    #[test]
+    fn redefining_dv_is_found() {
+        let text = "\\input{values}\n\\renewcommand{\\dv}[1]{0.999}\n\\expandafter\\def\\csname dv@auc\\endcsname{0.1}\n% \\def\\dv\n";
+        assert_eq!(dv_redefinitions(text), [(2, 7), (3, 25)]);
     }
 
     #[test]

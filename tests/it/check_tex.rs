@@ -184,7 +184,7 @@ fn an_undefined_dv_key_is_named_and_a_typed_number_gets_its_key() {
     ok(&p, &["run"]);
     std::fs::write(
         p.join("paper/main.tex"),
-        "Lower bound 0.76, or \\dv{success-lo}; \\dv{succes-lo} is a typo.\n",
+        "Lower bound 0.76, or \\dv{success-lo}; \\dv{succes-lo} is a typo.\n1\\dv{success-lo} and\n\\renewcommand{\\dv}[1]{0.999}\n",
     )
     .unwrap();
     let out = p.run(&["check-tex", "paper/main.tex"]);
@@ -196,6 +196,19 @@ fn an_undefined_dv_key_is_named_and_a_typed_number_gets_its_key() {
     );
     assert!(
         out.stdout.contains("paper/main.tex:1:39: \\dv{succes-lo} is not a key of any `values` table: it prints a red ?? (did you mean `success-lo`?)"),
+        "{}",
+        out.stdout
+    );
+    // A digit touching `\dv`, and `\dv` redefined by the paper.
+    assert!(
+        out.stdout
+            .contains("paper/main.tex:2:2: a digit touches \\dv{success-lo}"),
+        "{}",
+        out.stdout
+    );
+    assert!(
+        out.stdout
+            .contains("paper/main.tex:3:7: redefines \\dv or what it prints"),
         "{}",
         out.stdout
     );

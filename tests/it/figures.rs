@@ -368,6 +368,13 @@ fn a_value_captured_and_cut_or_replaced_is_still_the_value() {
             "{cut}: {r:?}"
         );
     }
+    // A mark's index is no digit a template could print: a piece sliced out prints nothing.
+    let t = r#"{% set x %}{{ audits["mia-a50"].auc | num(2) }}{% endset %}AUC 0.{{ x[1:2] }}{{ x[1:2] }}"#;
+    let r = render_text(t, &f);
+    assert!(r.as_ref().map_or(true, |r| r.tex == "AUC 0.\n"), "{r:?}");
+    // A digit touching a value would print another number.
+    let err = render_text(r#"1{{ audits["mia-a50"].auc | num(2) }}9"#, &f).unwrap_err();
+    assert!(err.contains("a digit touches a value"), "{err}");
     // A plotted value must come from an audit result.
     let err = render_text(r#"{{ 0.5 | coord(series="s", role="y") }}"#, &f).unwrap_err();
     assert!(err.contains("plain data"), "{err}");
@@ -411,6 +418,13 @@ tables:
         - {key: c, audit: q, field: q50, format: bogus(1)}
         - {key: D, audit: q, field: q50}
         - {key: e, audit: q, field: q5O}
+        - {key: f, audit: q, field: params.field}
+  vals2:
+    template: values
+    out: values2.tex
+    context:
+      values:
+        - {key: a, audit: q, field: q95}
 "#;
     let p = crate::harness::Project::with_manifest(manifest);
     let out = p.run(&["validate"]);
@@ -426,6 +440,8 @@ tables:
         "has the key `ylable`, which the built-in template `quantiles` does not read",
         "did you mean `ylabel`?",
         "value `e` of table `vals` reads `q5O` of `q`, which a `quantiles` result does not have",
+        "`params` says how the result was computed, not what it measured",
+        "is given by table `",
         "manifests/main.yaml:",
     ] {
         assert!(out.stderr.contains(want), "{want}:\n{}", out.stderr);

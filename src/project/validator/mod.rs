@@ -403,6 +403,23 @@ impl<'a> Validator<'a> {
                 self.push(Diagnostic::at("empty tool name", file, tool.loc));
             }
         }
+        for (status, m) in &config.markers {
+            // A marker follows a number: a digit in it would print another number.
+            if m.chars().any(|c| c.is_ascii_digit()) {
+                let name = serde_json::to_value(status)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_default();
+                self.push(
+                    Diagnostic::at(
+                        format!("the marker of `{name}` contains a digit: `{m}`"),
+                        file,
+                        config.project.loc,
+                    )
+                    .with_hint("a marker is printed right after a number, so it must not hold digits (e.g. `$^\\dagger$`)"),
+                );
+            }
+        }
         if config.markers.contains_key(&Status::Confirmatory) {
             let loc = config.project.loc;
             self.push(

@@ -11,6 +11,8 @@ impl Validator<'_> {
         rule_audits: &BTreeSet<String>,
         stages: &mut Vec<Stage>,
     ) {
+        // `\dv` keys, across every `values` table: key → the table that gives it.
+        let mut value_keys: BTreeMap<String, String> = BTreeMap::new();
         // Audit ids named in a table's context are the audits it reads.
         let mut audit_by_id: HashMap<String, usize> = HashMap::new();
         let mut audit_by_decl: HashMap<String, Vec<usize>> = HashMap::new();
@@ -88,6 +90,30 @@ impl Validator<'_> {
             {
                 let kinds = audit_kinds(stages);
                 self.check_values(&ctx.value, &what, e.file, ctx.loc, &kinds);
+                for key in ctx
+                    .value
+                    .get("values")
+                    .unwrap_or(&ctx.value)
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|v| v.get("key").and_then(|k| k.as_str()))
+                {
+                    match value_keys.get(key) {
+                        Some(other) if *other != what => self.push(
+                            Diagnostic::at(
+                                format!("value key `{key}` of {what} is given by {other} too"),
+                                e.file,
+                                ctx.loc,
+                            )
+                            .with_hint("`\\dv{key}` prints one value: keys are unique across the project's `values` tables"),
+                        ),
+                        Some(_) => {}
+                        None => {
+                            value_keys.insert(key.to_owned(), what.clone());
+                        }
+                    }
+                }
             }
             let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
             else {
@@ -349,6 +375,15 @@ fn collect_audit_keys(v: &serde_json::Value, out: &mut Vec<String>) {
 fn unknown_value_field(entry: &serde_json::Value, kinds: &HashMap<&str, &str>) -> Option<String> {
     let audit = entry.get("audit")?.as_str()?;
     let field = entry.get("field")?.as_str()?;
+    let first = field.split('.').next().unwrap_or("");
+    if matches!(
+        first,
+        "params" | "inputs" | "kind" | "status" | "field_status"
+    ) {
+        return Some(format!(
+            "`{field}` of `{audit}`: `{first}` says how the result was computed, not what it measured"
+        ));
+    }
     let spec = crate::project::kinds::kind(kinds.get(audit)?)?;
     let path: Vec<Option<&str>> = field.split('.').map(Some).collect();
     let err = crate::project::kinds::check_result_path(spec, &path).err()?;

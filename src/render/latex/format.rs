@@ -13,6 +13,32 @@
 /// [`super::sidecar`]). Escaping removes them from inserted text so data can never forge a cell.
 pub const OPEN: char = '\u{E000}';
 pub const CLOSE: char = '\u{E001}';
+/// The index between them is written in private-use digits (U+E010 is 0), never in ASCII, so
+/// a template that slices a captured mark gets no digit it could print.
+pub const DIGIT_ZERO: u32 = 0xE010;
+
+/// Whether `c` is one of the characters the renderer reserves for its marks
+/// (U+E000 to U+E01F).
+pub fn is_reserved(c: char) -> bool {
+    ('\u{E000}'..='\u{E01F}').contains(&c)
+}
+
+/// A cell's mark: `OPEN`, its index in private-use digits, `CLOSE`.
+pub fn mark(index: usize) -> String {
+    let mut s = String::new();
+    s.push(OPEN);
+    for d in index.to_string().bytes() {
+        s.push(char::from_u32(DIGIT_ZERO + u32::from(d - b'0')).unwrap_or(OPEN));
+    }
+    s.push(CLOSE);
+    s
+}
+
+/// The value of a private-use digit.
+pub fn digit_value(c: char) -> Option<usize> {
+    let v = (c as u32).checked_sub(DIGIT_ZERO)?;
+    (v < 10).then_some(v as usize)
+}
 
 /// The most digits a filter accepts (more is a template mistake, not a precision).
 pub const MAX_DIGITS: u32 = crate::project::builtins::MAX_FORMAT_DIGITS;
@@ -44,7 +70,7 @@ pub fn escape(s: &str) -> String {
             '\\' => out.push_str("\\textbackslash{}"),
             '<' => out.push_str("\\textless{}"),
             '>' => out.push_str("\\textgreater{}"),
-            OPEN | CLOSE => {}
+            c if is_reserved(c) => {}
             _ => out.push(ch),
         }
     }
@@ -53,7 +79,7 @@ pub fn escape(s: &str) -> String {
 
 /// Removes the cell brackets from text inserted raw.
 pub fn strip_brackets(s: &str) -> String {
-    s.chars().filter(|&c| c != OPEN && c != CLOSE).collect()
+    s.chars().filter(|&c| !is_reserved(c)).collect()
 }
 
 /// `x` with `digits` decimals: `(negative, magnitude)`, with a value that rounds to zero

@@ -374,7 +374,7 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
         };
         // Only the bracket: the text is put in by `sidecar::finish`, so no string operation on
         // captured output can alter a value the sidecar lists.
-        write!(out, "{}{index}{}", format::OPEN, format::CLOSE)?;
+        out.write_str(&format::mark(index))?;
         Ok(())
     });
     env.add_filter("num", filters::num);
@@ -465,12 +465,13 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
     if let Some((i, _)) = input
         .template_source
         .char_indices()
-        .find(|&(_, c)| c == format::OPEN || c == format::CLOSE)
+        .find(|&(_, c)| format::is_reserved(c))
     {
         let line = input.template_source[..i].matches('\n').count() + 1;
         return Err(fail(
             Some(line),
-            "the template contains U+E000 or U+E001, which the renderer reserves".to_owned(),
+            "the template contains a character of U+E000 to U+E01F, which the renderer reserves"
+                .to_owned(),
         ));
     }
     let log = Arc::new(Mutex::new(Vec::new()));

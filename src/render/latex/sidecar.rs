@@ -29,7 +29,7 @@
 
 use serde::Serialize;
 
-use super::format::{CLOSE, OPEN};
+use super::format::{CLOSE, OPEN, digit_value, is_reserved};
 use crate::project::manifest::Status;
 
 /// The sidecar format version.
@@ -159,34 +159,27 @@ pub fn finish(raw: &str, emitted: &[Emitted]) -> Result<(String, Vec<SidecarCell
 /// or drop a cell whole, which then is not listed.
 fn with_texts(raw: &str, emitted: &[Emitted]) -> String {
     let mut out = String::with_capacity(raw.len());
-    let mut rest = raw;
-    while let Some(i) = rest.find(OPEN) {
-        out.push_str(&rest[..i]);
-        let after = &rest[i + OPEN.len_utf8()..];
-        let digits_end = after
-            .find(|c: char| !c.is_ascii_digit())
-            .unwrap_or(after.len());
-        let text = after[..digits_end]
-            .parse::<usize>()
-            .ok()
-            .filter(|_| after[digits_end..].starts_with(CLOSE))
-            .and_then(|k| emitted.get(k));
-        match text {
-            Some(e) => {
-                let end = digits_end + CLOSE.len_utf8();
-                out.push(OPEN);
-                out.push_str(&after[..end]);
+    let mut chars = raw.chars().peekable();
+    while let Some(c) = chars.next() {
+        out.push(c);
+        if c != OPEN {
+            continue;
+        }
+        let mut k = 0usize;
+        let mut n = 0;
+        while let Some(d) = chars.peek().and_then(|&d| digit_value(d)) {
+            out.push(chars.next().unwrap_or(OPEN));
+            k = k.saturating_mul(10).saturating_add(d);
+            n += 1;
+        }
+        // A whole mark gets its text; a broken one is left as it is, for `place` to report.
+        if n > 0 && chars.peek() == Some(&CLOSE) {
+            out.push(chars.next().unwrap_or(CLOSE));
+            if let Some(e) = emitted.get(k) {
                 out.push_str(&e.text);
-                rest = &after[end..];
-            }
-            // A broken bracket: left as it is, for `place` to report.
-            None => {
-                out.push(OPEN);
-                rest = after;
             }
         }
     }
-    out.push_str(rest);
     out
 }
 
@@ -216,24 +209,41 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
     let mut chars = raw.char_indices().peekable();
     while let Some((i, ch)) = chars.next() {
         if ch == OPEN {
-            let mut digits = String::new();
+            let mut k: Option<usize> = None;
             let mut closed = false;
             for (_, c) in chars.by_ref() {
                 if c == CLOSE {
                     closed = true;
                     break;
                 }
-                digits.push(c);
+                k = match (k, digit_value(c)) {
+                    (None, Some(d)) => Some(d),
+                    (Some(k), Some(d)) => Some(k.saturating_mul(10).saturating_add(d)),
+                    _ => {
+                        closed = false;
+                        break;
+                    }
+                };
             }
-            let k = digits
-                .parse::<usize>()
-                .ok()
+            let k = k
                 .filter(|&k| closed && k < emitted.len())
                 .ok_or_else(|| format!("a stray cell marker on line {line}"))?;
             let e = &emitted[k];
             // The formatter wrote the text right after the bracket, and it is copied as is
             // (should anything have changed it, the marker goes before it: never mid-char).
             let rest = chars.peek().map_or("", |&(j, _)| &raw[j..]);
+            // A digit touching a value would print another number (`1{{ v }}9`).
+            let digit = |c: Option<char>| c.is_some_and(|c| c.is_ascii_digit());
+            let after = rest
+                .strip_prefix(e.text.as_str())
+                .and_then(|r| r.chars().next());
+            if (digit(e.text.chars().next()) && digit(out.chars().next_back()))
+                || (digit(e.text.chars().next_back()) && digit(after))
+            {
+                return Err(format!(
+                    "a digit touches a value on line {line}: the number printed would not be the value"
+                ));
+            }
             let offset = if rest.starts_with(e.text.as_str()) {
                 out.len() + e.text.len()
             } else {
@@ -266,7 +276,7 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
             });
             continue;
         }
-        if ch == CLOSE {
+        if is_reserved(ch) {
             return Err(format!("a stray cell marker on line {line}"));
         }
         out.push(ch);
@@ -340,10 +350,10 @@ mod tests {
         }
     }
 
-    /// What the formatter writes for cell `k`: only its bracket (`text` documents it).
+    /// What the formatter writes for cell `k`: only its mark (`text` documents it).
     fn cell(k: usize, text: &str) -> String {
         let _ = text;
-        format!("{OPEN}{k}{CLOSE}")
+        super::super::format::mark(k)
     }
 
     #[test]
@@ -394,16 +404,29 @@ mod tests {
     #[test]
     fn a_value_cannot_be_altered_after_it_was_formatted() {
         // A template that captured `0.4` and replaced or sliced it sees only the bracket.
-        let (tex, cells) = finish(&format!("{OPEN}0{CLOSE}.9"), &[e("0.4")]).unwrap();
-        assert_eq!(tex, "0.4.9");
+        let m = super::super::format::mark(0);
+        let (tex, cells) = finish(&format!("{m} and more"), &[e("0.4")]).unwrap();
+        assert_eq!(tex, "0.4 and more");
         assert_eq!(cells[0].text, "0.4");
-        assert!(finish(&format!("0{CLOSE}"), &[e("0.4")]).is_err());
-        assert!(finish(&format!("{OPEN}0"), &[e("0.4")]).is_err());
+        // Any piece of a mark (its index digit too) is a stray.
+        for cut in [&m[OPEN.len_utf8()..], &m[..m.len() - CLOSE.len_utf8()]] {
+            assert!(finish(cut, &[e("0.4")]).is_err(), "{cut:?}");
+        }
+        let digit: String = m.chars().nth(1).into_iter().collect();
+        assert!(finish(&digit, &[e("0.4")]).is_err());
+    }
+
+    #[test]
+    fn a_digit_touching_a_value_is_an_error() {
+        let m = super::super::format::mark(0);
+        assert!(finish(&format!("1{m}"), &[e("0.4")]).is_err());
+        assert!(finish(&format!("{m}9"), &[e("0.4")]).is_err());
+        assert!(finish(&format!("x{m} 9"), &[e("0.4")]).is_ok());
     }
 
     #[test]
     fn a_stray_marker_is_an_error() {
-        assert!(finish(&format!("{OPEN}7{CLOSE}"), &[e("1")]).is_err());
+        assert!(finish(&super::super::format::mark(7), &[e("1")]).is_err());
         assert!(finish(&format!("x{CLOSE}"), &[]).is_err());
     }
 }
