@@ -98,8 +98,9 @@ pub enum Command {
     /// equals a value that the tables would print as the same digits at d decimals, or, when
     /// `\%` follows it, whose percentage would (`15.7\%` for 0.157); an integer equals a
     /// whole-number value (`19` of `19/20` for `successes`). The
-    /// literal text of every template the project's tables use (outside `{{ }}`, `{% %}` and
-    /// `{# #}`) is checked too, the built-in ones included. Each finding names the value, so
+    /// text every template of the project's tables and figures prints by hand is checked too,
+    /// the built-in ones included: its literal text, and the string literals of its `{{ }}` and
+    /// `{% %}` and the number literals of its `{{ }}`. Each finding names the value, so
     /// that the number can be written `\dv{...}`, rendered by dossier with its status.
     ///
     /// Not compared: comments; the arguments of `\label`, `\ref`, `\cite`, `\input`,

@@ -749,13 +749,56 @@ fn literal_text(chars: &mut [char], allowed: &mut BTreeSet<usize>) {
             let (first, last) = (lines.line(i), lines.line(end.saturating_sub(1).max(i)));
             allowed.extend(first..=last);
         }
-        for c in &mut chars[i..end] {
-            if *c != '\n' {
+        // An expression or a statement prints its string and number literals as they are
+        // (`{{ "0.912" }}`, `{{ 0.913 }}`): those are kept, the code around them blanked.
+        // In a statement, only strings (`{% set x = "0.912" %}`): its numbers are code
+        // (`{% if p < 0.05 %}`).
+        let keep = match close {
+            '#' => Vec::new(),
+            '%' => code_literals(&chars[i..end], false),
+            _ => code_literals(&chars[i..end], true),
+        };
+        for (k, c) in chars[i..end].iter_mut().enumerate() {
+            if *c != '\n' && !keep.contains(&k) {
                 *c = ' ';
             }
         }
         i = end;
     }
+}
+
+/// The positions (in `code`) of the characters of its string literals' contents and of its
+/// number literals: what a template's code could print by hand.
+fn code_literals(code: &[char], numbers: bool) -> Vec<usize> {
+    let mut keep = Vec::new();
+    let mut k = 0;
+    while k < code.len() {
+        let c = code[k];
+        if c == '"' || c == '\'' {
+            let mut j = k + 1;
+            while j < code.len() && code[j] != c {
+                if code[j] == '\\' {
+                    j += 1;
+                }
+                j += 1;
+            }
+            keep.extend(k + 1..j.min(code.len()));
+            k = j + 1;
+            continue;
+        }
+        let word = |c: char| c.is_alphanumeric() || c == '_' || c == '.';
+        if numbers && c.is_ascii_digit() && (k == 0 || !word(code[k - 1])) {
+            let mut j = k;
+            while j < code.len() && (code[j].is_ascii_digit() || code[j] == '.') {
+                j += 1;
+            }
+            keep.extend(k..j);
+            k = j;
+            continue;
+        }
+        k += 1;
+    }
+    keep
 }
 
 /// The index where `needle` starts at or after `from` (the text's end if nowhere).
@@ -1388,6 +1431,21 @@ mod tests {
     }
 
     #[test]
+    fn a_template_s_string_and_number_literals_are_its_own_text() {
+        let v = values();
+        let t = |text: &str| check(text, true, &v).len();
+        // 0.562 is mia-r200's AUC in `values()`.
+        assert_eq!(t("{{ \"0.562\" }}\n"), 1);
+        assert_eq!(t("{{ 0.562 }}\n"), 1);
+        assert_eq!(t("{% set x = \"0.562\" %}{{ x }}\n"), 1);
+        // Code is not text: a field path, an index, an arithmetic on small numbers.
+        assert_eq!(
+            t("{{ audits[\"a\"].auc | num(3) }} {{ x.0 }} {{ n * 2 - 0.5 }}\n"),
+            0
+        );
+    }
+
+    #[test]
     fn dv_uses_are_found_outside_comments() {
         let uses =
             dv_uses("a \\dv{r200-auc} b \\% \\dv{x}\n% \\dv{no}\n\\dvx{no} 1\\dv{y} % \\dv{z}\n");
@@ -1425,9 +1483,16 @@ mod tests {
                  {{ \"0.38\" }} {% raw %}0.38{% endraw %}\n";
         let f = found(t, true);
         let got: Vec<(usize, usize, &str)> = f.iter().map(|f| (f.0, f.1, f.2.as_str())).collect();
-        assert_eq!(got, [(1, 24, "0.562"), (1, 47, "19"), (2, 23, "0.38")]);
-        // As plain LaTeX, the expression's literal is text (and `{%` starts a comment).
-        assert!(found(t, false).iter().any(|f| (f.0, f.1) == (2, 5)));
+        // A threshold in a statement is code; a string an expression prints is text.
+        assert_eq!(
+            got,
+            [
+                (1, 24, "0.562"),
+                (1, 47, "19"),
+                (2, 5, "0.38"),
+                (2, 23, "0.38")
+            ]
+        );
     }
 
     #[test]

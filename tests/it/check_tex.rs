@@ -100,7 +100,8 @@ fn a_number_typed_by_hand_is_named_at_its_line_and_column_and_fails() {
 #[test]
 fn a_project_template_that_prints_a_number_by_hand_is_named() {
     let template = "success & {{ audits[\"success\"] | frac }} \\\\\n\
-                    typed & 19/20 & [0.76, 0.99] \\\\\n";
+                    typed & 19/20 & [0.76, 0.99] \\\\\n\
+                    printed & {{ \"0.76\" }} & {% set hi = \"0.99\" %}{{ hi }} \\\\\n";
     let p = project(template);
     ok(&p, &["run"]);
     std::fs::write(p.join("paper/main.tex"), "No number here.\n").unwrap();
@@ -118,6 +119,16 @@ fn a_project_template_that_prints_a_number_by_hand_is_named() {
             at("templates/t.tex.j2", template, 2, "19"),
             at("templates/t.tex.j2", template, 2, "0.76"),
             at("templates/t.tex.j2", template, 2, "0.99"),
+        ],
+        "{}",
+        out.stdout
+    );
+    // What the template's code prints by hand, too.
+    assert_eq!(
+        named[3..5],
+        [
+            at("templates/t.tex.j2", template, 3, "0.76"),
+            at("templates/t.tex.j2", template, 3, "0.99"),
         ],
         "{}",
         out.stdout
