@@ -1130,7 +1130,13 @@ fn stands_alone(chars: &[char], start: usize, end: usize) -> bool {
     let word = |c: char| c.is_alphanumeric() || c == '_' || c == '@';
     let before = start.checked_sub(1).map(|k| chars[k]);
     let after = chars.get(end).copied();
-    !before.is_some_and(|c| word(c) || c == '\\' || c == '.')
+    // `\approx0.566`: a control word ends at the first non-letter, so the number is text.
+    let mut k = start;
+    while k > 0 && chars[k - 1].is_ascii_alphabetic() {
+        k -= 1;
+    }
+    let control_word = k < start && k > 0 && chars[k - 1] == '\\';
+    !before.is_some_and(|c| (word(c) && !control_word) || c == '\\' || c == '.')
         && !after.is_some_and(|c| {
             word(c) || (c == '.' && chars.get(end + 1).is_some_and(|d| d.is_ascii_digit()))
         })
@@ -1320,7 +1326,7 @@ mod tests {
             ["0.562", "0.11", "12.5", "1,234.5", "12{,}345"]
         );
         // Part of a word, a control sequence's name, a longer number, a leading dot.
-        assert!(typed("R200 B400 theta0 2nd 10th \\foo12 1.2.3 .562 x_12 v1.25").is_empty());
+        assert!(typed("R200 B400 theta0 2nd 10th 1.2.3 .562 x_12 v1.25").is_empty());
         // A sentence's full stop is not a decimal point.
         assert_eq!(typed("it was 0.562."), ["0.562"]);
     }
@@ -1428,6 +1434,12 @@ mod tests {
         assert_eq!(found("19 of them", false).len(), 1);
         // Nor is a colour mix.
         assert!(found("black!19", false).is_empty());
+    }
+
+    #[test]
+    fn a_number_right_after_a_control_word_is_text() {
+        assert_eq!(found("$p\\approx0.562$\n", false).len(), 1);
+        assert_eq!(found("$\\pm0.562$ and R0.562\n", false).len(), 1);
     }
 
     #[test]

@@ -181,6 +181,30 @@ fn verify_finds_a_number_typed_into_a_released_paper() {
         "{}",
         out.stderr
     );
+
+    // A file the paper `\input`s that is not named `.tex` is searched too.
+    let mut f = files_of(&bytes);
+    let (main, _, mode) = f
+        .iter()
+        .find(|(p, _, _)| p.ends_with("data/paper/main.tex"))
+        .cloned()
+        .expect("the paper is archived");
+    f.push((
+        main.replace("main.tex", "body.txt"),
+        b"Lower bound 0.76.\n".to_vec(),
+        mode,
+    ));
+    edit(&mut f, "data/paper/main.tex", |b| {
+        b.extend_from_slice(b"\\input{body.txt}\n")
+    });
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        has(&json, "typed-number", "data/paper/body.txt:1:13"),
+        "{:?}",
+        findings(&json)
+    );
 }
 
 /// A `\dv{key}` no `values` table defines would print a red ?? in the PDF: check-tex names it,

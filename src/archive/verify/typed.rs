@@ -27,9 +27,26 @@ pub(super) fn checks(
     });
     let values = Values::new(&results);
     let mut out = Vec::new();
+    // Files a paper `\input`s that are not named `.tex` (`\input{body.txt}`): searched too.
+    let mut inputs = std::collections::BTreeSet::new();
+    for (path, f) in &a.files {
+        let paper = path.starts_with("data/") && path.ends_with(".tex") && !rendered(a, path);
+        let (true, Some(bytes)) = (paper, &f.bytes) else {
+            continue;
+        };
+        let dir = path.rsplit_once('/').map_or("data", |(d, _)| d);
+        for (_, name) in typed::inputs(&String::from_utf8_lossy(bytes)) {
+            for candidate in [format!("{dir}/{name}"), format!("data/{name}")] {
+                let p = crate::project::campaign::normalize(&candidate);
+                if !p.ends_with(".tex") && !p.ends_with(".tex.j2") && a.files.contains_key(&p) {
+                    inputs.insert(p);
+                }
+            }
+        }
+    }
     for (path, f) in &a.files {
         let template = path.ends_with(".tex.j2");
-        let paper = path.ends_with(".tex") && !rendered(a, path);
+        let paper = (path.ends_with(".tex") && !rendered(a, path)) || inputs.contains(path);
         let (true, Some(bytes)) = (path.starts_with("data/") && (template || paper), &f.bytes)
         else {
             continue;
