@@ -287,8 +287,10 @@ fn value_keys(c: &Campaign) -> Keys {
         let Some(ctx) = s.fields.get("context") else {
             continue;
         };
-        let entries = ctx.get("values").unwrap_or(ctx);
-        for e in entries.as_array().into_iter().flatten() {
+        for e in crate::project::builtins::value_entries(ctx)
+            .into_iter()
+            .flatten()
+        {
             let get = |k: &str| e.get(k).and_then(|v| v.as_str()).map(str::to_owned);
             if let Some(key) = get("key") {
                 keys.all.insert(key.clone());

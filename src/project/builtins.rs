@@ -133,6 +133,12 @@ pub fn context_keys(source: &str) -> Vec<String> {
     keys
 }
 
+/// The entries of a `values` table's context: its `values` list, or the context itself when
+/// it is the list (`None`: no list).
+pub fn value_entries(ctx: &serde_json::Value) -> Option<&Vec<serde_json::Value>> {
+    ctx.get("values").unwrap_or(ctx).as_array()
+}
+
 /// An argument of a `values` entry's `format`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum FormatArg {

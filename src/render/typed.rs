@@ -584,41 +584,30 @@ fn before_comment(line: &str) -> &str {
 
 /// Every `\dv{key}` of `text` outside comments.
 pub fn dv_uses(text: &str) -> Vec<DvUse> {
-    let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let chars: Vec<char> = before_comment(line).chars().collect();
-        let mut i = 0;
-        while i < chars.len() {
-            if chars[i] == '\\' && chars[i + 1..].starts_with(&['d', 'v', '{']) {
-                let start = i + 4;
-                if let Some(e) = chars[start..].iter().position(|&c| c == '}') {
-                    let digit = |k: Option<usize>| {
-                        k.and_then(|k| chars.get(k))
-                            .is_some_and(|c| c.is_ascii_digit())
-                    };
-                    let dot = |k: Option<usize>| k.and_then(|k| chars.get(k)) == Some(&'.');
-                    let (b, a) = (i.checked_sub(1), Some(start + e + 1));
-                    // `1\dv{x}`, `0.\dv{x}`, `\dv{x}7`, `\dv{x}.5`; a full stop ends a sentence.
-                    let touches = digit(b)
-                        || (dot(b) && digit(i.checked_sub(2)))
-                        || digit(a)
-                        || (dot(a) && digit(Some(start + e + 2)));
-                    out.push(DvUse {
-                        line: n + 1,
-                        col: i + 1,
-                        key: chars[start..start + e].iter().collect(),
-                        touches_digit: touches,
-                    });
-                    i = start + e;
-                }
-            } else if chars[i] == '\\' {
-                // An escaped character (`\\`, `\{`) is no command.
-                i += 1;
+    let chars: Vec<char> = text.chars().collect();
+    let lines = LineIndex::new(&chars);
+    let digit = |k: Option<usize>| {
+        k.and_then(|k| chars.get(k))
+            .is_some_and(|c| c.is_ascii_digit())
+    };
+    let dot = |k: Option<usize>| k.and_then(|k| chars.get(k)) == Some(&'.');
+    command_args(&chars, &["dv"])
+        .into_iter()
+        .map(|(i, key, end)| {
+            let (line, col) = lines.position(i);
+            // `1\dv{x}`, `0.\dv{x}`, `\dv{x}7`, `\dv{x}.5`; a full stop ends a sentence.
+            let touches_digit = digit(i.checked_sub(1))
+                || (dot(i.checked_sub(1)) && digit(i.checked_sub(2)))
+                || digit(Some(end))
+                || (dot(Some(end)) && digit(Some(end + 1)));
+            DvUse {
+                line,
+                col,
+                key: key.trim().to_owned(),
+                touches_digit,
             }
-            i += 1;
-        }
-    }
-    out
+        })
+        .collect()
 }
 
 /// Where `text` defines or redefines `\dv` or what it prints (`\dv@key`, `\dvmissing`):
@@ -652,24 +641,34 @@ pub fn dv_redefinitions(text: &str) -> Vec<(usize, usize)> {
 pub fn inputs(text: &str) -> Vec<(usize, String)> {
     let chars: Vec<char> = text.chars().collect();
     let lines = LineIndex::new(&chars);
+    command_args(&chars, &["input", "include"])
+        .into_iter()
+        .map(|(i, arg, _)| (lines.line(i), arg.trim().to_owned()))
+        .collect()
+}
+
+/// Every `\NAME{arg}` of `chars` outside comments whose NAME is one of `names` (spaces may
+/// stand before the brace): the index of its backslash, the argument as written, and the index
+/// just past its closing brace.
+fn command_args(chars: &[char], names: &[&str]) -> Vec<(usize, String, usize)> {
     let mut out = Vec::new();
     let mut i = 0;
     while i < chars.len() {
         match chars[i] {
-            '%' => i = line_end(&chars, i),
+            '%' => i = line_end(chars, i),
             '\\' => {
                 let mut j = i + 1;
                 while j < chars.len() && chars[j].is_ascii_alphabetic() {
                     j += 1;
                 }
                 let name: String = chars[i + 1..j].iter().collect();
-                let k = after_space(&chars, j);
-                if (name == "input" || name == "include") && chars.get(k) == Some(&'{') {
-                    let end = group(&chars, k, '{', '}');
+                let k = after_space(chars, j);
+                if names.contains(&name.as_str()) && chars.get(k) == Some(&'{') {
+                    let end = group(chars, k, '{', '}');
                     let arg: String = chars[k + 1..end.saturating_sub(1).max(k + 1)]
                         .iter()
                         .collect();
-                    out.push((lines.line(i), arg.trim().to_owned()));
+                    out.push((i, arg, end));
                     j = end;
                 }
                 i = j.max(i + 2);

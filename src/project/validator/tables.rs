@@ -89,31 +89,7 @@ impl Validator<'_> {
                 && let Some(ctx) = &d.context
             {
                 let kinds = audit_kinds(stages);
-                self.check_values(&ctx.value, &what, e.file, ctx.loc, &kinds);
-                for key in ctx
-                    .value
-                    .get("values")
-                    .unwrap_or(&ctx.value)
-                    .as_array()
-                    .into_iter()
-                    .flatten()
-                    .filter_map(|v| v.get("key").and_then(|k| k.as_str()))
-                {
-                    match value_keys.get(key) {
-                        Some(other) if *other != what => self.push(
-                            Diagnostic::at(
-                                format!("value key `{key}` of {what} is given by {other} too"),
-                                e.file,
-                                ctx.loc,
-                            )
-                            .with_hint("`\\dv{key}` prints one value: keys are unique across the project's `values` tables"),
-                        ),
-                        Some(_) => {}
-                        None => {
-                            value_keys.insert(key.to_owned(), what.clone());
-                        }
-                    }
-                }
+                self.check_values(&ctx.value, &what, e.file, ctx.loc, &kinds, &mut value_keys);
             }
             let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
             else {
@@ -226,25 +202,33 @@ impl Validator<'_> {
         file: FileId,
         loc: Loc,
         kinds: &HashMap<&str, &str>,
+        given: &mut BTreeMap<String, String>,
     ) {
-        let entries = ctx.get("values").unwrap_or(ctx);
-        let Some(list) = entries.as_array() else {
+        let Some(list) = crate::project::builtins::value_entries(ctx) else {
             self.push(
                 Diagnostic::at(format!("the context of {what} lists no values"), file, loc)
                     .with_hint("write `context: {values: [{key, audit, field, format}, ...]}`"),
             );
             return;
         };
-        let mut seen = BTreeSet::new();
         for (i, entry) in list.iter().enumerate() {
             let key = entry.get("key").and_then(|k| k.as_str());
+            // Keys are unique across the project's `values` tables: `\dv{key}` prints one value.
+            let before = key.and_then(|k| {
+                let other = given.get(k).cloned();
+                given.entry(k.to_owned()).or_insert_with(|| what.to_owned());
+                other
+            });
             let problem = match key {
                 None => Some(format!("value {} of {what} has no `key`", i + 1)),
                 Some(k) if !is_value_key(k) => Some(format!(
                     "value key `{k}` of {what} is not of the form `[a-z0-9][a-z0-9.-]*`"
                 )),
-                Some(k) if !seen.insert(k.to_owned()) => {
+                Some(k) if before.as_deref() == Some(what) => {
                     Some(format!("value key `{k}` is given twice in {what}"))
+                }
+                Some(k) if let Some(other) = &before => {
+                    Some(format!("value key `{k}` of {what} is given by {other} too"))
                 }
                 Some(k) if entry.get("audit").and_then(|a| a.as_str()).is_none() => {
                     Some(format!("value `{k}` of {what} names no `audit`"))

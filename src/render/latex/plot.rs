@@ -237,43 +237,30 @@ pub fn missing(value: &Value) -> bool {
 /// `pct(1)`, `signed(2)`, `ci(2)`, `pm(2)`, `p(3)`, `frac`; empty: the value as it is).
 pub fn fmt(value: Value, spec: String) -> Result<Value, Error> {
     use super::filters;
-    let (name, args) = crate::project::builtins::value_format(&spec).map_err(invalid)?;
-    let args: Vec<Value> = args
-        .into_iter()
-        .map(|a| match a {
-            crate::project::builtins::FormatArg::Digits(d) => Value::from(d),
-            crate::project::builtins::FormatArg::Name(n) => Value::from(n),
-        })
-        .collect();
-    let n = |i: usize| -> Result<Option<u32>, Error> {
-        match args.get(i) {
-            None => Ok(None),
-            Some(v) => u32::try_from(v.clone()).map(Some).map_err(|_| {
-                invalid(format!(
-                    "argument {} of `{spec}` must be a whole number",
-                    i + 1
-                ))
-            }),
-        }
+    use crate::project::builtins::{FormatArg, value_format};
+    // The name, the arity and the kinds of the arguments were checked by `value_format`.
+    let (name, args) = value_format(&spec).map_err(invalid)?;
+    let n = |i: usize| match args.get(i) {
+        Some(FormatArg::Digits(d)) => Ok(Some(*d)),
+        Some(FormatArg::Name(_)) => Err(invalid(format!(
+            "argument {} of `{spec}` must be a whole number",
+            i + 1
+        ))),
+        None => Ok(None),
     };
-    let s = |i: usize| args.get(i).and_then(|v| v.as_str().map(str::to_owned));
-    let most = |k: usize| {
-        if args.len() > k {
-            Err(invalid(format!("`{spec}` takes at most {k} argument(s)")))
-        } else {
-            Ok(())
-        }
+    let s = |i: usize| match args.get(i) {
+        Some(FormatArg::Name(n)) => Some(n.clone()),
+        _ => None,
     };
     match name {
-        "" => Ok(value),
-        "num" => most(1).and_then(|()| filters::num(value, n(0)?)),
-        "pct" => most(1).and_then(|()| filters::pct(value, n(0)?)),
-        "signed" => most(1).and_then(|()| filters::signed_filter(value, n(0)?)),
-        "ci" => most(2).and_then(|()| filters::ci(value, n(0)?, s(1))),
-        "pm" => most(2).and_then(|()| filters::pm(value, n(0)?, n(1)?)),
-        "p" => most(2).and_then(|()| filters::p(value, n(0)?, s(1))),
-        "frac" => most(0).and_then(|()| filters::frac(value)),
-        other => Err(invalid(format!("unknown format `{other}` in `{spec}`"))),
+        "num" => filters::num(value, n(0)?),
+        "pct" => filters::pct(value, n(0)?),
+        "signed" => filters::signed_filter(value, n(0)?),
+        "ci" => filters::ci(value, n(0)?, s(1)),
+        "pm" => filters::pm(value, n(0)?, n(1)?),
+        "p" => filters::p(value, n(0)?, s(1)),
+        "frac" => filters::frac(value),
+        _ => Ok(value),
     }
 }
 

@@ -229,14 +229,11 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
                 .filter(|&k| closed && k < emitted.len())
                 .ok_or_else(|| format!("a stray cell marker on line {line}"))?;
             let e = &emitted[k];
-            // The formatter wrote the text right after the bracket, and it is copied as is
-            // (should anything have changed it, the marker goes before it: never mid-char).
+            // `with_texts` put the text right after the mark; the main loop copies it.
             let rest = chars.peek().map_or("", |&(j, _)| &raw[j..]);
             // A digit touching a value would print another number (`1{{ v }}9`).
             let digit = |c: Option<char>| c.is_some_and(|c| c.is_ascii_digit());
-            let after = rest
-                .strip_prefix(e.text.as_str())
-                .and_then(|r| r.chars().next());
+            let after = rest.get(e.text.len()..).and_then(|r| r.chars().next());
             if (digit(e.text.chars().next()) && digit(out.chars().next_back()))
                 || (digit(e.text.chars().next_back()) && digit(after))
             {
@@ -244,11 +241,7 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
                     "a digit touches a value on line {line}: the number printed would not be the value"
                 ));
             }
-            let offset = if rest.starts_with(e.text.as_str()) {
-                out.len() + e.text.len()
-            } else {
-                out.len()
-            };
+            let offset = out.len() + e.text.len();
             ends.push(End {
                 emitted: k,
                 offset,
