@@ -4,7 +4,7 @@
 //! before it (the tidy test checks it):
 //!
 //! [`base`] → [`stats`] → [`project`] → [`store`] → [`ledger`] → [`audit`] → [`render`] →
-//! [`run`] → [`archive`] → [`cli`].
+//! [`run`] → [`archive`] → [`report`] → [`cli`].
 //!
 //! See ARCHITECTURE.md for the map and the invariants.
 
@@ -15,6 +15,7 @@ pub mod cli;
 pub mod ledger;
 pub mod project;
 pub mod render;
+pub mod report;
 pub mod run;
 pub mod stats;
 pub mod store;

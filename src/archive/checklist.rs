@@ -60,7 +60,22 @@ pub struct Verdict {
     pub id: String,
     pub text: String,
     pub missing: Vec<String>,
+    /// What each requirement found, in the order required.
+    pub evidence: Vec<Evidence>,
 }
+
+/// What one requirement of an item found: how many archived files (or things of a kind) it
+/// matched, and the first few files.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Evidence {
+    pub require: String,
+    pub count: usize,
+    /// The first [`EXAMPLES`] matching files (none for a kind).
+    pub files: Vec<String>,
+}
+
+/// How many matching files [`Evidence`] names.
+pub const EXAMPLES: usize = 8;
 
 /// Parses the checklist; checks ids are unique and every glob compiles.
 pub fn parse(text: &str) -> Result<Checklist, String> {
@@ -93,33 +108,48 @@ pub fn evaluate(list: &Checklist, present: &Present) -> Vec<Verdict> {
     list.items
         .iter()
         .map(|item| {
-            let missing = item
-                .require
+            let evidence: Vec<Evidence> = item.require.iter().map(|r| found(r, present)).collect();
+            let missing = evidence
                 .iter()
-                .filter(|r| !satisfied(r, present))
-                .cloned()
+                .filter(|e| e.count == 0)
+                .map(|e| e.require.clone())
                 .collect();
             Verdict {
                 id: item.id.clone(),
                 text: item.text.clone(),
                 missing,
+                evidence,
             }
         })
         .collect()
 }
 
-fn satisfied(require: &str, present: &Present) -> bool {
+/// What `require` finds among what is present.
+fn found(require: &str, present: &Present) -> Evidence {
+    let evidence = |count, files| Evidence {
+        require: require.to_owned(),
+        count,
+        files,
+    };
     if let Some(kind) = KINDS.iter().find(|k| **k == require) {
-        return present.kinds.get(kind).copied().unwrap_or(0) > 0;
+        return evidence(present.kinds.get(kind).copied().unwrap_or(0), Vec::new());
     }
     let Ok(glob) = globset::GlobBuilder::new(require)
         .literal_separator(true)
         .build()
     else {
-        return false;
+        return evidence(0, Vec::new());
     };
     let m = glob.compile_matcher();
-    present.files.iter().any(|f| m.is_match(f))
+    let matched: Vec<&String> = present.files.iter().filter(|f| m.is_match(f)).collect();
+    evidence(
+        matched.len(),
+        matched
+            .iter()
+            .take(EXAMPLES)
+            .map(|f| (*f).clone())
+            .collect(),
+    )
 }
 
 #[cfg(test)]
@@ -140,6 +170,8 @@ mod tests {
         assert!(v[0].missing.is_empty());
         // `*` stays inside one component, so `*.md` does not match `prereg/x.md`.
         assert_eq!(v[1].missing, vec!["seals".to_owned(), "*.md".to_owned()]);
+        assert_eq!(v[0].evidence[0].count, 1);
+        assert_eq!(v[0].evidence[1].files, vec!["prereg/x.md".to_owned()]);
     }
 
     #[test]

@@ -589,6 +589,72 @@ pub fn pack(
     })
 }
 
+/// What `dossier report` shows of a working project: the files `pack` would archive, held as
+/// the verifier holds an archive's, and the verifier's semantic checks over them — the page a
+/// reviewer would get, before anything is packed. What `pack` would refuse is returned beside
+/// (its warnings too); nothing is written.
+pub fn preview(root: &Path, project: &Project, c: &Campaign) -> Result<Preview, String> {
+    let ledger = crate::ledger::chain::Ledger::load(root).map_err(|e| e.to_string())?;
+    let lock = crate::store::lockfile::Lock::load(root).map_err(|e| e.to_string())?;
+    let (files, problems, warnings) = collect(root, project, c, &ledger, &lock, BTreeSet::new());
+    let mut holder = super::verify::Holder::new(&base_name(project));
+    for (rel, source) in &files {
+        let bag_path = format!("data/{rel}");
+        match source {
+            Source::Disk { .. } => {
+                let path = root.join(rel);
+                let mut f = std::fs::File::open(&path)
+                    .map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+                let size = f.metadata().map(|m| m.len()).unwrap_or(0);
+                holder
+                    .add(&bag_path, size, &mut f)
+                    .map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+            }
+            Source::Generated(bytes) => holder
+                .add(&bag_path, bytes.len() as u64, &mut bytes.as_slice())
+                .map_err(|e| format!("cannot hold `{rel}`: {e}"))?,
+        }
+    }
+    let (report, archived) =
+        super::verify::examine_unpacked(holder.finish(), &super::verify::Options::default());
+    Ok(Preview {
+        report,
+        archived,
+        refusals: problems,
+        warnings,
+    })
+}
+
+/// A working project seen as its release would be ([`preview`]).
+pub struct Preview {
+    pub report: super::verify::Report,
+    pub archived: super::verify::Archived,
+    /// What `pack` would refuse besides the findings.
+    pub refusals: Vec<String>,
+    pub warnings: Vec<String>,
+}
+
+/// The identity of the archive at `path`: the sha256 of its tar (uncompressed when gzipped),
+/// what `pack` prints and writes beside it.
+pub fn identity_of(path: &Path) -> io::Result<String> {
+    let mut file = io::BufReader::new(std::fs::File::open(path)?);
+    let gz = {
+        use io::BufRead as _;
+        let head = file.fill_buf()?;
+        head.len() >= 2 && head[0] == 0x1f && head[1] == 0x8b
+    };
+    let mut hashing = Hashing {
+        inner: io::sink(),
+        sha: Sha256::new(),
+    };
+    if gz {
+        io::copy(&mut flate2::bufread::GzDecoder::new(file), &mut hashing)?;
+    } else {
+        io::copy(&mut file, &mut hashing)?;
+    }
+    Ok(hex::encode(hashing.sha.finalize()))
+}
+
 /// Every stale stage, as `dossier status` judges it, with its reasons.
 fn stale_stages(root: &Path, project: &Project, c: &Campaign) -> Result<Vec<String>, String> {
     let state = crate::run::executor::State::load(root);

@@ -18,6 +18,11 @@ pub struct VerifyArgs {
     /// Also recompute what can be recomputed from the archived artifacts.
     #[arg(long)]
     recompute: bool,
+    /// Also write the reviewer's HTML report of what was checked to PATH: one self-contained
+    /// page (verdict, checklist, timeline, stages, predictions, every table and figure value
+    /// with its provenance, findings). The exit code is verify's.
+    #[arg(long, value_name = "PATH")]
+    report: Option<PathBuf>,
     /// The ledger head hash the authors published; the archived ledger must end there.
     #[arg(long, value_name = "HASH")]
     expect_head: Option<String>,
@@ -170,7 +175,7 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
             return exit_code::USAGE;
         }
     };
-    let report = match verifier::verify_file(&args.archive, &opts) {
+    let (report, archived) = match verifier::examine_file(&args.archive, &opts) {
         Ok(r) => r,
         Err(e) => {
             printer.error(&format!("cannot read `{}`: {e}", args.archive.display()));
@@ -180,6 +185,19 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
     eprint!("{}", human(&args.archive, &report));
     if args.json {
         printer.json(&report);
+    }
+    if let Some(out) = &args.report {
+        // Relative to where dossier was started, as every path on the command line.
+        if let Some(code) = super::report::for_archive(
+            printer,
+            &args.archive,
+            &report,
+            archived.as_ref(),
+            args.recompute,
+            out,
+        ) {
+            return code;
+        }
     }
     if report.ok {
         exit_code::OK

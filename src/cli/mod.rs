@@ -20,6 +20,7 @@ mod init;
 mod ledger;
 mod open;
 mod project;
+mod report;
 mod run;
 mod stats;
 mod templates;
@@ -86,6 +87,17 @@ pub enum Command {
     Pack(archive::PackArgs),
     /// Verify a release archive in one streaming pass, without extracting it.
     Verify(archive::VerifyArgs),
+    /// Write the reviewer's HTML report of the working project, as its release would show.
+    ///
+    /// The project is collected as `dossier pack` would archive it (nothing is packed or
+    /// written besides the page) and checked as `dossier verify` checks a release; the page
+    /// shows the verdict, the checklist, a timeline of the ledger and every execution with the
+    /// rules that order them, every stage's status and why, the predictions, every table and
+    /// figure value with where it came from, and the findings. One self-contained file: no
+    /// script, font, image or style is loaded from anywhere. Exits 0 when the page is written,
+    /// whatever it shows (stderr says how many findings); `dossier verify ARCHIVE --report PATH`
+    /// writes the same page for a release.
+    Report(report::ReportArgs),
     /// Print the JSON Schema of dossier.yaml and manifest files.
     Schema,
     /// List the built-in table and figure templates, or print one (`show NAME`).
@@ -157,6 +169,7 @@ fn dispatch(args: Args) -> i32 {
         Command::CheckTex(a) => tex::check_tex(&printer, root, a),
         Command::Pack(a) => archive::pack(&printer, root, a),
         Command::Verify(a) => archive::verify(&printer, &a),
+        Command::Report(a) => report::report(&printer, root, a),
         Command::Completions { shell } => {
             let mut cmd = Args::command();
             let mut script = Vec::new();

@@ -32,6 +32,9 @@ use crate::store::record::{Line, Outcome};
 pub struct Statuses {
     pub stages: Vec<Status>,
     pub artifacts: BTreeMap<String, Status>,
+    /// Why each stage (by index) has its status, in a sentence: what set it (its declaration,
+    /// a frozen amendment or invalidation) or the input it inherits it from.
+    pub reasons: Vec<String>,
 }
 
 pub fn status_str(s: Status) -> &'static str {
@@ -45,26 +48,35 @@ pub fn status_str(s: Status) -> &'static str {
 
 /// The stages selected by frozen invalidations, and the runs selected by frozen amendments of
 /// their own preregistration (as their entries froze the selections).
-fn frozen_selections(c: &Campaign, ledger: &Ledger) -> (BTreeSet<usize>, BTreeSet<usize>) {
-    let invalidated = c
-        .decisions
-        .invalidations
-        .iter()
-        .filter(|(id, _)| ledger.frozen(id).is_some())
-        .flat_map(|(id, d)| crate::ledger::frozen::selected(c, ledger, id, d))
-        .collect();
-    let amended = c
-        .decisions
-        .amendments
-        .iter()
-        .filter(|(id, _)| ledger.frozen(id).is_some())
-        .flat_map(|(id, d)| {
-            crate::ledger::frozen::selected(c, ledger, id, d)
-                .into_iter()
-                .filter(|&i| c.stages[i].prereg.is_some() && c.stages[i].prereg == d.prereg)
-        })
-        .collect();
+/// Each selected stage maps to the first decision (in declaration order) that selects it.
+fn frozen_selections<'c>(
+    c: &'c Campaign,
+    ledger: &Ledger,
+) -> (BTreeMap<usize, &'c str>, BTreeMap<usize, &'c str>) {
+    let mut invalidated = BTreeMap::new();
+    for (id, d) in &c.decisions.invalidations {
+        if ledger.frozen(id).is_some() {
+            for i in crate::ledger::frozen::selected(c, ledger, id, d) {
+                invalidated.entry(i).or_insert(id.as_str());
+            }
+        }
+    }
+    let mut amended = BTreeMap::new();
+    for (id, d) in &c.decisions.amendments {
+        if ledger.frozen(id).is_some() {
+            for i in crate::ledger::frozen::selected(c, ledger, id, d) {
+                if c.stages[i].prereg.is_some() && c.stages[i].prereg == d.prereg {
+                    amended.entry(i).or_insert(id.as_str());
+                }
+            }
+        }
+    }
     (invalidated, amended)
+}
+
+/// Whether artifact `id` declares itself confirmatory.
+fn artifacts_declared_confirmatory(c: &Campaign, id: &str) -> bool {
+    c.decisions.artifacts.get(id).and_then(|d| d.status) == Some(DeclaredStatus::Confirmatory)
 }
 
 /// Effective statuses of every stage and artifact.
@@ -87,65 +99,104 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
             (id.clone(), st)
         })
         .collect();
-    let artifact_paths: BTreeMap<String, Status> = c
+    let artifact_paths: BTreeMap<String, (Status, &str)> = c
         .decisions
         .artifacts
         .iter()
         .filter_map(|(id, d)| {
-            d.files
-                .first()
-                .map(|p| (crate::project::validator::normalize(p), artifacts[id]))
+            d.files.first().map(|p| {
+                (
+                    crate::project::validator::normalize(p),
+                    (artifacts[id], id.as_str()),
+                )
+            })
         })
         .collect();
     // Files frozen with a preregistration are confirmatory inputs; a new version that an
     // amendment committed is amended. So is an audit whose declaration an amendment changed.
+    // Each maps to the amendment that changed it (for the reason given).
     let governed = crate::ledger::frozen::governed(c, ledger, None);
-    let mut frozen_files: BTreeMap<String, Status> = BTreeMap::new();
-    let mut amended_audits: BTreeSet<&str> = BTreeSet::new();
-    let mut amended_splits: BTreeSet<&str> = BTreeSet::new();
-    for g in governed.values() {
+    let mut frozen_files: BTreeMap<String, (Status, String)> = BTreeMap::new();
+    let mut amended_audits: BTreeMap<&str, String> = BTreeMap::new();
+    let mut amended_splits: BTreeMap<&str, String> = BTreeMap::new();
+    let by_whom = |by: &crate::ledger::frozen::By, prereg: &str| match &by.amendment {
+        Some(a) => format!("amendment `{a}`"),
+        None => format!("the freeze of `{prereg}`"),
+    };
+    for (pid, g) in &governed {
         for (name, (_, by)) in &g.splits {
             if by.changed {
-                amended_splits.insert(name);
+                amended_splits.insert(name, by_whom(by, pid));
             }
         }
         for (path, (_, by)) in &g.files {
             let st = if by.changed {
-                Status::Amended
+                (Status::Amended, by_whom(by, pid))
             } else {
-                Status::Confirmatory
+                (Status::Confirmatory, format!("preregistration `{pid}`"))
             };
             frozen_files.insert(crate::project::validator::normalize(path), st);
         }
         for (name, (_, by)) in &g.audits {
             if by.changed {
-                amended_audits.insert(name);
+                amended_audits.insert(name, by_whom(by, pid));
             }
         }
     }
     let inputs = c.inputs_of();
     let mut st = vec![Status::Confirmatory; c.stages.len()];
+    let mut reasons = vec![String::new(); c.stages.len()];
     for &i in &c.order {
         let s = &c.stages[i];
-        let own = if invalidated.contains(&i) {
-            Status::Invalidated
+        let (own, mut why) = if let Some(inv) = invalidated.get(&i) {
+            (
+                Status::Invalidated,
+                format!("invalidation `{inv}` selects it"),
+            )
         } else if s.kind() == StageKind::Run {
             match s.status {
-                Some(DeclaredStatus::Confirmatory) if amended.contains(&i) => Status::Amended,
-                Some(d) => d.into(),
-                None => Status::Exploratory,
+                Some(DeclaredStatus::Confirmatory) if amended.contains_key(&i) => (
+                    Status::Amended,
+                    format!("amendment `{}` selects it", amended[&i]),
+                ),
+                Some(d) => (
+                    d.into(),
+                    match &s.prereg {
+                        Some(p) => format!("declared {} under `{p}`", status_str(d.into())),
+                        None => format!("declared {}", status_str(d.into())),
+                    },
+                ),
+                None => (Status::Exploratory, "declares no status".to_owned()),
             }
-        } else if s.kind() == StageKind::Audit && amended_audits.contains(s.decl.as_str()) {
-            Status::Amended
+        } else if let Some(by) = (s.kind() == StageKind::Audit)
+            .then(|| amended_audits.get(s.decl.as_str()))
+            .flatten()
+        {
+            (Status::Amended, format!("{by} changed its declaration"))
         } else {
-            Status::Confirmatory
+            (
+                Status::Confirmatory,
+                "every input it reads is confirmatory".to_owned(),
+            )
         };
         let mut eff = own;
-        if s.splits.iter().any(|n| amended_splits.contains(n.as_str())) {
-            eff = eff.max(Status::Amended);
+        // The first input that lowers the status most is the reason.
+        let mut lower = |to: Status, because: &dyn Fn() -> String| {
+            if to > eff {
+                eff = to;
+                why = because();
+            }
+        };
+        for n in &s.splits {
+            if let Some(by) = amended_splits.get(n.as_str()) {
+                lower(Status::Amended, &|| {
+                    format!("reads split `{n}`, which {by} changed")
+                });
+            }
         }
         for &j in &inputs[i] {
-            eff = eff.max(st[j]);
+            let from = &c.stages[j].id;
+            lower(st[j], &|| format!("reads what `{from}` produced"));
         }
         for dep in &s.deps {
             // A table's own template is how it is drawn, not what it reports.
@@ -156,22 +207,31 @@ pub fn effective(c: &Campaign, ledger: &Ledger) -> Statuses {
             if producers.of(&dep).is_some() {
                 continue;
             }
-            if let Some(&st) = frozen_files.get(&dep) {
-                eff = eff.max(st);
+            if let Some((to, by)) = frozen_files.get(&dep) {
+                lower(*to, &|| match to {
+                    Status::Amended => format!("reads `{dep}`, a new version {by} committed"),
+                    _ => format!("reads `{dep}`, frozen with {by}"),
+                });
                 continue;
             }
-            eff = eff.max(
-                artifact_paths
-                    .get(&dep)
-                    .copied()
-                    .unwrap_or(Status::Exploratory),
-            );
+            match artifact_paths.get(&dep) {
+                Some((to, id)) => lower(*to, &|| {
+                    if *to == Status::Exploratory && artifacts_declared_confirmatory(c, id) {
+                        format!("reads artifact `{id}`, which the ledger does not record")
+                    } else {
+                        format!("reads artifact `{id}` ({})", status_str(*to))
+                    }
+                }),
+                None => lower(Status::Exploratory, &|| format!("reads undeclared `{dep}`")),
+            }
         }
         st[i] = eff;
+        reasons[i] = format!("{}: {why}", status_str(eff));
     }
     Statuses {
         stages: st,
         artifacts,
+        reasons,
     }
 }
 
@@ -405,7 +465,8 @@ pub fn check_committed(
                 );
                 continue;
             };
-            if now == form || (!stages.is_empty() && stages.iter().all(|i| invalidated.contains(i)))
+            if now == form
+                || (!stages.is_empty() && stages.iter().all(|i| invalidated.contains_key(i)))
             {
                 continue;
             }

@@ -32,7 +32,8 @@ use std::path::{Path, PathBuf};
 
 /// The folders of `src/`, lowest first.
 const LAYERS: &[&str] = &[
-    "base", "stats", "project", "store", "ledger", "audit", "render", "run", "archive", "cli",
+    "base", "stats", "project", "store", "ledger", "audit", "render", "run", "archive", "report",
+    "cli",
 ];
 
 /// Files of `src/` that belong to no layer (the crate root and the binary).

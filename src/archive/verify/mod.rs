@@ -32,10 +32,10 @@ use serde::Serialize;
 use super::tar_read::{Limits, Reject};
 pub use crate::ledger::rules::Finding;
 pub use bag::bag_checks;
-pub use read::{Archived, ArchivedFile, HOLD_RECORDS, Spool, read};
+pub use read::{Archived, ArchivedFile, HOLD_RECORDS, Holder, Spool, read};
 pub use recompute::recompute;
-pub use semantics::campaign;
 pub(crate) use semantics::{artifact_mismatches, frozen_mismatches, lock_mismatches};
+pub use semantics::{campaign, loaded, stage_records};
 
 impl From<Reject> for Finding {
     /// The reader's rejection of an entry: its code, the entry, why.
@@ -80,6 +80,8 @@ pub struct ItemReport {
     pub text: String,
     pub satisfied: bool,
     pub missing: Vec<String>,
+    /// What each requirement matched: how many, and the first few files.
+    pub evidence: Vec<super::checklist::Evidence>,
 }
 
 /// Everything `verify` says.
@@ -131,7 +133,7 @@ pub struct Checked {
 /// Verifies the archive read from `input`, in one pass. With `--recompute` every payload file
 /// is held in memory (the input cannot be read twice): for callers whose input is in memory.
 pub fn verify(input: impl Read, opts: &Options) -> Report {
-    run(input, opts, None)
+    run(input, opts, None).0
 }
 
 /// Verifies the archive at `path`. With `--recompute`, the first pass holds what the plain
@@ -140,19 +142,25 @@ pub fn verify(input: impl Read, opts: &Options) -> Report {
 /// needs, never by the archive. Nothing named is ever written: what an audit reads that is too
 /// large to hold is copied into an anonymous temporary file ([`Spool`]).
 pub fn verify_file(path: &Path, opts: &Options) -> std::io::Result<Report> {
+    examine_file(path, opts).map(|(report, _)| report)
+}
+
+/// [`verify_file`], keeping what the pass read (for the HTML report): `None` when the archive
+/// was rejected before its files could be read.
+pub fn examine_file(path: &Path, opts: &Options) -> std::io::Result<(Report, Option<Archived>)> {
     let file = std::fs::File::open(path)?;
     // A pipe or a FIFO cannot be read twice: one pass then holds every file (within the caps).
     let regular = file.metadata().is_ok_and(|m| m.is_file());
     let first = std::io::BufReader::new(file);
     if !regular {
-        let mut report = run(first, opts, None);
+        let (mut report, archived) = run(first, opts, None);
         if opts.recompute {
             report.warnings.push(
                 "the archive is not a regular file, so `--recompute` held every file in memory"
                     .to_owned(),
             );
         }
-        return Ok(report);
+        return Ok((report, archived));
     }
     let reopen = || -> std::io::Result<Box<dyn Read>> {
         Ok(Box::new(std::io::BufReader::new(std::fs::File::open(
@@ -166,14 +174,14 @@ pub fn verify_file(path: &Path, opts: &Options) -> std::io::Result<Report> {
 type Reopen<'a> = &'a dyn Fn() -> std::io::Result<Box<dyn Read>>;
 
 /// Stages 1 to 4 over `input`; `reopen`, when the archive can be read again, for a second pass.
-fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> Report {
+fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> (Report, Option<Archived>) {
     let mut report = Report::default();
     let hold_all = opts.recompute && reopen.is_none();
     let mut archived = match read(input, &opts.limits, hold_all) {
         Ok(a) => a,
         Err(f) => {
             report.findings.push(f);
-            return report;
+            return (report, None);
         }
     };
     report.top = archived.top.clone();
@@ -192,5 +200,23 @@ fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> Report {
     semantics::semantics(&mut archived, opts, reopen, &mut report);
     report.checked_semantics = true;
     report.ok = report.findings.is_empty();
-    report
+    (report, Some(archived))
+}
+
+/// The semantic checks (stage 3) over files that were never in a bag: what `dossier report`
+/// shows of a working project, collected as `pack` would archive it (see
+/// [`crate::archive::pack::preview`]). No BagIt check applies.
+pub fn examine_unpacked(mut archived: Archived, opts: &Options) -> (Report, Archived) {
+    let mut report = Report {
+        top: archived.top.clone(),
+        files: archived.files.len(),
+        bytes: archived.files.values().map(|f| f.sums.size).sum(),
+        payload_files: archived.files.len(),
+        payload_bytes: archived.files.values().map(|f| f.sums.size).sum(),
+        ..Report::default()
+    };
+    semantics::semantics(&mut archived, opts, None, &mut report);
+    report.checked_semantics = true;
+    report.ok = report.findings.is_empty();
+    (report, archived)
 }

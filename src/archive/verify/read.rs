@@ -251,6 +251,56 @@ pub fn read(input: impl Read, limits: &Limits, hold_all: bool) -> Result<Archive
     Ok(c.archived)
 }
 
+/// Builds an [`Archived`] from files that are not in a tar (a working project, as `pack` would
+/// archive it), holding what a read of the archive would hold.
+pub struct Holder {
+    c: Collector,
+}
+
+impl Holder {
+    /// Files will sit under `top/` as in a bag.
+    pub fn new(top: &str) -> Holder {
+        let archived = Archived {
+            top: top.to_owned(),
+            ..Archived::default()
+        };
+        Holder {
+            c: Collector {
+                archived,
+                hold_all: false,
+                held: 0,
+                current: None,
+                top_seen: Some(top.to_owned()),
+            },
+        }
+    }
+
+    /// Adds the file at `rel_in_bag` (`data/…`), `size` bytes read from `r`.
+    pub fn add(&mut self, rel_in_bag: &str, size: u64, r: &mut dyn Read) -> io::Result<()> {
+        let entry = Entry {
+            path: format!("{}/{rel_in_bag}", self.c.archived.top),
+            kind: Kind::File,
+            size,
+            mode: 0o644,
+        };
+        tar_read::Sink::entry(&mut self.c, &entry).map_err(|r| io::Error::other(r.message))?;
+        let mut buf = vec![0u8; 1 << 16];
+        loop {
+            match r.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => tar_read::Sink::data(&mut self.c, &buf[..n]),
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        tar_read::Sink::end(&mut self.c).map_err(|r| io::Error::other(r.message))
+    }
+
+    pub fn finish(self) -> Archived {
+        self.c.archived
+    }
+}
+
 /// The payload paths the audits and tables read that the first pass did not hold: every
 /// file source of an audit, every project template of a table (a directory: every file under
 /// it). The audit results they read are control files, always held.

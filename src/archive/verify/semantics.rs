@@ -183,6 +183,12 @@ pub fn campaign(a: &Archived) -> Result<Campaign, Vec<Finding>> {
     load(a).campaign
 }
 
+/// The archived project and, when it validates, its campaign (the HTML report reads both).
+pub fn loaded(a: &Archived) -> (Option<crate::project::loader::Project>, Option<Campaign>) {
+    let p = load(a);
+    (p.project, p.campaign.ok())
+}
+
 /// The archived project, loaded from memory once for every check that reads it.
 struct ArchivedProject {
     /// `dossier.yaml` and the manifests, when they load.
@@ -482,6 +488,7 @@ pub(super) fn semantics(
                             id: v.id,
                             text: v.text,
                             missing: v.missing,
+                            evidence: v.evidence,
                         })
                         .collect(),
                 );
@@ -1349,7 +1356,7 @@ fn record_rel(id: &str) -> String {
 
 /// The lines of the archived record of stage `id` (none when absent or unreadable: those are
 /// findings of their own).
-fn stage_records(a: &Archived, id: &str) -> Vec<crate::store::record::Line> {
+pub fn stage_records(a: &Archived, id: &str) -> Vec<crate::store::record::Line> {
     let rel = record_rel(id);
     crate::store::record::parse(&a.text(&rel).ok().flatten().unwrap_or_default())
 }

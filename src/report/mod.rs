@@ -1,0 +1,596 @@
+//! The reviewer's report: one self-contained HTML page of what `verify` checked — the verdict,
+//! the checklist, a timeline of the ledger and the executions with the rules that order them,
+//! every stage's status and why, the predictions, every table and figure cell with where its
+//! number came from, and the findings.
+//!
+//! [`build`] reads everything from what a verify pass held ([`Archived`]): the archive itself
+//! for `dossier verify --report`, or the working project collected as `pack` would archive it
+//! for `dossier report` ([`crate::archive::pack::preview`]), so both pages are one page. The
+//! [`Page`] is plain data; `page.html` (minijinja, HTML auto-escaping on) turns it into bytes,
+//! and the timeline's geometry is computed in [`timeline`]. Nothing on the page comes from
+//! the clock or the network: the same archive gives the same bytes.
+
+mod grid;
+mod timeline;
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::archive::verify::{self, Archived, Finding};
+use crate::base::tree::Tree as _;
+use crate::ledger::chain::Ledger;
+use crate::ledger::rules::{Disclosure, status_str};
+use crate::project::campaign::{Campaign, StageKind};
+use crate::store::lockfile::Lock;
+
+pub use timeline::Timeline;
+
+/// Where the page's contents came from.
+#[derive(Debug, Clone)]
+pub enum Origin {
+    /// A release archive: its file name, the sha256 of its (uncompressed) tar — what `pack`
+    /// printed and wrote beside it — when it could be read twice, and whether `--recompute` ran.
+    Archive {
+        name: String,
+        identity: Option<String>,
+        recompute: bool,
+    },
+    /// A working project, before it is packed: what `pack` would refuse besides findings.
+    Project { refusals: Vec<String> },
+}
+
+/// Everything the page shows, as plain data.
+#[derive(Debug, Clone, Serialize)]
+pub struct Page {
+    pub verdict: Verdict,
+    pub checklist: Option<Vec<ChecklistItem>>,
+    pub timeline: Timeline,
+    pub ledger: Vec<LedgerRow>,
+    pub orders: Vec<timeline::Order>,
+    pub stages: Vec<StageRow>,
+    pub predictions: Vec<PredictionRow>,
+    pub exhibits: Vec<Exhibit>,
+    pub findings: Vec<Finding>,
+    pub disclosed: Vec<Disclosure>,
+    pub warnings: Vec<String>,
+}
+
+/// The top of the page.
+#[derive(Debug, Clone, Serialize)]
+pub struct Verdict {
+    /// `archive` or `project`.
+    pub origin: &'static str,
+    /// The archive's file name, or the release's name for a project.
+    pub source: String,
+    pub identity: Option<String>,
+    pub top: String,
+    pub name: Option<String>,
+    pub version: Option<String>,
+    pub ledger_head: Option<String>,
+    pub ok: bool,
+    pub findings: usize,
+    pub recompute: bool,
+    pub semantics: bool,
+    pub campaign_valid: bool,
+    pub files: usize,
+    pub bytes: u64,
+    pub checked: verify::Checked,
+    /// What `pack` would refuse (a project only).
+    pub refusals: Vec<String>,
+}
+
+/// One checklist item.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChecklistItem {
+    pub id: String,
+    pub text: String,
+    pub ok: bool,
+    pub evidence: Vec<crate::archive::checklist::Evidence>,
+}
+
+/// One ledger entry.
+#[derive(Debug, Clone, Serialize)]
+pub struct LedgerRow {
+    pub seq: u64,
+    pub kind: String,
+    pub id: String,
+    pub at: String,
+    pub hash: String,
+    pub digest: String,
+}
+
+/// One stage: its effective status and why.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageRow {
+    pub id: String,
+    pub kind: &'static str,
+    pub decl: String,
+    pub status: &'static str,
+    /// `amended: amendment `a` selects it`.
+    pub reason: String,
+    /// The reason without its status.
+    pub why: String,
+    pub prereg: Option<String>,
+    pub executions: usize,
+    /// Executions that failed, were killed or missed an output.
+    pub unsuccessful: usize,
+    /// The outcome of the last execution.
+    pub last: Option<String>,
+    /// Findings naming this stage.
+    pub findings: Vec<String>,
+}
+
+/// One prediction: its frozen text and rule, amendment and outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct PredictionRow {
+    pub id: String,
+    pub prereg: String,
+    pub text: String,
+    pub rule: Option<String>,
+    pub outcome: String,
+    pub reason: Option<String>,
+    pub amended_by: Option<String>,
+    pub status: &'static str,
+    /// `ledger entry N at T`, or `None` when the preregistration is not frozen.
+    pub frozen: Option<String>,
+}
+
+/// One table or figure.
+#[derive(Debug, Clone, Serialize)]
+pub struct Exhibit {
+    pub id: String,
+    /// `table` or `figure`.
+    pub kind: &'static str,
+    pub anchor: String,
+    pub tex: String,
+    pub template: Option<String>,
+    pub status: &'static str,
+    pub placeholders: usize,
+    /// The table's `tabular`, cell by cell (`None` when the `.tex` has none, or for a figure).
+    pub grid: Option<Vec<Vec<grid::GridCell>>>,
+    /// A figure's values by series.
+    pub series: Vec<Series>,
+    /// Every value the sidecar lists, with its provenance.
+    pub cells: Vec<CellRow>,
+    /// Why no sidecar could be read, if none was.
+    pub problem: Option<String>,
+}
+
+/// A figure's series: its points.
+#[derive(Debug, Clone, Serialize)]
+pub struct Series {
+    pub name: String,
+    pub points: Vec<Point>,
+    /// Its inline drawing, when its points have numbers.
+    pub plot: Option<timeline::Plot>,
+}
+
+/// One x of a series: each role's value (`y`, `lo`, `hi`, `q50`…), linking to its cell.
+#[derive(Debug, Clone, Serialize)]
+pub struct Point {
+    pub x: String,
+    pub values: Vec<(String, String, String)>,
+}
+
+/// One value of a table or figure and where it came from.
+#[derive(Debug, Clone, Serialize)]
+pub struct CellRow {
+    pub index: usize,
+    pub anchor: String,
+    /// The cell's text, for a person (LaTeX made plain).
+    pub shown_text: String,
+    /// The LaTeX inserted, marker included.
+    pub tex: String,
+    pub audit: Option<String>,
+    pub fields: Vec<String>,
+    pub filter: Option<String>,
+    pub status: Option<String>,
+    /// `value`, `placeholder`, `refused`…
+    pub shown: String,
+    pub reason: Option<String>,
+    pub hash: Option<String>,
+    pub result: Option<String>,
+    /// Whether the archived result's sha256 is the one the cell names.
+    pub result_matches: Option<bool>,
+    /// The files the audit read, with the sha256 its result recorded.
+    pub inputs: Vec<(String, String)>,
+    pub series: Option<String>,
+    pub x: Option<String>,
+    pub role: Option<String>,
+    pub row: Option<usize>,
+    pub column: Option<usize>,
+}
+
+/// The page of what a verify pass held and found.
+pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
+    let (project, campaign) = verify::loaded(a);
+    let ledger = match a.text(crate::ledger::chain::LEDGER_FILE) {
+        Ok(Some(t)) => Ledger::parse(&t),
+        _ => Ledger::default(),
+    };
+    let lock: Option<Lock> = a
+        .text(crate::store::lockfile::LOCK_FILE)
+        .ok()
+        .flatten()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let (source, identity, recompute, refusals) = match origin {
+        Origin::Archive {
+            name,
+            identity,
+            recompute,
+        } => (name.clone(), identity.clone(), *recompute, Vec::new()),
+        Origin::Project { refusals } => (a.top.clone(), None, false, refusals.clone()),
+    };
+    let verdict = Verdict {
+        origin: match origin {
+            Origin::Archive { .. } => "archive",
+            Origin::Project { .. } => "project",
+        },
+        source,
+        identity,
+        top: a.top.clone(),
+        name: project.as_ref().map(|p| p.config.project.value.clone()),
+        version: project.as_ref().map(|p| p.config.version.value.clone()),
+        ledger_head: report.ledger_head.clone(),
+        ok: report.ok,
+        findings: report.findings.len(),
+        recompute,
+        semantics: report.checked_semantics,
+        campaign_valid: campaign.is_some(),
+        files: report.files,
+        bytes: report.bytes,
+        checked: report.checked.clone(),
+        refusals,
+    };
+    let checklist = report.checklist.as_ref().map(|items| {
+        items
+            .iter()
+            .map(|i| ChecklistItem {
+                id: i.id.clone(),
+                text: i.text.clone(),
+                ok: i.satisfied,
+                evidence: i.evidence.clone(),
+            })
+            .collect()
+    });
+    let ledger_rows = ledger
+        .entries
+        .iter()
+        .map(|e| LedgerRow {
+            seq: e.seq,
+            kind: e.kind.as_str().to_owned(),
+            id: e.id.clone(),
+            at: e.at.clone(),
+            hash: e.hash(),
+            digest: e.digest.clone(),
+        })
+        .collect();
+    let mut page = Page {
+        verdict,
+        checklist,
+        timeline: Timeline::default(),
+        ledger: ledger_rows,
+        orders: Vec::new(),
+        stages: Vec::new(),
+        predictions: Vec::new(),
+        exhibits: Vec::new(),
+        findings: report.findings.clone(),
+        disclosed: report.disclosed.clone(),
+        warnings: report.warnings.clone(),
+    };
+    if let Some(c) = &campaign {
+        campaign_sections(&mut page, c, &ledger, lock.as_ref(), report, a);
+    }
+    page
+}
+
+/// What only a validated campaign can show: stages, timeline, predictions, exhibits.
+fn campaign_sections(
+    page: &mut Page,
+    c: &Campaign,
+    ledger: &Ledger,
+    _lock: Option<&Lock>,
+    report: &verify::Report,
+    a: &Archived,
+) {
+    let statuses = crate::ledger::rules::effective(c, ledger);
+    let executions: Vec<Vec<crate::ledger::rules::Execution>> = c
+        .stages
+        .iter()
+        .map(|s| crate::ledger::rules::executions_of(verify::stage_records(a, &s.id)))
+        .collect();
+    let mut by_subject: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    for f in &report.findings {
+        by_subject
+            .entry(f.subject.as_str())
+            .or_default()
+            .push(f.code.clone());
+    }
+    page.stages = c
+        .stages
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let xs = &executions[i];
+            StageRow {
+                id: s.id.clone(),
+                kind: kind_str(s.kind()),
+                decl: s.decl.clone(),
+                status: status_str(statuses.stages[i]),
+                reason: statuses.reasons[i].clone(),
+                why: statuses.reasons[i]
+                    .split_once(": ")
+                    .map_or(statuses.reasons[i].clone(), |(_, w)| w.to_owned()),
+                prereg: s.prereg.clone(),
+                executions: xs.len(),
+                unsuccessful: xs
+                    .iter()
+                    .filter(|x| {
+                        x.outcome
+                            .is_some_and(|o| o != crate::store::record::Outcome::Succeeded)
+                    })
+                    .count(),
+                last: xs.last().map(|x| outcome_str(x.outcome)),
+                findings: by_subject.get(s.id.as_str()).cloned().unwrap_or_default(),
+            }
+        })
+        .collect();
+    let (tl, orders) = timeline::build(c, ledger, &statuses, &executions, &report.findings);
+    page.timeline = tl;
+    page.orders = orders;
+    page.predictions = crate::audit::predictions::evaluate_all(a, c, ledger)
+        .into_iter()
+        .map(|p| PredictionRow {
+            frozen: ledger
+                .frozen(&p.prereg)
+                .map(|e| format!("ledger entry {} at {}", e.seq, e.at)),
+            outcome: serde_json::to_value(p.outcome)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            status: status_str(p.status),
+            id: p.id,
+            prereg: p.prereg,
+            text: p.text,
+            rule: p.rule,
+            reason: p.reason,
+            amended_by: p.amended_by,
+        })
+        .collect();
+    page.exhibits = c
+        .stages
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.kind().is_rendered())
+        .map(|(i, s)| exhibit(s, status_str(statuses.stages[i]), a))
+        .collect();
+}
+
+fn kind_str(k: StageKind) -> &'static str {
+    match k {
+        StageKind::Run => "run",
+        StageKind::Audit => "audit",
+        StageKind::Table => "table",
+        StageKind::Figure => "figure",
+    }
+}
+
+fn outcome_str(o: Option<crate::store::record::Outcome>) -> String {
+    match o {
+        None => "no result".to_owned(),
+        Some(o) => serde_json::to_value(o)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default(),
+    }
+}
+
+/// A page-wide anchor for `id` (`#` ids keep only `[A-Za-z0-9_-]`; the rest is hex-escaped,
+/// so two ids never share an anchor).
+pub fn anchor(prefix: &str, id: &str) -> String {
+    let mut out = String::from(prefix);
+    for ch in id.chars() {
+        if ch.is_ascii_alphanumeric() || ch == '-' {
+            out.push(ch);
+        } else {
+            out.push_str(&format!("_{:x}_", ch as u32));
+        }
+    }
+    out
+}
+
+/// One table or figure from its archived `.tex` and sidecar.
+fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archived) -> Exhibit {
+    let kind = kind_str(s.kind());
+    let tex = s.outs.get("tex").cloned().unwrap_or_default();
+    let mut ex = Exhibit {
+        id: s.id.clone(),
+        kind,
+        anchor: anchor("x-", &s.id),
+        tex: tex.clone(),
+        template: s.template().map(str::to_owned),
+        status,
+        placeholders: 0,
+        grid: None,
+        series: Vec::new(),
+        cells: Vec::new(),
+        problem: None,
+    };
+    let sidecar_path = s
+        .outs
+        .get("sidecar")
+        .cloned()
+        .unwrap_or_else(|| format!("{tex}.json"));
+    let sidecar: serde_json::Value = match a.text(&sidecar_path) {
+        Ok(Some(t)) => match serde_json::from_str(&t) {
+            Ok(v) => v,
+            Err(e) => {
+                ex.problem = Some(format!("`{sidecar_path}` is not JSON: {e}"));
+                return ex;
+            }
+        },
+        Ok(None) => {
+            ex.problem = Some(format!("`{sidecar_path}` is not in the release"));
+            return ex;
+        }
+        Err(f) => {
+            ex.problem = Some(f.message);
+            return ex;
+        }
+    };
+    ex.placeholders = sidecar["placeholders"].as_u64().unwrap_or(0) as usize;
+    let mut results: BTreeMap<String, Option<serde_json::Value>> = BTreeMap::new();
+    let cells = sidecar["cells"].as_array().cloned().unwrap_or_default();
+    for (k, cell) in cells.iter().enumerate() {
+        let text = |key: &str| cell[key].as_str().map(str::to_owned);
+        let audit = text("audit");
+        let result = audit
+            .as_ref()
+            .map(|id| crate::project::campaign::audit_result_path(id));
+        let (result_matches, inputs) = match (&result, text("hash")) {
+            (Some(path), hash) => {
+                let bytes = a.read(path).ok();
+                let parsed = results
+                    .entry(path.clone())
+                    .or_insert_with(|| {
+                        bytes
+                            .as_ref()
+                            .and_then(|b| serde_json::from_slice::<serde_json::Value>(b).ok())
+                    })
+                    .clone();
+                let matches = hash.map(|h| {
+                    bytes
+                        .as_ref()
+                        .is_some_and(|b| crate::base::canonical::sha256_hex(b) == h)
+                });
+                let inputs = parsed
+                    .as_ref()
+                    .and_then(|v| v["inputs"].as_object().cloned())
+                    .map(|m| {
+                        m.into_iter()
+                            .map(|(p, h)| (p, h.as_str().unwrap_or_default().to_owned()))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                (matches, inputs)
+            }
+            _ => (None, Vec::new()),
+        };
+        let tex_text = text("text").unwrap_or_default();
+        ex.cells.push(CellRow {
+            index: cell["index"].as_u64().map_or(k, |n| n as usize),
+            anchor: format!("{}-{k}", ex.anchor),
+            shown_text: grid::plain(&tex_text),
+            tex: tex_text,
+            audit,
+            fields: cell["fields"]
+                .as_array()
+                .map(|f| {
+                    f.iter()
+                        .filter_map(|x| x.as_str().map(str::to_owned))
+                        .collect()
+                })
+                .unwrap_or_default(),
+            filter: text("filter"),
+            status: text("status"),
+            shown: text("shown").unwrap_or_default(),
+            reason: text("reason"),
+            hash: text("hash"),
+            result,
+            result_matches,
+            inputs,
+            series: text("series"),
+            x: cell.get("x").filter(|v| !v.is_null()).map(|v| match v {
+                serde_json::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            }),
+            role: text("role"),
+            row: cell["row"].as_u64().map(|n| n as usize),
+            column: cell["column"].as_u64().map(|n| n as usize),
+        });
+    }
+    match s.kind() {
+        StageKind::Figure => ex.series = series(&ex.cells),
+        _ => {
+            if let Ok(Some(t)) = a.text(&tex) {
+                ex.grid = grid::grid(&t, &ex.cells);
+            }
+        }
+    }
+    ex
+}
+
+/// A figure's cells grouped by series, then x (in the order first plotted).
+fn series(cells: &[CellRow]) -> Vec<Series> {
+    let mut out: Vec<Series> = Vec::new();
+    for c in cells {
+        let name = c.series.clone().unwrap_or_default();
+        let x = c.x.clone().unwrap_or_default();
+        let i = match out.iter().position(|s| s.name == name) {
+            Some(i) => i,
+            None => {
+                out.push(Series {
+                    name,
+                    points: Vec::new(),
+                    plot: None,
+                });
+                out.len() - 1
+            }
+        };
+        let points = &mut out[i].points;
+        let j = match points.iter().position(|p| p.x == x) {
+            Some(j) => j,
+            None => {
+                points.push(Point {
+                    x,
+                    values: Vec::new(),
+                });
+                points.len() - 1
+            }
+        };
+        points[j].values.push((
+            c.role.clone().unwrap_or_else(|| "y".to_owned()),
+            c.shown_text.clone(),
+            c.anchor.clone(),
+        ));
+    }
+    for s in &mut out {
+        s.plot = timeline::plot(&s.points);
+    }
+    out
+}
+
+/// `text` HTML-escaped, with each `` `span` `` set as `<code>span</code>` (an unpaired
+/// backtick stays as it is).
+fn backticks_as_code(text: &str) -> String {
+    let parts: Vec<&str> = text.split('`').collect();
+    let mut out = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        let escaped = minijinja::HtmlEscape(part).to_string();
+        let paired = i % 2 == 1 && i + 1 < parts.len();
+        if paired {
+            out.push_str(&format!("<code>{escaped}</code>"));
+        } else {
+            if i % 2 == 1 {
+                out.push('`');
+            }
+            out.push_str(&escaped);
+        }
+    }
+    out
+}
+
+/// The page's HTML.
+pub fn render(page: &Page) -> Result<String, minijinja::Error> {
+    let mut env = minijinja::Environment::new();
+    env.set_auto_escape_callback(|_| minijinja::AutoEscape::Html);
+    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+    env.add_filter("anchor", |id: String, prefix: String| anchor(&prefix, &id));
+    env.add_filter("code", |text: String| {
+        minijinja::Value::from_safe_string(backticks_as_code(&text))
+    });
+    env.add_template("page.html", include_str!("page.html"))?;
+    env.get_template("page.html")?
+        .render(minijinja::context! { page => minijinja::Value::from(minijinja::value::Serde(page)), version => env!("CARGO_PKG_VERSION") })
+}
