@@ -1,5 +1,5 @@
 # Convenience targets; CI runs .ci/run.
-.PHONY: build validate test check campaign schema bench fuzz tables paper paper-tables figure-png
+.PHONY: build validate test check campaign schema bench fuzz tables paper paper-tables figure-png report-png
 
 DOSSIER := ./target/release/dossier
 # The paper `make paper` builds: paper/main.tex unless given (`make paper PAPER=x.tex`); the
@@ -47,6 +47,19 @@ figure-png: build
 	  (cd paper && pdflatex -interaction=nonstopmode -halt-on-error -output-directory "$$tmp" figure.tex >"$$tmp/out.txt") \
 	  || { tail -n 20 "$$tmp/out.txt" >&2; exit 1; }; \
 	  pdftoppm -r 200 -png -singlefile "$$tmp/figure.pdf" docs/figure && echo "make figure-png: docs/figure.png"
+
+# The reviewer's report of the example campaign's release, its top (verdict, checklist,
+# timeline) rendered into docs/report.png by headless Chromium (Debian: chromium).
+CHROMIUM ?= chromium
+report-png: build
+	$(DOSSIER) run --strict
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	  $(DOSSIER) pack --out "$$tmp/release.tar" && \
+	  $(DOSSIER) verify "$$tmp/release.tar" --recompute --report "$$tmp/report.html" && \
+	  $(CHROMIUM) --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking \
+	    --disable-component-update --disable-sync --hide-scrollbars --user-data-dir="$$tmp/profile" \
+	    --window-size=1280,2960 --screenshot="$$tmp/report.png" "file://$$tmp/report.html" 2>/dev/null && \
+	  cp "$$tmp/report.png" docs/report.png && echo "make report-png: docs/report.png"
 
 # The fixture that recomputes the paper's tables from transcribed inputs (examples/paper-tables);
 # --strict: a placeholder fails.

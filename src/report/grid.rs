@@ -281,7 +281,15 @@ fn group(s: &str) -> Option<&str> {
 /// LaTeX made plain for a person: formatting commands dropped, common symbols as Unicode.
 /// Not a LaTeX interpreter: what it does not know it keeps as written, minus braces.
 pub fn plain(tex: &str) -> String {
-    const SYMBOLS: [(&str, &str); 22] = [
+    const SYMBOLS: [(&str, &str); 30] = [
+        ("textless", "<"),
+        ("textgreater", ">"),
+        ("textbackslash", "\\"),
+        ("textasciitilde", "~"),
+        ("textasciicircum", "^"),
+        ("textbar", "|"),
+        ("textunderscore", "_"),
+        ("textquotesingle", "'"),
         ("dagger", "†"),
         ("ddagger", "‡"),
         ("pm", "±"),
@@ -431,5 +439,6 @@ mod tests {
             "0.61 [0.5, 0.7]‡"
         );
         assert_eq!(plain("$2.1 \\pm 0.3$ -- ok~x"), "2.1 ± 0.3 – ok\u{a0}x");
+        assert_eq!(plain("\\textless{}b\\textgreater{}"), "<b>");
     }
 }

@@ -581,6 +581,9 @@ fn backticks_as_code(text: &str) -> String {
     out
 }
 
+/// The page's script: conveniences only (the stage filter); the page is whole without it.
+const SCRIPT: &str = include_str!("page.js");
+
 /// The page's HTML.
 pub fn render(page: &Page) -> Result<String, minijinja::Error> {
     let mut env = minijinja::Environment::new();
@@ -591,6 +594,22 @@ pub fn render(page: &Page) -> Result<String, minijinja::Error> {
         minijinja::Value::from_safe_string(backticks_as_code(&text))
     });
     env.add_template("page.html", include_str!("page.html"))?;
-    env.get_template("page.html")?
-        .render(minijinja::context! { page => minijinja::Value::from(minijinja::value::Serde(page)), version => env!("CARGO_PKG_VERSION") })
+    // The page's one script, allowed by its hash and nothing else: were a string from the
+    // archive ever to reach the page unescaped, the browser would still run no script of it and
+    // load nothing from anywhere.
+    let script_hash = {
+        use base64::Engine as _;
+        use sha2::Digest as _;
+        let digest = sha2::Sha256::digest(SCRIPT.as_bytes());
+        format!(
+            "sha256-{}",
+            base64::engine::general_purpose::STANDARD.encode(digest)
+        )
+    };
+    env.get_template("page.html")?.render(minijinja::context! {
+        page => minijinja::Value::from(minijinja::value::Serde(page)),
+        version => env!("CARGO_PKG_VERSION"),
+        script => minijinja::Value::from_safe_string(SCRIPT.to_owned()),
+        script_hash => script_hash,
+    })
 }

@@ -3,8 +3,9 @@
 //! its declaration, the rules that order them as guides) and a figure series' small plot.
 //!
 //! Time runs left to right on a broken axis: spans and entries closer than a fiftieth of the
-//! whole history are one stretch, drawn to scale; the idle gaps between stretches are cut to a
-//! fixed break labelled with how long they were. So a campaign run in two sittings a week
+//! whole history are one stretch, drawn to scale (its width half its share of the time, half
+//! its share of the events); the idle gaps between stretches are cut to a fixed break
+//! labelled with how long they were. So a campaign run in two sittings a week
 //! apart still shows each sitting, and every entry of a burst of freezes stays apart.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -156,24 +157,32 @@ impl Axis {
             };
         };
         let join = ((last - first) / 50.0).max(1.0);
-        let mut merged: Vec<(f64, f64)> = Vec::new();
+        // (start, end, how many intervals)
+        let mut merged: Vec<(f64, f64, usize)> = Vec::new();
         for (s, e) in intervals {
             match merged.last_mut() {
-                Some(m) if s <= m.1 + join => m.1 = m.1.max(e),
-                _ => merged.push((s, e)),
+                Some(m) if s <= m.1 + join => {
+                    m.1 = m.1.max(e);
+                    m.2 += 1;
+                }
+                _ => merged.push((s, e, 1)),
             }
         }
+        // A stretch's width is half its share of the time, half its share of what happened
+        // in it: a burst of many short executions is not squeezed by a long quiet stretch.
         let n = merged.len() as f64;
         let free = (PLOT - BREAK * (n - 1.0) - MIN_STRETCH * n).max(0.0);
         let total: f64 = merged.iter().map(|m| m.1 - m.0).sum();
+        let events: usize = merged.iter().map(|m| m.2).sum();
         let mut x = LEFT;
         let mut stretches = Vec::new();
-        for (s, e) in merged {
-            let share = if total > 0.0 {
+        for (s, e, k) in merged {
+            let time = if total > 0.0 {
                 (e - s) / total
             } else {
                 1.0 / n
             };
+            let share = 0.5 * time + 0.5 * k as f64 / events as f64;
             let w = MIN_STRETCH + free * share;
             stretches.push((s, e, x, w));
             x += w + BREAK;

@@ -60,7 +60,7 @@ fn hex(b: &[u8]) -> String {
 }
 
 /// Runs the binary with `SOURCE_DATE_EPOCH` set, in `cwd`.
-fn dossier(cwd: &Path, epoch: &str, args: &[&str]) -> Output {
+pub(crate) fn dossier(cwd: &Path, epoch: &str, args: &[&str]) -> Output {
     let out = Command::new(env!("CARGO_BIN_EXE_dossier"))
         .current_dir(cwd)
         .args(args)
@@ -91,7 +91,7 @@ fn ok(p: &Project, args: &[&str]) -> Output {
 
 /// A campaign that ran: a frozen preregistration, two executed runs, an audit result, a table
 /// with its sidecar, a checklist.
-fn campaign() -> Project {
+pub(crate) fn campaign() -> Project {
     let p = Project::with_manifest(MANIFEST)
         .file("prereg/plan.md", "# The plan\nTwo seeds.\n")
         .file("scripts/train.sh", "echo \"$1\"\n")
@@ -1574,7 +1574,7 @@ fn a_release_packed_with_allow_flags_says_so_to_its_reviewer() {
 
 /// What a forger does after editing an output from `old` to `new`: its sha256 and blake3
 /// rewritten in the lock and in the stage's record.
-fn rehash(files: &mut [(String, Vec<u8>, u32)], old: &[u8], new: &[u8], record: &str) {
+pub(crate) fn rehash(files: &mut [(String, Vec<u8>, u32)], old: &[u8], new: &[u8], record: &str) {
     for (from, to) in [
         (sha256_hex(old), sha256_hex(new)),
         (
@@ -1605,7 +1605,7 @@ fn replace_in(files: &mut [(String, Vec<u8>, u32)], suffix: &str, from: &str, to
     });
 }
 
-fn archived<'a>(files: &'a [(String, Vec<u8>, u32)], suffix: &str) -> &'a [u8] {
+pub(crate) fn archived<'a>(files: &'a [(String, Vec<u8>, u32)], suffix: &str) -> &'a [u8] {
     &files
         .iter()
         .find(|e| e.0.ends_with(suffix))

@@ -313,6 +313,31 @@ fn the_reduced_example_campaign_runs_end_to_end() {
         "{report:#}"
     );
     assert!(report["checked_semantics"].as_bool().unwrap());
+
+    // The reviewer's page of that release, in a real browser: every ledger entry, stage,
+    // prediction, finding and table or figure value; the same bytes twice.
+    let page = |name: &str| {
+        let out = p.run(&["verify", "release.tar", "--recompute", "--report", name]);
+        assert_eq!(out.code, 1, "{}", out.stderr);
+        std::fs::read(p.join(name)).unwrap()
+    };
+    let (first, second) = (page("report.html"), page("again.html"));
+    assert!(first == second, "the same release gives the same page");
+    let Some(browser) = crate::report::browser() else {
+        return;
+    };
+    let seen = browser.open(&p.join("report.html"));
+    let html = String::from_utf8(first).unwrap();
+    crate::report::assert_page_shows_everything(&seen, &html, p.path(), count("stages"), &report);
+    let predictions = read("manifests/prereg.yaml")
+        .lines()
+        .filter(|l| l.starts_with("      p") && l.ends_with(':'))
+        .count();
+    assert_eq!(predictions, 5);
+    assert_eq!(
+        crate::report::select_all(&seen, "tr[data-prediction]"),
+        predictions
+    );
 }
 
 /// The shipped `build` stage (its command verbatim, status made exploratory so that it runs
