@@ -164,14 +164,7 @@ fn split_unescaped(s: &str, sep: Sep) -> Vec<String> {
                 }
                 // A control word is copied whole; a control symbol (`\&`, `\\`) too.
                 cur.push('\\');
-                let mut word = String::new();
-                while let Some(&c) = chars.peek() {
-                    if !c.is_ascii_alphabetic() {
-                        break;
-                    }
-                    word.push(c);
-                    chars.next();
-                }
+                let word = control_word(&mut chars);
                 if word.is_empty() {
                     if let Some(c) = chars.next() {
                         cur.push(c);
@@ -198,6 +191,19 @@ fn split_unescaped(s: &str, sep: Sep) -> Vec<String> {
     }
     parts.push(cur);
     parts
+}
+
+/// The letters of a control word right after its backslash (empty for a control symbol).
+fn control_word(chars: &mut std::iter::Peekable<std::str::Chars<'_>>) -> String {
+    let mut word = String::new();
+    while let Some(&c) = chars.peek() {
+        if !c.is_ascii_alphabetic() {
+            break;
+        }
+        word.push(c);
+        chars.next();
+    }
+    word
 }
 
 /// Skips `[2pt]` after a row break.
@@ -318,14 +324,7 @@ pub fn plain(tex: &str) -> String {
     while let Some(ch) = chars.next() {
         match ch {
             '\\' => {
-                let mut word = String::new();
-                while let Some(&c) = chars.peek() {
-                    if !c.is_ascii_alphabetic() {
-                        break;
-                    }
-                    word.push(c);
-                    chars.next();
-                }
+                let word = control_word(&mut chars);
                 if word.is_empty() {
                     match chars.next() {
                         Some(',') | Some(';') | Some(':') | Some(' ') => out.push(' '),
