@@ -596,7 +596,18 @@ pub fn pack(
 pub fn preview(root: &Path, project: &Project, c: &Campaign) -> Result<Preview, String> {
     let ledger = crate::ledger::chain::Ledger::load(root).map_err(|e| e.to_string())?;
     let lock = crate::store::lockfile::Lock::load(root).map_err(|e| e.to_string())?;
-    let (files, problems, warnings) = collect(root, project, c, &ledger, &lock, BTreeSet::new());
+    let (files, collected, warnings) = collect(root, project, c, &ledger, &lock, BTreeSet::new());
+    // What pack refuses before it writes anything, as it says it.
+    let mut problems = Vec::new();
+    if lock.pending {
+        problems.push(format!(
+            "an interrupted run left successes in `{}` that `{}` does not hold yet; run `dossier run` to settle them",
+            crate::store::lockfile::JOURNAL,
+            crate::store::lockfile::LOCK_FILE
+        ));
+    }
+    problems.extend(stale_stages(root, project, c)?);
+    problems.extend(collected);
     let mut holder = super::verify::Holder::new(&base_name(project));
     for (rel, source) in &files {
         let bag_path = format!("data/{rel}");
@@ -632,27 +643,6 @@ pub struct Preview {
     /// What `pack` would refuse besides the findings.
     pub refusals: Vec<String>,
     pub warnings: Vec<String>,
-}
-
-/// The identity of the archive at `path`: the sha256 of its tar (uncompressed when gzipped),
-/// what `pack` prints and writes beside it.
-pub fn identity_of(path: &Path) -> io::Result<String> {
-    let mut file = io::BufReader::new(std::fs::File::open(path)?);
-    let gz = {
-        use io::BufRead as _;
-        let head = file.fill_buf()?;
-        head.len() >= 2 && head[0] == 0x1f && head[1] == 0x8b
-    };
-    let mut hashing = Hashing {
-        inner: io::sink(),
-        sha: Sha256::new(),
-    };
-    if gz {
-        io::copy(&mut flate2::bufread::GzDecoder::new(file), &mut hashing)?;
-    } else {
-        io::copy(&mut file, &mut hashing)?;
-    }
-    Ok(hex::encode(hashing.sha.finalize()))
 }
 
 /// Every stale stage, as `dossier status` judges it, with its reasons.

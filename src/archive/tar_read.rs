@@ -23,6 +23,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::rc::Rc;
 
 use serde::Serialize;
+use sha2::{Digest as _, Sha256};
 
 const BLOCK: usize = 512;
 /// Extended headers (PAX `x`, GNU `L`) larger than this are refused.
@@ -109,6 +110,9 @@ pub struct Summary {
     /// Bytes of the (uncompressed) tar stream.
     pub tar_bytes: u64,
     pub entries: u64,
+    /// The sha256 of the (uncompressed) tar stream, when asked for ([`read_with`]): the
+    /// archive's identity as `pack` printed it.
+    pub sha256: Option<String>,
 }
 
 /// Counts the bytes read through it.
@@ -127,6 +131,16 @@ impl<R: Read> Read for Counting<R> {
 
 /// Reads a tar or gzipped tar (detected by its magic bytes) from `input` into `sink`.
 pub fn read(input: impl Read, limits: &Limits, sink: &mut dyn Sink) -> Result<Summary, Reject> {
+    read_with(input, limits, sink, false)
+}
+
+/// [`read`], also hashing the tar stream (sha256) in the same pass when `identity`.
+pub fn read_with(
+    input: impl Read,
+    limits: &Limits,
+    sink: &mut dyn Sink,
+    identity: bool,
+) -> Result<Summary, Reject> {
     let compressed = Rc::new(Cell::new(0u64));
     let mut buffered = BufReader::with_capacity(
         CHUNK,
@@ -142,6 +156,7 @@ pub fn read(input: impl Read, limits: &Limits, sink: &mut dyn Sink) -> Result<Su
     if head.len() >= 2 && head[0] == 0x1f && head[1] == 0x8b {
         let mut gz = flate2::bufread::GzDecoder::new(buffered);
         let mut tar = Tar::new(&mut gz, limits, Some(compressed.clone()));
+        tar.sha = identity.then(Sha256::new);
         let mut summary = tar.run(sink)?;
         summary.gzip = true;
         // The decoder stops after one member; anything after it is refused.
@@ -168,6 +183,7 @@ pub fn read(input: impl Read, limits: &Limits, sink: &mut dyn Sink) -> Result<Su
         Ok(summary)
     } else {
         let mut tar = Tar::new(&mut buffered, limits, None);
+        tar.sha = identity.then(Sha256::new);
         tar.run(sink)
     }
 }
@@ -189,6 +205,8 @@ struct Tar<'a, R> {
     files: HashSet<String>,
     ancestors: HashSet<String>,
     buf: Vec<u8>,
+    /// The sha256 of the tar stream read so far, when asked for.
+    sha: Option<Sha256>,
 }
 
 /// An io error while reading: an unexpected end is truncation; gzip problems are `bad-gzip`.
@@ -222,6 +240,7 @@ impl<'a, R: Read> Tar<'a, R> {
             files: HashSet::new(),
             ancestors: HashSet::new(),
             buf: vec![0u8; CHUNK],
+            sha: None,
         }
     }
 
@@ -237,6 +256,9 @@ impl<'a, R: Read> Tar<'a, R> {
             }
         }
         self.offset += n as u64;
+        if let Some(sha) = &mut self.sha {
+            sha.update(&buf[..n]);
+        }
         self.check_ratio(entry)?;
         Ok(n)
     }
@@ -341,6 +363,7 @@ impl<'a, R: Read> Tar<'a, R> {
                     gzip: false,
                     tar_bytes: self.offset,
                     entries: self.headers,
+                    sha256: self.sha.take().map(|s| hex::encode(s.finalize())),
                 });
             }
             self.headers += 1;

@@ -162,6 +162,7 @@ impl VerifyArgs {
             anchors: self.anchors.clone(),
             recompute: self.recompute,
             max_spool: self.max_spool,
+            identity: self.report.is_some(),
         })
     }
 }
@@ -175,6 +176,12 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
             return exit_code::USAGE;
         }
     };
+    if let Some(out) = &args.report
+        && let Err(e) = super::report::check_destination(out, Some(&args.archive))
+    {
+        printer.error(&e);
+        return exit_code::USAGE;
+    }
     let (report, archived) = match verifier::examine_file(&args.archive, &opts) {
         Ok(r) => r,
         Err(e) => {

@@ -34,26 +34,81 @@ fn write_page(
             return Some(exit_code::PROBLEMS);
         }
     };
+    let n = report.findings.len();
+    let said = if n == 0 {
+        "no finding".to_owned()
+    } else {
+        format!("{n} finding{}", if n == 1 { "" } else { "s" })
+    };
     match out {
         Some(path) => {
-            if let Err(e) = crate::base::atomic::write(path, html.as_bytes()) {
+            if let Err(e) = write_file(path, html.as_bytes()) {
                 printer.error(&format!("cannot write `{}`: {e}", path.display()));
                 return Some(exit_code::USAGE);
             }
-            let n = report.findings.len();
-            eprintln!(
-                "wrote the report to `{}` ({})",
-                path.display(),
-                if n == 0 {
-                    "no finding".to_owned()
-                } else {
-                    format!("{n} finding{}", if n == 1 { "" } else { "s" })
-                }
-            );
+            eprintln!("wrote the report to `{}` ({said})", path.display());
         }
-        None => printer.out(&html),
+        None => {
+            printer.out(&html);
+            eprintln!("wrote the report to standard output ({said})");
+        }
     }
     None
+}
+
+/// Why the page cannot go to `out`, checked before anything is verified: its directory must
+/// exist, and it must not be the archive under review (nor a directory).
+pub(super) fn check_destination(out: &Path, archive: Option<&Path>) -> Result<(), String> {
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(format!(
+            "cannot write the report to `{}`: `{}` is not a directory",
+            out.display(),
+            dir.display()
+        ));
+    }
+    if out.is_dir() {
+        return Err(format!(
+            "cannot write the report to `{}`: it is a directory",
+            out.display()
+        ));
+    }
+    if let Some(archive) = archive
+        && let (Ok(a), Ok(o)) = (archive.canonicalize(), out.canonicalize())
+        && a == o
+    {
+        return Err(format!(
+            "`--report {}` is the archive under review: the page would replace it",
+            out.display()
+        ));
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` through a temporary file in its directory, renamed over it.
+fn write_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    // An ordinary file: what `File::create` would give (0666 less the umask), not the
+    // temporary file's 0600.
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".dossier-report-");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder.tempfile_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
 }
 
 /// `dossier verify ARCHIVE --report PATH`: the page of what this verify checked.
@@ -65,8 +120,9 @@ pub(super) fn for_archive(
     recompute: bool,
     out: &Path,
 ) -> Option<i32> {
-    // The archive's identity: the sha256 of its tar, as `pack` printed it.
-    let identity = crate::archive::pack::identity_of(archive).ok();
+    // The archive's identity: the sha256 of its tar as `pack` printed it, hashed in the very
+    // pass that verified it.
+    let identity = archived.and_then(|a| a.identity.clone());
     let origin = Origin::Archive {
         name: archive
             .file_name()
@@ -98,6 +154,12 @@ pub(super) fn report(printer: &Printer, root: Option<&Path>, args: ReportArgs) -
             std::env::current_dir().map(|d| d.join(&o)).unwrap_or(o)
         }
     });
+    if let Some(o) = &out
+        && let Err(e) = check_destination(o, None)
+    {
+        printer.error(&e);
+        return exit_code::USAGE;
+    }
     with_project(printer, root, false, |project, c| {
         let preview = match crate::archive::pack::preview(&project.root, project, c) {
             Ok(p) => p,

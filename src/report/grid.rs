@@ -1,7 +1,8 @@
 //! A rendered table's `tabular` as a grid of cells for the HTML page, and LaTeX made plain
-//! for a person to read. Rows and columns are counted as the renderer counts them for the
-//! sidecar (rows split at `\\`, columns at `&`, both from 0, comments skipped), so a sidecar
-//! cell's `row` and `column` name the grid cell that shows it.
+//! for a person to read. Rows and columns are counted exactly as the renderer counts them for
+//! the sidecar (a row at every `\\` or `\tabularnewline`, a column at every `&`, whatever the
+//! braces; comments skipped), so a sidecar cell's `row` and `column` name the grid cell that
+//! shows it; and a value is placed only where its text is found, or the grid is not drawn.
 
 use serde::Serialize;
 
@@ -11,7 +12,7 @@ use super::CellRow;
 #[derive(Debug, Clone, Serialize)]
 pub struct GridCell {
     pub text: String,
-    /// A header cell (a row before the first `\midrule`).
+    /// A header cell (a row before the rule that ends the header).
     pub header: bool,
     pub colspan: usize,
     /// The values shown in it: (anchor of the value's provenance, its status, how it is
@@ -19,79 +20,99 @@ pub struct GridCell {
     pub values: Vec<(String, String, String)>,
 }
 
-/// The grid of the one `tabular` in `tex` (`None` when there is none, or more than one: the
-/// cells are then listed without it).
+/// One row as split: its cells' LaTeX, and whether it held a rule that ends a header
+/// (`\midrule`, `\hline`).
+struct Row {
+    cells: Vec<String>,
+    rule: bool,
+}
+
+/// The grid of the one `tabular` in `tex`. `None` when there is none or more than one, or when
+/// a value the sidecar places in it is not found in the cell it names: the values are then
+/// listed without the grid, never drawn in the wrong place.
 pub fn grid(tex: &str, cells: &[CellRow]) -> Option<Vec<Vec<GridCell>>> {
     let text = strip_comments(tex);
     if text.matches("\\begin{tabular").count() != 1 {
         return None;
     }
     let start = text.find("\\begin{tabular")?;
-    let end = text.find("\\end{tabular}")?;
-    let mut body = &text[start + "\\begin{tabular".len()..end];
-    // `}{@{}lc@{}}`: skip the environment's name rest and its column spec (balanced braces),
-    // and an optional `[pos]` before the column specification.
-    body = body.strip_prefix('}').unwrap_or(body);
-    body = body.trim_start();
+    let after = &text[start + "\\begin{tabular".len()..];
+    // The body ends at the first `\end{tabular` after the start (or with the text: a macro may
+    // close it), as the renderer's count does.
+    let body = after.find("\\end{tabular").map_or(after, |e| &after[..e]);
+    // `}{@{}lc@{}}`: the rest of the environment's name, an optional `[pos]`, the column
+    // specification (balanced braces). The renderer's count of row 0 starts here too.
+    let mut body = body.strip_prefix('}').unwrap_or(body).trim_start();
     if body.starts_with('[') {
         body = body.find(']').map_or(body, |i| &body[i + 1..]);
     }
-    body = skip_group(body.trim_start());
-    let mut rows = Vec::new();
-    // Rows before the first `\midrule` (or `\hline` after the first row) are the header; a
-    // table with neither has none.
-    let mut header = body.contains("\\midrule") || body.contains("\\hline");
-    for (r, row) in split_unescaped(body, Sep::Row).into_iter().enumerate() {
-        let mut out = Vec::new();
-        let mut ends_header = false;
-        for (col, raw) in split_unescaped(&row, Sep::Column).into_iter().enumerate() {
-            let (raw, rule) = strip_rules(&raw);
-            ends_header |= rule;
-            let (colspan, inner) = multicolumn(&raw);
-            let values = cells
-                .iter()
-                .filter(|c| c.row == Some(r) && c.column == Some(col))
+    let body = skip_group(body.trim_start()).unwrap_or("");
+    let rows: Vec<Row> = split_rows(body)
+        .into_iter()
+        .map(|r| {
+            let mut rule = false;
+            let cells = split_columns(&r)
+                .into_iter()
                 .map(|c| {
-                    (
-                        c.anchor.clone(),
-                        c.status.clone().unwrap_or_default(),
-                        c.shown.clone(),
-                    )
+                    let (c, ends) = strip_rules(&c);
+                    rule |= ends;
+                    c
                 })
                 .collect();
-            out.push(GridCell {
-                text: plain(&inner),
-                header,
-                colspan,
-                values,
-            });
+            Row { cells, rule }
+        })
+        .collect();
+    let blank = |r: &Row| r.cells.iter().all(|c| plain(c).trim().is_empty());
+    // Every value must be found where the sidecar says it is.
+    for c in cells {
+        let (Some(r), Some(col)) = (c.row, c.column) else {
+            continue;
+        };
+        let raw = rows.get(r).and_then(|row| row.cells.get(col))?;
+        if !c.tex.is_empty() && !raw.contains(c.tex.as_str()) {
+            return None;
         }
-        // A rule after this row's `\\` ends the header: it is read with the next row.
-        if ends_header && r > 0 && !rows.is_empty() {
-            header = false;
-            for c in &mut out {
-                c.header = false;
-            }
-        }
-        if out
-            .iter()
-            .all(|c: &GridCell| c.text.trim().is_empty() && c.values.is_empty())
-        {
-            // Only rules (`\bottomrule`) or nothing: no row of its own.
-            rows.push(Vec::new());
+    }
+    // The header: the rows before the first rule that has a row of content after it and one
+    // before it (a frame of `\hline`s around the body is no header).
+    let content: Vec<usize> = (0..rows.len()).filter(|&r| !blank(&rows[r])).collect();
+    let header_end = (1..rows.len())
+        .find(|&r| {
+            rows[r].rule && content.iter().any(|&k| k < r) && content.iter().any(|&k| k >= r)
+        })
+        .unwrap_or(0);
+    let mut out = Vec::new();
+    for (r, row) in rows.iter().enumerate() {
+        if blank(row) && !cells.iter().any(|c| c.row == Some(r)) {
             continue;
         }
-        rows.push(out);
+        out.push(
+            row.cells
+                .iter()
+                .enumerate()
+                .map(|(col, raw)| {
+                    let (colspan, inner) = multicolumn(raw);
+                    GridCell {
+                        text: plain(&inner),
+                        header: r < header_end,
+                        colspan,
+                        values: cells
+                            .iter()
+                            .filter(|c| c.row == Some(r) && c.column == Some(col))
+                            .map(|c| {
+                                (
+                                    c.anchor.clone(),
+                                    c.status.clone().unwrap_or_default(),
+                                    c.shown.clone(),
+                                )
+                            })
+                            .collect(),
+                    }
+                })
+                .collect(),
+        );
     }
-    // The rows a reader sees (empty ones kept their index above, so cells still matched).
-    let rows: Vec<Vec<GridCell>> = rows.into_iter().filter(|r| !r.is_empty()).collect();
-    (!rows.is_empty()).then_some(rows)
-}
-
-#[derive(Clone, Copy, PartialEq)]
-enum Sep {
-    Row,
-    Column,
+    (!out.is_empty()).then_some(out)
 }
 
 /// `%` comments removed (not `\%`).
@@ -118,10 +139,11 @@ fn strip_comments(tex: &str) -> String {
     out
 }
 
-/// Skips one `{…}` group at the start of `s` (balanced, escapes respected).
-fn skip_group(s: &str) -> &str {
+/// What follows one balanced `{…}` group at the start of `s` (`s` itself when it does not
+/// start with one); `None` when the group is not closed.
+fn skip_group(s: &str) -> Option<&str> {
     if !s.starts_with('{') {
-        return s;
+        return Some(s);
     }
     let mut depth = 0usize;
     let mut escaped = false;
@@ -133,59 +155,68 @@ fn skip_group(s: &str) -> &str {
             }
             '{' if !escaped => depth += 1,
             '}' if !escaped => {
-                depth -= 1;
+                depth = depth.saturating_sub(1);
                 if depth == 0 {
-                    return &s[i + 1..];
+                    return Some(&s[i + 1..]);
                 }
             }
             _ => {}
         }
         escaped = false;
     }
-    ""
+    None
 }
 
-/// Splits at `\\` (or `\tabularnewline`, with an optional `[len]`) for rows, or `&` for
-/// columns, outside braces and never at an escaped `\&`.
-fn split_unescaped(s: &str, sep: Sep) -> Vec<String> {
+/// The rows: split at every `\\` and `\tabularnewline` (with an optional `[len]` after it),
+/// whatever the braces, as the renderer counts them.
+fn split_rows(s: &str) -> Vec<String> {
     let mut parts = Vec::new();
     let mut cur = String::new();
-    let mut depth = 0usize;
     let mut chars = s.chars().peekable();
+    while let Some(ch) = chars.next() {
+        if ch != '\\' {
+            cur.push(ch);
+            continue;
+        }
+        if chars.peek() == Some(&'\\') {
+            chars.next();
+            skip_length(&mut chars);
+            parts.push(std::mem::take(&mut cur));
+            continue;
+        }
+        let word = control_word(&mut chars);
+        if word == "tabularnewline" {
+            skip_length(&mut chars);
+            parts.push(std::mem::take(&mut cur));
+            continue;
+        }
+        // A control word is copied whole; a control symbol (`\&`, `\%`) too.
+        cur.push('\\');
+        cur.push_str(&word);
+        if word.is_empty()
+            && let Some(c) = chars.next()
+        {
+            cur.push(c);
+        }
+    }
+    parts.push(cur);
+    parts
+}
+
+/// The cells of a row: split at every `&` that is not `\&`, whatever the braces.
+fn split_columns(s: &str) -> Vec<String> {
+    let mut parts = Vec::new();
+    let mut cur = String::new();
+    let mut chars = s.chars();
     while let Some(ch) = chars.next() {
         match ch {
             '\\' => {
-                let next = chars.peek().copied();
-                if next == Some('\\') && sep == Sep::Row && depth == 0 {
-                    chars.next();
-                    skip_length(&mut chars);
-                    parts.push(std::mem::take(&mut cur));
-                    continue;
-                }
-                // A control word is copied whole; a control symbol (`\&`, `\\`) too.
-                cur.push('\\');
-                let word = control_word(&mut chars);
-                if word.is_empty() {
-                    if let Some(c) = chars.next() {
-                        cur.push(c);
-                    }
-                } else if word == "tabularnewline" && sep == Sep::Row && depth == 0 {
-                    cur.pop();
-                    skip_length(&mut chars);
-                    parts.push(std::mem::take(&mut cur));
-                } else {
-                    cur.push_str(&word);
+                cur.push(ch);
+                if let Some(c) = chars.next() {
+                    cur.push(c);
                 }
             }
-            '{' => {
-                depth += 1;
-                cur.push(ch);
-            }
-            '}' => {
-                depth = depth.saturating_sub(1);
-                cur.push(ch);
-            }
-            '&' if sep == Sep::Column && depth == 0 => parts.push(std::mem::take(&mut cur)),
+            '&' => parts.push(std::mem::take(&mut cur)),
             _ => cur.push(ch),
         }
     }
@@ -223,7 +254,7 @@ fn skip_length(chars: &mut std::iter::Peekable<std::str::Chars<'_>>) {
 }
 
 /// The cell without its rule commands (`\toprule`, `\midrule`, `\cmidrule(lr){2-3}`…), and
-/// whether it had a `\midrule` or `\hline` (the end of a header).
+/// whether it had a `\midrule` or `\hline` (what can end a header).
 fn strip_rules(cell: &str) -> (String, bool) {
     let mut s = cell.to_owned();
     let mut ends = false;
@@ -234,14 +265,17 @@ fn strip_rules(cell: &str) -> (String, bool) {
         "\\hline",
         "\\addlinespace",
     ] {
-        while let Some(i) = s.find(rule) {
+        let mut from = 0;
+        while let Some(k) = s[from..].find(rule) {
+            let i = from + k;
             let after = &s[i + rule.len()..];
             if after
                 .chars()
                 .next()
                 .is_some_and(|c| c.is_ascii_alphabetic())
             {
-                break;
+                from = i + rule.len();
+                continue;
             }
             ends |= rule == "\\midrule" || rule == "\\hline";
             let mut rest = after.trim_start();
@@ -249,6 +283,7 @@ fn strip_rules(cell: &str) -> (String, bool) {
                 rest = rest.find(']').map_or(rest, |k| &rest[k + 1..]);
             }
             s = format!("{}{}", &s[..i], rest);
+            from = i;
         }
     }
     while let Some(i) = s.find("\\cmidrule") {
@@ -256,7 +291,7 @@ fn strip_rules(cell: &str) -> (String, bool) {
         if rest.starts_with('(') {
             rest = rest.find(')').map_or(rest, |k| &rest[k + 1..]);
         }
-        rest = skip_group(rest);
+        let rest = skip_group(rest).unwrap_or("");
         s = format!("{}{}", &s[..i], rest);
     }
     (s, ends)
@@ -268,26 +303,35 @@ fn multicolumn(cell: &str) -> (usize, String) {
     let Some(rest) = t.strip_prefix("\\multicolumn") else {
         return (1, cell.to_owned());
     };
-    let rest = rest.trim_start();
-    let n = group(rest).and_then(|g| g.trim().parse::<usize>().ok());
-    let after_n = skip_group(rest).trim_start();
-    let after_spec = skip_group(after_n).trim_start();
-    match (n, group(after_spec)) {
-        (Some(n), Some(text)) if n > 0 => (n, text.to_owned()),
+    let parsed = (|| {
+        let rest = rest.trim_start();
+        let n = group(rest)?.trim().parse::<usize>().ok()?;
+        let after_n = skip_group(rest)?.trim_start();
+        let after_spec = skip_group(after_n)?.trim_start();
+        Some((n, group(after_spec)?.to_owned()))
+    })();
+    match parsed {
+        Some((n, text)) if n > 0 => (n, text),
         _ => (1, cell.to_owned()),
     }
 }
 
-/// The contents of the `{…}` group at the start of `s`.
+/// The contents of the `{…}` group at the start of `s` (`None` when there is none, or it is
+/// not closed).
 fn group(s: &str) -> Option<&str> {
-    let rest = skip_group(s);
-    (s.starts_with('{') && s.len() > rest.len()).then(|| &s[1..s.len() - rest.len() - 1])
+    if !s.starts_with('{') {
+        return None;
+    }
+    let rest = skip_group(s)?;
+    s.get(1..s.len() - rest.len() - 1)
 }
 
-/// LaTeX made plain for a person: formatting commands dropped, common symbols as Unicode.
-/// Not a LaTeX interpreter: what it does not know it keeps as written, minus braces.
+/// LaTeX made plain for a person: formatting commands dropped (their arguments are the
+/// text), common symbols, accents-free Greek letters and math operators as Unicode or words.
+/// Not a LaTeX interpreter: a command it does not know stays as written (`\\foo`), so no text
+/// is silently lost.
 pub fn plain(tex: &str) -> String {
-    const SYMBOLS: [(&str, &str); 30] = [
+    const SYMBOLS: &[(&str, &str)] = &[
         ("textless", "<"),
         ("textgreater", ">"),
         ("textbackslash", "\\"),
@@ -298,26 +342,182 @@ pub fn plain(tex: &str) -> String {
         ("textquotesingle", "'"),
         ("dagger", "†"),
         ("ddagger", "‡"),
+        ("S", "§"),
+        ("P", "¶"),
         ("pm", "±"),
+        ("mp", "∓"),
         ("times", "×"),
+        ("div", "÷"),
+        ("cdot", "·"),
+        ("ast", "∗"),
+        ("star", "⋆"),
         ("le", "≤"),
         ("leq", "≤"),
         ("ge", "≥"),
         ("geq", "≥"),
+        ("ne", "≠"),
+        ("neq", "≠"),
         ("approx", "≈"),
-        ("cdot", "·"),
-        ("ast", "∗"),
-        ("star", "⋆"),
-        ("S", "§"),
-        ("P", "¶"),
+        ("sim", "∼"),
+        ("equiv", "≡"),
+        ("infty", "∞"),
+        ("to", "→"),
+        ("rightarrow", "→"),
+        ("leftarrow", "←"),
+        ("uparrow", "↑"),
+        ("downarrow", "↓"),
+        ("in", "∈"),
+        ("sum", "∑"),
+        ("prod", "∏"),
+        ("sqrt", "√"),
+        ("partial", "∂"),
+        ("nabla", "∇"),
+        ("ldots", "…"),
+        ("dots", "…"),
+        ("cdots", "⋯"),
+        ("textendash", "–"),
+        ("textemdash", "—"),
         ("alpha", "α"),
         ("beta", "β"),
         ("gamma", "γ"),
         ("delta", "δ"),
         ("epsilon", "ε"),
+        ("varepsilon", "ε"),
+        ("zeta", "ζ"),
+        ("eta", "η"),
+        ("theta", "θ"),
+        ("vartheta", "ϑ"),
+        ("iota", "ι"),
+        ("kappa", "κ"),
+        ("lambda", "λ"),
         ("mu", "μ"),
+        ("nu", "ν"),
+        ("xi", "ξ"),
+        ("pi", "π"),
+        ("rho", "ρ"),
         ("sigma", "σ"),
-        ("infty", "∞"),
+        ("tau", "τ"),
+        ("upsilon", "υ"),
+        ("phi", "φ"),
+        ("varphi", "φ"),
+        ("chi", "χ"),
+        ("psi", "ψ"),
+        ("omega", "ω"),
+        ("Gamma", "Γ"),
+        ("Delta", "Δ"),
+        ("Theta", "Θ"),
+        ("Lambda", "Λ"),
+        ("Xi", "Ξ"),
+        ("Pi", "Π"),
+        ("Sigma", "Σ"),
+        ("Phi", "Φ"),
+        ("Psi", "Ψ"),
+        ("Omega", "Ω"),
+        ("log", "log"),
+        ("ln", "ln"),
+        ("exp", "exp"),
+        ("min", "min"),
+        ("max", "max"),
+        ("sin", "sin"),
+        ("cos", "cos"),
+        ("arg", "arg"),
+        ("det", "det"),
+        ("Pr", "Pr"),
+        ("quad", " "),
+        ("qquad", " "),
+        ("newline", " "),
+        ("par", " "),
+    ];
+    // Commands whose arguments are the text, or that only set how it looks.
+    const FORMATTING: &[&str] = &[
+        "textbf",
+        "textit",
+        "textsl",
+        "textsc",
+        "textsf",
+        "texttt",
+        "textrm",
+        "textup",
+        "textmd",
+        "textnormal",
+        "emph",
+        "underline",
+        "text",
+        "mathrm",
+        "mathbf",
+        "mathit",
+        "mathsf",
+        "mathtt",
+        "mathcal",
+        "mathbb",
+        "boldsymbol",
+        "bm",
+        "operatorname",
+        "ensuremath",
+        "mbox",
+        "makebox",
+        "fbox",
+        "hbox",
+        "num",
+        "si",
+        "SI",
+        "makecell",
+        "shortstack",
+        "thead",
+        "bfseries",
+        "itshape",
+        "mdseries",
+        "rmfamily",
+        "sffamily",
+        "ttfamily",
+        "scshape",
+        "upshape",
+        "normalfont",
+        "tiny",
+        "scriptsize",
+        "footnotesize",
+        "small",
+        "normalsize",
+        "large",
+        "Large",
+        "LARGE",
+        "huge",
+        "Huge",
+        "centering",
+        "raggedright",
+        "raggedleft",
+        "left",
+        "right",
+        "big",
+        "Big",
+        "bigg",
+        "Bigg",
+        "displaystyle",
+        "textstyle",
+        "scriptstyle",
+        "relax",
+        "strut",
+        "noindent",
+        "protect",
+        "phantom",
+        "hphantom",
+        "vphantom",
+        "unskip",
+        "ignorespaces",
+        "null",
+    ];
+    // Commands whose first argument is not text (a colour, a length).
+    const SKIP_ARGUMENT: &[&str] = &[
+        "textcolor",
+        "color",
+        "colorbox",
+        "hspace",
+        "vspace",
+        "rule",
+        "raisebox",
+        "label",
+        "setlength",
+        "arraystretch",
     ];
     let mut out = String::new();
     let mut chars = tex.chars().peekable();
@@ -328,26 +528,36 @@ pub fn plain(tex: &str) -> String {
                 if word.is_empty() {
                     match chars.next() {
                         Some(',') | Some(';') | Some(':') | Some(' ') => out.push(' '),
-                        Some('!') => {}
+                        Some('!') | Some('/') => {}
+                        Some('\\') => out.push(' '),
                         Some(c) => out.push(c),
-                        None => {}
+                        None => out.push('\\'),
                     }
                     continue;
                 }
                 if let Some((_, sym)) = SYMBOLS.iter().find(|(w, _)| *w == word) {
                     out.push_str(sym);
-                } else if word == "textcolor" || word == "color" {
-                    // The colour's name is not text.
+                } else if SKIP_ARGUMENT.contains(&word.as_str()) {
+                    // Skip `*`, spaces and the first `{…}` group (unclosed: nothing skipped).
                     let rest: String = chars.clone().collect();
-                    let after = skip_group(&rest);
-                    let skipped = rest.chars().count() - after.chars().count();
-                    for _ in 0..skipped {
-                        chars.next();
+                    let arg = rest.trim_start_matches('*').trim_start();
+                    if arg.starts_with('{')
+                        && let Some(after) = skip_group(arg)
+                    {
+                        let skip = rest.len() - after.len();
+                        let mut eaten = 0;
+                        while eaten < skip {
+                            match chars.next() {
+                                Some(c) => eaten += c.len_utf8(),
+                                None => break,
+                            }
+                        }
                     }
-                } else if word == "quad" || word == "qquad" {
-                    out.push(' ');
+                } else if !FORMATTING.contains(&word.as_str()) {
+                    // Unknown: kept as written, so that nothing is silently lost.
+                    out.push('\\');
+                    out.push_str(&word);
                 }
-                // Other commands (\textbf, \emph, \mathrm, \num…): their arguments are the text.
             }
             '{' | '}' | '$' => {}
             '^' | '_' => {}
@@ -373,11 +583,15 @@ mod tests {
     use super::*;
 
     fn cell(row: usize, column: usize, anchor: &str) -> CellRow {
+        valued(row, column, anchor, "")
+    }
+
+    fn valued(row: usize, column: usize, anchor: &str, tex: &str) -> CellRow {
         CellRow {
             index: 0,
             anchor: anchor.to_owned(),
             shown_text: String::new(),
-            tex: String::new(),
+            tex: tex.to_owned(),
             audit: None,
             fields: Vec::new(),
             filter: None,
@@ -387,7 +601,8 @@ mod tests {
             hash: None,
             result: None,
             result_matches: None,
-            inputs: Vec::new(),
+            block: None,
+            key: None,
             series: None,
             x: None,
             role: None,
@@ -432,6 +647,62 @@ mod tests {
     }
 
     #[test]
+    fn rows_split_inside_braces_as_the_sidecar_counts_them_so_values_keep_their_cells() {
+        // `\\makecell{a\\\\b}`: the sidecar starts a row at every `\\\\`; so does the grid.
+        let tex = "\\begin{tabular}{lc}\n\\toprule\ncondition & \\makecell{mean\\\\(seed 1)} \\\\\n\\midrule\ntrain & 1.00 \\\\\nexplore & 3.500 \\\\\n\\end{tabular}\n";
+        let g = grid(
+            tex,
+            &[valued(2, 1, "a", "1.00"), valued(3, 1, "b", "3.500")],
+        )
+        .unwrap();
+        let at = |text: &str| {
+            g.iter()
+                .flatten()
+                .find(|c| c.text == text)
+                .map(|c| c.values.iter().map(|v| v.0.clone()).collect::<Vec<_>>())
+        };
+        assert_eq!(at("1.00"), Some(vec!["a".to_owned()]));
+        assert_eq!(at("3.500"), Some(vec!["b".to_owned()]));
+    }
+
+    #[test]
+    fn a_value_not_found_where_the_sidecar_puts_it_gives_no_grid() {
+        let tex = "\\begin{tabular}{lc}\nx & 1.00 \\\\\ny & 2.00\n\\end{tabular}";
+        assert!(grid(tex, &[valued(0, 1, "a", "1.00")]).is_some());
+        assert!(grid(tex, &[valued(1, 1, "a", "1.00")]).is_none());
+        assert!(grid(tex, &[valued(7, 1, "a", "1.00")]).is_none());
+    }
+
+    #[test]
+    fn a_frame_of_hlines_is_no_header() {
+        let tex = "\\begin{tabular}{lc}\n\\hline\ntrain & 1.00 \\\\\nexplore & 3.500 \\\\\n\\hline\n\\end{tabular}";
+        let g = grid(tex, &[valued(0, 1, "a", "1.00")]).unwrap();
+        assert!(g.iter().flatten().all(|c| !c.header));
+        let tex = "\\begin{tabular}{lc}\n\\hline\nname & value \\\\ \\hline\ntrain & 1.00 \\\\\n\\hline\n\\end{tabular}";
+        let g = grid(tex, &[]).unwrap();
+        assert!(g[0][0].header && !g[1][0].header);
+    }
+
+    #[test]
+    fn no_text_makes_the_grid_or_the_plain_text_panic() {
+        let samples = [
+            "\\newcommand{\\closetab}{\\end{tabular}}\n\\begin{tabular}{lc}\nmean & 1.00 \\\\\n\\closetab\n",
+            "\\end{tabular}\n\\begin{tabular}{l}\nx \\\\\n",
+            "\\begin{tabular}{l}\n\\multicolumn{\\end{tabular}\n",
+            "\\begin{tabular}{@{}l{c}\n\\multicolumn{2}{c}{A} & \\textcolor{red \\\\[2pt\n\\cmidrule(lr{2-3}\n\\end{tabular}",
+        ];
+        for sample in samples {
+            for (i, _) in sample.char_indices() {
+                for part in [&sample[..i], &sample[i..]] {
+                    let _ = grid(part, &[valued(0, 0, "a", "x"), cell(1, 1, "b")]);
+                    let _ = plain(part);
+                }
+            }
+        }
+        assert!(grid(samples[0], &[valued(0, 1, "a", "1.00")]).is_some());
+    }
+
+    #[test]
     fn plain_text_keeps_arguments_and_turns_symbols_into_unicode() {
         assert_eq!(
             plain("\\textbf{0.61} [0.5, 0.7]$^\\ddagger$"),
@@ -439,5 +710,10 @@ mod tests {
         );
         assert_eq!(plain("$2.1 \\pm 0.3$ -- ok~x"), "2.1 ± 0.3 – ok\u{a0}x");
         assert_eq!(plain("\\textless{}b\\textgreater{}"), "<b>");
+        assert_eq!(plain("$\\theta_0$ (3 seeds)"), "θ0 (3 seeds)");
+        assert_eq!(plain("$|\\log \\texttt{mem/null}|$"), "|log mem/null|");
+        assert_eq!(plain("\\textcolor{red}{\\textbf{??}}"), "??");
+        assert_eq!(plain("\\weird{x}"), "\\weirdx");
+        assert_eq!(plain("FT\\\\(B200)"), "FT (B200)");
     }
 }

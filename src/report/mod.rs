@@ -78,6 +78,8 @@ pub struct Verdict {
     pub checked: verify::Checked,
     /// What `pack` would refuse (a project only).
     pub refusals: Vec<String>,
+    /// The `--allow-…` flags the release was packed with (`Dossier-Packed-Allowing`).
+    pub allowed: Option<String>,
 }
 
 /// One checklist item.
@@ -134,6 +136,8 @@ pub struct PredictionRow {
     pub status: &'static str,
     /// `ledger entry N at T`, or `None` when the preregistration is not frozen.
     pub frozen: Option<String>,
+    /// The amendment's `ledger entry N at T`: the text and rule shown are the amended ones.
+    pub amended: Option<String>,
 }
 
 /// One table or figure.
@@ -153,8 +157,31 @@ pub struct Exhibit {
     pub series: Vec<Series>,
     /// Every value the sidecar lists, with its provenance.
     pub cells: Vec<CellRow>,
+    /// The audit results its values come from, once each: the result's sha256 and the input
+    /// files the audit read.
+    pub audits: Vec<AuditBlock>,
     /// Why no sidecar could be read, if none was.
     pub problem: Option<String>,
+    /// The rendered `.tex`, shown when it has no grid to draw (a list, a figure's code).
+    pub source: Option<String>,
+    /// Findings about this stage or its files: (code, message).
+    pub findings: Vec<(String, String)>,
+}
+
+/// One audit result an exhibit shows values of.
+#[derive(Debug, Clone, Serialize)]
+pub struct AuditBlock {
+    pub anchor: String,
+    pub audit: String,
+    pub result: String,
+    /// The sha256 the sidecar names for it.
+    pub hash: Option<String>,
+    /// Whether the archived result still has that sha256.
+    pub matches: Option<bool>,
+    /// The files the audit read, with the sha256 its result recorded.
+    pub inputs: Vec<(String, String)>,
+    /// How many of the exhibit's values come from it.
+    pub values: usize,
 }
 
 /// A figure's series: its points.
@@ -193,8 +220,10 @@ pub struct CellRow {
     pub result: Option<String>,
     /// Whether the archived result's sha256 is the one the cell names.
     pub result_matches: Option<bool>,
-    /// The files the audit read, with the sha256 its result recorded.
-    pub inputs: Vec<(String, String)>,
+    /// The anchor of its audit's block ([`AuditBlock`]).
+    pub block: Option<String>,
+    /// The `\dv{key}` a `values` table defines with it.
+    pub key: Option<String>,
     pub series: Option<String>,
     pub x: Option<String>,
     pub role: Option<String>,
@@ -242,6 +271,7 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
         bytes: report.bytes,
         checked: report.checked.clone(),
         refusals,
+        allowed: a.bag_info_field(crate::archive::bagit::ALLOWED),
     };
     let checklist = report.checklist.as_ref().map(|items| {
         items
@@ -300,12 +330,27 @@ fn campaign_sections(
         .iter()
         .map(|s| crate::ledger::rules::executions_of(verify::stage_records(a, &s.id)))
         .collect();
-    let mut by_subject: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    // A finding concerns a stage when it names the stage, one of its outputs, or its record.
+    let mut owner: BTreeMap<String, &str> = BTreeMap::new();
+    for s in &c.stages {
+        owner.insert(s.id.clone(), s.id.as_str());
+        for out in s.outs.values() {
+            owner.insert(
+                format!("data/{}", crate::project::validator::normalize(out)),
+                s.id.as_str(),
+            );
+        }
+        let record = crate::store::record::path(std::path::Path::new(""), &s.id);
+        owner.insert(
+            format!("data/{}", record.to_string_lossy().replace('\\', "/")),
+            s.id.as_str(),
+        );
+    }
+    let mut by_stage: BTreeMap<&str, Vec<&Finding>> = BTreeMap::new();
     for f in &report.findings {
-        by_subject
-            .entry(f.subject.as_str())
-            .or_default()
-            .push(f.code.clone());
+        if let Some(id) = owner.get(f.subject.as_str()) {
+            by_stage.entry(id).or_default().push(f);
+        }
     }
     page.stages = c
         .stages
@@ -332,7 +377,10 @@ fn campaign_sections(
                     })
                     .count(),
                 last: xs.last().map(|x| outcome_str(x.outcome)),
-                findings: by_subject.get(s.id.as_str()).cloned().unwrap_or_default(),
+                findings: by_stage
+                    .get(s.id.as_str())
+                    .map(|fs| fs.iter().map(|f| f.code.clone()).collect())
+                    .unwrap_or_default(),
             }
         })
         .collect();
@@ -344,6 +392,11 @@ fn campaign_sections(
         .map(|p| PredictionRow {
             frozen: ledger
                 .frozen(&p.prereg)
+                .map(|e| format!("ledger entry {} at {}", e.seq, e.at)),
+            amended: p
+                .amended_by
+                .as_deref()
+                .and_then(|a| ledger.frozen(a))
                 .map(|e| format!("ledger entry {} at {}", e.seq, e.at)),
             outcome: serde_json::to_value(p.outcome)
                 .ok()
@@ -363,7 +416,18 @@ fn campaign_sections(
         .iter()
         .enumerate()
         .filter(|(_, s)| s.kind().is_rendered())
-        .map(|(i, s)| exhibit(s, status_str(statuses.stages[i]), a))
+        .map(|(i, s)| {
+            let mut ex = exhibit(s, status_str(statuses.stages[i]), a);
+            ex.findings = by_stage
+                .get(s.id.as_str())
+                .map(|fs| {
+                    fs.iter()
+                        .map(|f| (f.code.clone(), f.message.clone()))
+                        .collect()
+                })
+                .unwrap_or_default();
+            ex
+        })
         .collect();
 }
 
@@ -415,7 +479,10 @@ fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archiv
         grid: None,
         series: Vec::new(),
         cells: Vec::new(),
+        audits: Vec::new(),
         problem: None,
+        source: None,
+        findings: Vec::new(),
     };
     let sidecar_path = s
         .outs
@@ -440,49 +507,74 @@ fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archiv
         }
     };
     ex.placeholders = sidecar["placeholders"].as_u64().unwrap_or(0) as usize;
-    let mut results: BTreeMap<String, Option<serde_json::Value>> = BTreeMap::new();
+    let tex_text = a.text(&tex).ok().flatten();
+    let tex_lines: Vec<&str> = tex_text
+        .as_deref()
+        .map_or(Vec::new(), |t| t.lines().collect());
     let cells = sidecar["cells"].as_array().cloned().unwrap_or_default();
     for (k, cell) in cells.iter().enumerate() {
         let text = |key: &str| cell[key].as_str().map(str::to_owned);
         let audit = text("audit");
+        let hash = text("hash");
         let result = audit
             .as_ref()
             .map(|id| crate::project::campaign::audit_result_path(id));
-        let (result_matches, inputs) = match (&result, text("hash")) {
-            (Some(path), hash) => {
-                let bytes = a.read(path).ok();
-                let parsed = results
-                    .entry(path.clone())
-                    .or_insert_with(|| {
+        let mut block_anchor = None;
+        let mut result_matches = None;
+        if let (Some(id), Some(path)) = (&audit, &result) {
+            let at = match ex
+                .audits
+                .iter()
+                .position(|b| &b.audit == id && b.hash == hash)
+            {
+                Some(i) => i,
+                None => {
+                    let bytes = a.read(path).ok();
+                    let parsed = bytes
+                        .as_ref()
+                        .and_then(|b| serde_json::from_slice::<serde_json::Value>(b).ok());
+                    let matches = hash.as_ref().map(|h| {
                         bytes
                             .as_ref()
-                            .and_then(|b| serde_json::from_slice::<serde_json::Value>(b).ok())
-                    })
-                    .clone();
-                let matches = hash.map(|h| {
-                    bytes
+                            .is_some_and(|b| &crate::base::canonical::sha256_hex(b) == h)
+                    });
+                    let inputs = parsed
                         .as_ref()
-                        .is_some_and(|b| crate::base::canonical::sha256_hex(b) == h)
-                });
-                let inputs = parsed
-                    .as_ref()
-                    .and_then(|v| v["inputs"].as_object().cloned())
-                    .map(|m| {
-                        m.into_iter()
-                            .map(|(p, h)| (p, h.as_str().unwrap_or_default().to_owned()))
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                (matches, inputs)
-            }
-            _ => (None, Vec::new()),
-        };
-        let tex_text = text("text").unwrap_or_default();
+                        .and_then(|v| v["inputs"].as_object().cloned())
+                        .map(|m| {
+                            m.into_iter()
+                                .map(|(p, h)| (p, h.as_str().unwrap_or_default().to_owned()))
+                                .collect()
+                        })
+                        .unwrap_or_default();
+                    ex.audits.push(AuditBlock {
+                        anchor: format!("{}-a{}", ex.anchor, ex.audits.len()),
+                        audit: id.clone(),
+                        result: path.clone(),
+                        hash: hash.clone(),
+                        matches,
+                        inputs,
+                        values: 0,
+                    });
+                    ex.audits.len() - 1
+                }
+            };
+            ex.audits[at].values += 1;
+            block_anchor = Some(ex.audits[at].anchor.clone());
+            result_matches = ex.audits[at].matches;
+        }
+        let line = cell["line"].as_u64().map(|n| n as usize);
+        let key = line
+            .and_then(|l| tex_lines.get(l.wrapping_sub(1)))
+            .and_then(|l| l.split_once("\\csname dv@"))
+            .and_then(|(_, rest)| rest.split_once("\\endcsname"))
+            .map(|(key, _)| key.to_owned());
+        let tex_cell = text("text").unwrap_or_default();
         ex.cells.push(CellRow {
             index: cell["index"].as_u64().map_or(k, |n| n as usize),
             anchor: format!("{}-{k}", ex.anchor),
-            shown_text: grid::plain(&tex_text),
-            tex: tex_text,
+            shown_text: grid::plain(&tex_cell),
+            tex: tex_cell,
             audit,
             fields: cell["fields"]
                 .as_array()
@@ -496,10 +588,11 @@ fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archiv
             status: text("status"),
             shown: text("shown").unwrap_or_default(),
             reason: text("reason"),
-            hash: text("hash"),
+            hash,
             result,
             result_matches,
-            inputs,
+            block: block_anchor,
+            key,
             series: text("series"),
             x: cell.get("x").filter(|v| !v.is_null()).map(|v| match v {
                 serde_json::Value::String(s) => s.clone(),
@@ -512,11 +605,10 @@ fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archiv
     }
     match s.kind() {
         StageKind::Figure => ex.series = series(&ex.cells),
-        _ => {
-            if let Ok(Some(t)) = a.text(&tex) {
-                ex.grid = grid::grid(&t, &ex.cells);
-            }
-        }
+        _ => ex.grid = tex_text.as_deref().and_then(|t| grid::grid(t, &ex.cells)),
+    }
+    if ex.grid.is_none() {
+        ex.source = tex_text;
     }
     ex
 }
@@ -524,8 +616,12 @@ fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archiv
 /// A figure's cells grouped by series, then x (in the order first plotted).
 fn series(cells: &[CellRow]) -> Vec<Series> {
     let mut out: Vec<Series> = Vec::new();
-    for c in cells {
-        let name = c.series.clone().unwrap_or_default();
+    // A cell with no series is the template's own (an anchor, a legend mark), not a point.
+    for c in cells
+        .iter()
+        .filter(|c| c.series.is_some() && !c.tex.is_empty())
+    {
+        let name = grid::plain(c.series.as_deref().unwrap_or_default());
         let x = c.x.clone().unwrap_or_default();
         let i = match out.iter().position(|s| s.name == name) {
             Some(i) => i,
@@ -561,6 +657,25 @@ fn series(cells: &[CellRow]) -> Vec<Series> {
     out
 }
 
+/// `66,935,595 bytes (66.9 MB)`.
+fn size(n: u64) -> String {
+    let digits = n.to_string();
+    let mut grouped = String::new();
+    for (i, ch) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            grouped.push(',');
+        }
+        grouped.push(ch);
+    }
+    let unit = [(1e12, "TB"), (1e9, "GB"), (1e6, "MB"), (1e3, "kB")]
+        .into_iter()
+        .find(|(u, _)| n as f64 >= *u);
+    match unit {
+        Some((u, name)) => format!("{grouped} bytes ({:.1} {name})", n as f64 / u),
+        None => format!("{grouped} byte{}", if n == 1 { "" } else { "s" }),
+    }
+}
+
 /// `text` HTML-escaped, with each `` `span` `` set as `<code>span</code>` (an unpaired
 /// backtick stays as it is).
 fn backticks_as_code(text: &str) -> String {
@@ -590,6 +705,10 @@ pub fn render(page: &Page) -> Result<String, minijinja::Error> {
     env.set_auto_escape_callback(|_| minijinja::AutoEscape::Html);
     env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
     env.add_filter("anchor", |id: String, prefix: String| anchor(&prefix, &id));
+    env.add_filter("count", |n: u64, one: String, many: String| {
+        format!("{n} {}", if n == 1 { one } else { many })
+    });
+    env.add_filter("size", |n: u64| size(n));
     env.add_filter("code", |text: String| {
         minijinja::Value::from_safe_string(backticks_as_code(&text))
     });

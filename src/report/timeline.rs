@@ -93,8 +93,11 @@ pub struct Span {
     pub outcome: String,
     pub start: String,
     pub end: Option<String>,
-    /// A rule finding names its stage.
+    /// It is an execution a rule judges and it broke that rule (a finding names its stage).
     pub violation: bool,
+    /// Its stage executed with the same key before: a reproduction, which the rules do not
+    /// judge.
+    pub reproduction: bool,
 }
 
 /// A rule drawn as "this entry came before (or after) these executions".
@@ -203,6 +206,78 @@ impl Axis {
         }
         self.stretches.last().map_or(LEFT, |&(_, _, x, w)| x + w)
     }
+}
+
+/// The first execution of each key (R1 judges these; a later one with a key already seen
+/// reproduces it).
+fn first_of_each_key(xs: &[Execution]) -> impl Iterator<Item = (usize, &Execution)> {
+    let mut seen = BTreeSet::new();
+    xs.iter()
+        .enumerate()
+        .filter(move |(_, x)| seen.insert(x.key.as_str()))
+}
+
+/// The first success of each key (R6 judges these).
+fn first_successes(xs: &[Execution]) -> impl Iterator<Item = &Execution> {
+    let mut seen = BTreeSet::new();
+    xs.iter()
+        .filter(|x| x.outcome == Some(crate::store::record::Outcome::Succeeded))
+        .filter(move |x| seen.insert(x.key.as_str()))
+}
+
+/// For each execution of stage `i`, whether it is one a rule judges and it broke that rule,
+/// as the rules judge them (R1: the first execution of each key of a confirmatory run starts
+/// after its preregistration's freeze; R3: the stage's first execution starts after every
+/// amendment that affects it; R6: the first success of each key of a blind run ends before the
+/// unseal). Only the rules a finding says the stage broke (`broke`) are looked at.
+fn judged_broken(
+    c: &Campaign,
+    ledger: &Ledger,
+    i: usize,
+    xs: &[Execution],
+    broke: &dyn Fn(&str) -> bool,
+) -> Vec<bool> {
+    let s = &c.stages[i];
+    let mut out = vec![false; xs.len()];
+    let at = |e: Option<&crate::ledger::chain::Entry>| e.and_then(|e| seconds(&e.at));
+    let before = |x: &Execution, limit: Option<f64>| match (seconds(&x.start), limit) {
+        (_, None) => true,
+        (Some(t), Some(l)) => t < l,
+        (None, Some(_)) => false,
+    };
+    if broke("R1") && s.status == Some(DeclaredStatus::Confirmatory) {
+        let freeze = at(s.prereg.as_deref().and_then(|p| ledger.frozen(p)));
+        for (k, x) in first_of_each_key(xs) {
+            out[k] |= before(x, freeze);
+        }
+    }
+    if broke("R3") && !xs.is_empty() {
+        for (aid, d) in &c.decisions.amendments {
+            if crate::ledger::frozen::selected(c, ledger, aid, d).contains(&i) {
+                out[0] |= before(&xs[0], at(ledger.frozen(aid)));
+            }
+        }
+    }
+    if broke("R6")
+        && let Some(reveal) = s
+            .blind_to
+            .as_deref()
+            .and_then(|seal| at(ledger.find(Kind::Unseal, seal)))
+    {
+        let mut seen = BTreeSet::new();
+        for (k, x) in xs.iter().enumerate() {
+            if x.outcome == Some(crate::store::record::Outcome::Succeeded)
+                && seen.insert(x.key.as_str())
+            {
+                out[k] |= x
+                    .end
+                    .as_deref()
+                    .and_then(seconds)
+                    .is_none_or(|e| e > reveal);
+            }
+        }
+    }
+    out
 }
 
 /// `2h 5m`, `3d 4h`, `40s`.
@@ -362,11 +437,13 @@ pub fn build(
     tl.height = tl.bottom + AXIS;
     tl.width = LEFT + PLOT + RIGHT;
 
-    // Spans.
+    // Spans: which executions each rule judges, and which of those broke it.
     for (i, xs) in executions.iter().enumerate() {
         let s = &c.stages[i];
-        let violation = ["R1", "R3", "R6", "R7"].iter().any(|r| broke(r, &s.id));
-        for x in xs {
+        let broken = judged_broken(c, ledger, i, xs, &|r| broke(r, &s.id));
+        let mut keys = BTreeSet::new();
+        for (k, x) in xs.iter().enumerate() {
+            let reproduction = !keys.insert(x.key.as_str());
             let Some(start) = seconds(&x.start) else {
                 continue;
             };
@@ -383,7 +460,8 @@ pub fn build(
                 outcome: super::outcome_str(x.outcome),
                 start: x.start.clone(),
                 end: x.end.clone(),
-                violation,
+                violation: broken[k],
+                reproduction,
             });
         }
     }
@@ -541,9 +619,10 @@ pub fn build(
         ids.extend(&artifacts);
         let bad = findings_on("R6", &ids);
         let unseal = ledger.find(Kind::Unseal, sid);
+        // What R6 judges: the first success of each key (a later one reproduces it).
         let last_end = runs
             .iter()
-            .flat_map(|&i| executions[i].iter().filter_map(|x| x.end.clone()))
+            .flat_map(|&i| first_successes(&executions[i]).filter_map(|x| x.end.clone()))
             .max_by(|a, b| {
                 seconds(a)
                     .unwrap_or(0.0)
@@ -566,7 +645,10 @@ pub fn build(
         }
         orders.push(Order {
             rule: "R6",
-            first: format!("the end of its {}", blind.join(" and ")),
+            first: format!(
+                "the end of its {} (the first success of each key)",
+                blind.join(" and ")
+            ),
             first_at: last_end,
             then: format!("the unseal of `{sid}`"),
             then_at: unseal.map(|e| e.at.clone()),
@@ -682,22 +764,29 @@ pub struct PlotPoint {
 
 /// The plot of `points` (`None` when no point has a number to draw).
 pub fn plot(points: &[super::Point]) -> Option<Plot> {
-    let value = |p: &super::Point, roles: &[&str]| -> Option<(f64, String)> {
-        roles.iter().find_map(|r| {
-            p.values
-                .iter()
-                .find(|(role, _, _)| role == r)
-                .and_then(|(_, text, _)| text.parse::<f64>().ok().map(|v| (v, text.clone())))
-        })
+    let value = |p: &super::Point, role: &str| -> Option<(f64, String)> {
+        p.values
+            .iter()
+            .find(|(r, _, _)| r == role)
+            .and_then(|(_, text, _)| text.parse::<f64>().ok().map(|v| (v, text.clone())))
     };
+    let first = |p: &super::Point, roles: &[&str]| roles.iter().find_map(|r| value(p, r));
     // (x, y, y as printed, lo, hi)
     type Row = (String, f64, String, Option<f64>, Option<f64>);
     let rows: Vec<Row> = points
         .iter()
         .filter_map(|p| {
-            let (y, text) = value(p, &["y", "center", "q50", "mean", "median"])?;
-            let lo = value(p, &["lo", "q25", "q05", "min"]).map(|v| v.0);
-            let hi = value(p, &["hi", "q75", "q95", "max"]).map(|v| v.0);
+            let (y, text) = first(p, &["y", "q50", "center", "mean", "median"])?;
+            let pair = |a: &str, b: &str| Some((value(p, a)?.0, value(p, b)?.0));
+            let spread = |c: &str, d: &str| {
+                let (c, d) = (value(p, c)?.0, value(p, d)?.0);
+                Some((c - d, c + d))
+            };
+            let (lo, hi) = pair("lo", "hi")
+                .or_else(|| pair("q25", "q75"))
+                .or_else(|| spread("center", "halfwidth"))
+                .or_else(|| spread("mean", "sd"))
+                .unzip();
             Some((p.x.clone(), y, text, lo, hi))
         })
         .collect();
@@ -712,14 +801,19 @@ pub fn plot(points: &[super::Point]) -> Option<Plot> {
     let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
-    let (lo, hi) = if lo < hi {
+    if !lo.is_finite() {
+        return None;
+    }
+    // The labels are the drawn extremes; the box is padded only when they are one value.
+    let (y_min, y_max) = (significant(lo), significant(hi));
+    let (lo_box, hi_box) = if lo < hi {
         (lo, hi)
     } else {
-        (lo - 1.0, lo + 1.0)
+        (lo - lo.abs().max(1.0), hi + hi.abs().max(1.0))
     };
     let (w, h, pad) = (320.0, 150.0, 24.0);
     let step = (w - 2.0 * pad) / (rows.len().max(2) - 1) as f64;
-    let yof = |v: f64| round(h - pad - (v - lo) / (hi - lo) * (h - 2.0 * pad));
+    let yof = |v: f64| round(h - pad - (v - lo_box) / (hi_box - lo_box) * (h - 2.0 * pad));
     let pts: Vec<PlotPoint> = rows
         .iter()
         .enumerate()
@@ -749,9 +843,27 @@ pub fn plot(points: &[super::Point]) -> Option<Plot> {
         height: h,
         points: pts,
         line,
-        y_min: format!("{lo}"),
-        y_max: format!("{hi}"),
+        y_min: if lo < hi { y_min } else { String::new() },
+        y_max,
     })
+}
+
+/// `v` with at most four significant digits, for an axis label (`0.4183`, `50.13`, `1.2e-5`).
+fn significant(v: f64) -> String {
+    if v == 0.0 {
+        return "0".to_owned();
+    }
+    let exp = v.abs().log10().floor() as i32;
+    if !(-4..6).contains(&exp) {
+        return format!("{v:.3e}");
+    }
+    let decimals = (3 - exp).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
 }
 
 #[cfg(test)]
@@ -786,5 +898,10 @@ mod tests {
         assert!(plot.points[0].y > plot.points[1].y);
         assert_eq!(plot.y_min, "0.5");
         assert_eq!(plot.y_max, "1.5");
+        // One value: one label, and it is the value.
+        let one = super::plot(&[p("1", "0.56600000000000001")]).unwrap();
+        assert_eq!((one.y_min.as_str(), one.y_max.as_str()), ("", "0.566"));
+        assert_eq!(significant(50.12649987607587), "50.13");
+        assert_eq!(significant(-0.5660000000000001), "-0.566");
     }
 }

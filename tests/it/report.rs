@@ -320,14 +320,20 @@ pub(crate) fn assert_page_shows_everything(
         assert_eq!(rows.len(), cells.len(), "every value of `{tex}` is listed");
         for (row, cell) in rows.iter().zip(cells) {
             let shown = text(row);
-            if let Some(audit) = cell["audit"].as_str() {
-                assert!(shown.contains(audit), "{shown}");
-            }
+            let Some(audit) = cell["audit"].as_str() else {
+                continue;
+            };
+            assert!(shown.contains(audit), "{shown}");
+            // The row links to its audit's block, which names the result's sha256.
+            let link = select_in(row, "a[href]")
+                .first()
+                .map(|a| attr(a, "href"))
+                .unwrap_or_default();
+            let block = select(dom, &format!("tr[id='{}']", link.trim_start_matches('#')));
+            let block = block.first().unwrap_or_else(|| panic!("no block `{link}`"));
+            assert_eq!(attr(block, "data-audit-block"), audit);
             if let Some(hash) = cell["hash"].as_str() {
-                assert!(
-                    shown.contains(hash),
-                    "the result's sha256 is shown: {shown}"
-                );
+                assert!(text(block).contains(hash), "the result's sha256 is shown");
             }
         }
     }
@@ -547,5 +553,147 @@ fn the_network_check_catches_a_page_that_loads_from_outside() {
         outside_references(&seen.dom, &html).len(),
         6,
         "the DOM check catches it too (two attributes, two elements, both schemes)"
+    );
+}
+
+/// The page's DOM as the bytes give it (no browser: what does not need one is checked
+/// everywhere).
+fn parsed(html: &str) -> Html {
+    Html::parse_document(html)
+}
+
+#[test]
+fn a_value_keeps_its_own_audit_after_a_header_that_breaks_a_line_inside_braces() {
+    // `\makecell{..\\..}` starts a row where the renderer counts one: every value must still
+    // link to the audit it came from.
+    let manifest = r#"runs:
+  a:
+    cmd: echo 1 > {{ outs.o }}
+    outs: {o: out/a.txt}
+    status: exploratory
+  b:
+    cmd: echo 3.5 > {{ outs.o }}
+    outs: {o: out/b.txt}
+    status: exploratory
+audits:
+  sa: {kind: summary, values: 'out("a", "o")'}
+  sb: {kind: summary, values: 'out("b", "o")'}
+tables:
+  t: {template: templates/t.tex.j2, out: tables/t.tex}
+"#;
+    let p = Project::with_manifest(manifest).file(
+        "templates/t.tex.j2",
+        "\\begin{tabular}{lc}\n\\toprule\ncondition & \\makecell{mean\\\\(seed 1)} \\\\\n\\midrule\nA & {{ audits.sa.mean | num(2) }} \\\\\nB & {{ audits.sb.mean | num(3) }} \\\\\n\\bottomrule\n\\end{tabular}\n",
+    );
+    let out = dossier(p.path(), "0", &["run"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let out = dossier(p.path(), "0", &["report"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let dom = parsed(&out.stdout);
+    for (shown, audit) in [("1.00†", "sa"), ("3.500†", "sb")] {
+        let cell = select(&dom, "td[data-cell]")
+            .into_iter()
+            .find(|td| text(td) == shown)
+            .unwrap_or_else(|| panic!("no linked cell `{shown}`"));
+        let row = select(&dom, &format!("tr[id='{}']", attr(&cell, "data-cell")));
+        assert!(
+            text(&row[0]).contains(audit),
+            "`{shown}` links to `{audit}`"
+        );
+    }
+}
+
+#[test]
+fn a_rejected_archive_gives_a_page_of_its_verdict_and_finding_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let archive = dir.path().join("x.tar");
+    std::fs::write(&archive, "hello\n").unwrap();
+    let page = dir.path().join("x.html");
+    let (code, json, html) = verify_with_report(dir.path(), &archive, &page, &[]);
+    assert_eq!(code, 1);
+    let html = String::from_utf8(html).unwrap();
+    let dom = parsed(&html);
+    let sections: Vec<String> = select(&dom, "section")
+        .iter()
+        .map(|s| attr(s, "id"))
+        .collect();
+    assert_eq!(sections, ["verdict", "findings"]);
+    assert_eq!(page_findings(&dom), json_findings(&json));
+    assert!(text(&select(&dom, "#verdict")[0]).contains("rejected"));
+}
+
+#[test]
+fn report_refuses_to_write_over_the_archive_or_into_a_missing_directory() {
+    let p = campaign();
+    let (bytes, _, archive) = pack(&p, "1700000000", None);
+    for target in [archive.clone(), p.join("no/such/dir/r.html")] {
+        let out = dossier(
+            p.path(),
+            "0",
+            &[
+                "verify",
+                archive.to_str().unwrap(),
+                "--report",
+                target.to_str().unwrap(),
+            ],
+        );
+        assert_eq!(out.code, 2, "{}", out.stderr);
+        assert!(out.stderr.contains("report"), "{}", out.stderr);
+    }
+    assert_eq!(
+        std::fs::read(&archive).unwrap(),
+        bytes,
+        "the archive is intact"
+    );
+    assert!(!p.join("no").exists());
+}
+
+#[test]
+fn a_declared_stage_never_run_is_no_green_verdict_in_the_project_or_its_release() {
+    let p = campaign();
+    // A second table, declared and never run.
+    let manifest = std::fs::read_to_string(p.join("manifests/main.yaml")).unwrap();
+    assert!(manifest.contains("  preds:\n"));
+    std::fs::write(
+        p.join("manifests/main.yaml"),
+        manifest.replace(
+            "  preds:\n",
+            "  extra:\n    template: templates/t.tex.j2\n    out: tables/extra.tex\n    context: {audit: summary}\n  preds:\n",
+        ),
+    )
+    .unwrap();
+    let out = dossier(p.path(), "0", &["report"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let dom = parsed(&out.stdout);
+    let refusals: Vec<String> = select(&dom, "[data-refusal]").iter().map(text).collect();
+    assert!(
+        refusals.iter().any(|r| r.contains("extra")),
+        "pack's refusal is on the page: {refusals:?}"
+    );
+    assert_eq!(
+        select(&dom, "#verdict.bad").len(),
+        1,
+        "the verdict is not green"
+    );
+    // Packed anyway: verify finds the table missing.
+    let out = dossier(
+        p.path(),
+        "1700000000",
+        &["pack", "--allow-stale", "--allow-findings"],
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let dir = tempfile::tempdir().unwrap();
+    let (code, json, _) = verify_with_report(
+        dir.path(),
+        &p.join("t-1.tar"),
+        &dir.path().join("r.html"),
+        &[],
+    );
+    assert_eq!(code, 1);
+    assert!(
+        json_findings(&json)
+            .iter()
+            .any(|(c, _, m)| c == "stale-stage" && m.contains("`extra`")),
+        "{json:#}"
     );
 }

@@ -56,6 +56,8 @@ pub struct Options {
     /// `--recompute`: at most this many bytes are copied into the private temporary file (the
     /// files an audit reads that are too large to hold in memory).
     pub max_spool: u64,
+    /// Also hash the tar stream in the same pass ([`Archived::identity`]), for the report.
+    pub identity: bool,
 }
 
 /// The default of [`Options::max_spool`]: 16 GiB.
@@ -69,6 +71,7 @@ impl Default for Options {
             anchors: Vec::new(),
             recompute: false,
             max_spool: MAX_SPOOL,
+            identity: false,
         }
     }
 }
@@ -177,7 +180,7 @@ type Reopen<'a> = &'a dyn Fn() -> std::io::Result<Box<dyn Read>>;
 fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> (Report, Option<Archived>) {
     let mut report = Report::default();
     let hold_all = opts.recompute && reopen.is_none();
-    let mut archived = match read(input, &opts.limits, hold_all) {
+    let mut archived = match read(input, &opts.limits, hold_all, opts.identity) {
         Ok(a) => a,
         Err(f) => {
             report.findings.push(f);

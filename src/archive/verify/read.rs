@@ -46,6 +46,9 @@ pub struct Archived {
     pub spool: Option<Arc<Spool>>,
     /// Why the files an audit reads and the first pass did not hold were not copied.
     pub unfetched: Option<String>,
+    /// The sha256 of the tar stream (the archive's identity), when [`Options::identity`]
+    /// asked for it.
+    pub identity: Option<String>,
 }
 
 impl Archived {
@@ -237,7 +240,12 @@ impl tar_read::Sink for Collector {
 }
 
 /// Stage 1: reads the archive into memory (hashes and held files), or the rejection.
-pub fn read(input: impl Read, limits: &Limits, hold_all: bool) -> Result<Archived, Finding> {
+pub fn read(
+    input: impl Read,
+    limits: &Limits,
+    hold_all: bool,
+    identity: bool,
+) -> Result<Archived, Finding> {
     let mut c = Collector {
         archived: Archived::default(),
         hold_all,
@@ -245,9 +253,10 @@ pub fn read(input: impl Read, limits: &Limits, hold_all: bool) -> Result<Archive
         current: None,
         top_seen: None,
     };
-    let summary = tar_read::read(input, limits, &mut c)?;
+    let summary = tar_read::read_with(input, limits, &mut c, identity)?;
     c.archived.top = summary.top;
     c.archived.gzip = summary.gzip;
+    c.archived.identity = summary.sha256;
     Ok(c.archived)
 }
 

@@ -405,6 +405,23 @@ pub(super) fn semantics(
             );
             report.checked.stage_keys = keys.checked;
             out.extend(keys.findings);
+            // A declared stage the lock records no success of has no outputs in the release:
+            // what it would show is missing, whatever else verifies.
+            let locked = lock.as_ref().unwrap_or(&empty);
+            for s in c
+                .stages
+                .iter()
+                .filter(|s| !locked.stages.contains_key(&s.id))
+            {
+                out.push(Finding::new(
+                    "stale-stage",
+                    format!("data/{}", crate::store::lockfile::LOCK_FILE),
+                    format!(
+                        "`{}` is declared, but the lock records no success of it: the release holds none of its outputs",
+                        s.id
+                    ),
+                ));
+            }
             report.warnings.extend(keys.warnings);
         }
         let drawer = drawer_checks(c, lock.as_ref(), a);
