@@ -70,11 +70,10 @@ pub(super) fn check_destination(out: &Path, archive: Option<&Path>) -> Result<()
             dir.display()
         ));
     }
-    if out.is_dir() {
-        return Err(format!(
-            "cannot write the report to `{}`: it is a directory",
-            out.display()
-        ));
+    if out.as_os_str() == "-" {
+        return Err(
+            "`-` is no file: give the page a path (standard output is `--json`'s, or `dossier report`'s without `--out`)".to_owned(),
+        );
     }
     if let Some(archive) = archive
         && let (Ok(a), Ok(o)) = (archive.canonicalize(), out.canonicalize())
@@ -82,6 +81,28 @@ pub(super) fn check_destination(out: &Path, archive: Option<&Path>) -> Result<()
     {
         return Err(format!(
             "`--report {}` is the archive under review: the page would replace it",
+            out.display()
+        ));
+    }
+    // Only a page is replaced: an existing file that is not one (a lock, a ledger, a
+    // manifest, the archive) is never overwritten by a typo.
+    if out.is_file() {
+        let head = std::fs::File::open(out).and_then(|mut f| {
+            use std::io::Read as _;
+            let mut b = [0u8; 15];
+            let n = f.read(&mut b)?;
+            Ok(b[..n].to_vec())
+        });
+        if head.as_deref().ok() != Some(b"<!DOCTYPE html>".as_slice()) {
+            return Err(format!(
+                "`{}` exists and is not an HTML page: the report replaces only an earlier page",
+                out.display()
+            ));
+        }
+    }
+    if out.is_dir() {
+        return Err(format!(
+            "cannot write the report to `{}`: it is a directory",
             out.display()
         ));
     }
@@ -146,8 +167,8 @@ pub(super) fn for_archive(
 
 /// `dossier report [--out PATH]`: the page of the working project, as its release would show.
 pub(super) fn report(printer: &Printer, root: Option<&Path>, args: ReportArgs) -> i32 {
-    // A relative `--out` is relative to where dossier was started.
-    let out = args.out.map(|o| {
+    // A relative `--out` is relative to where dossier was started; `-` is standard output.
+    let out = args.out.filter(|o| o.as_os_str() != "-").map(|o| {
         if o.is_absolute() {
             o
         } else {

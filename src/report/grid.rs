@@ -18,6 +18,62 @@ pub struct GridCell {
     /// The values shown in it: (anchor of the value's provenance, its status, how it is
     /// shown: `value`, `placeholder`, `refused`…).
     pub values: Vec<(String, String, String)>,
+    /// The text cut around its values, each value's part linked to its own provenance.
+    pub parts: Vec<Part>,
+}
+
+/// A piece of a cell's text: plain, or one value (its anchor, status and how it is shown).
+#[derive(Debug, Clone, Serialize)]
+pub struct Part {
+    pub text: String,
+    pub value: Option<(String, String, String)>,
+}
+
+/// `text` cut around the values' own texts, found in order; a value whose text is not found
+/// is appended as a part of its own (so each keeps its link).
+fn parts(text: &str, values: &[(&CellRow, (String, String, String))]) -> Vec<Part> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    for (c, v) in values {
+        let shown = if c.shown == "placeholder" {
+            "??".to_owned()
+        } else {
+            c.shown_text.clone()
+        };
+        match (!shown.is_empty())
+            .then(|| rest.find(shown.as_str()))
+            .flatten()
+        {
+            Some(i) => {
+                if i > 0 {
+                    out.push(Part {
+                        text: rest[..i].to_owned(),
+                        value: None,
+                    });
+                }
+                out.push(Part {
+                    text: shown.clone(),
+                    value: Some(v.clone()),
+                });
+                rest = &rest[i + shown.len()..];
+            }
+            None => out.push(Part {
+                text: if shown.is_empty() {
+                    "•".to_owned()
+                } else {
+                    shown
+                },
+                value: Some(v.clone()),
+            }),
+        }
+    }
+    if !rest.is_empty() {
+        out.push(Part {
+            text: rest.to_owned(),
+            value: None,
+        });
+    }
+    out
 }
 
 /// One row as split: its cells' LaTeX, and whether it held a rule that ends a header
@@ -42,7 +98,15 @@ pub fn grid(tex: &str, cells: &[CellRow]) -> Option<Vec<Vec<GridCell>>> {
     let body = after.find("\\end{tabular").map_or(after, |e| &after[..e]);
     // `}{@{}lc@{}}`: the rest of the environment's name, an optional `[pos]`, the column
     // specification (balanced braces). The renderer's count of row 0 starts here too.
-    let mut body = body.strip_prefix('}').unwrap_or(body).trim_start();
+    // `tabularx` and `tabular*` take a width before the column specification.
+    let (body, width) = match body.strip_prefix("x}").or_else(|| body.strip_prefix("*}")) {
+        Some(rest) => (rest, true),
+        None => (body.strip_prefix('}').unwrap_or(body), false),
+    };
+    let mut body = body.trim_start();
+    if width {
+        body = skip_group(body).unwrap_or("").trim_start();
+    }
     if body.starts_with('[') {
         body = body.find(']').map_or(body, |i| &body[i + 1..]);
     }
@@ -81,6 +145,12 @@ pub fn grid(tex: &str, cells: &[CellRow]) -> Option<Vec<Vec<GridCell>>> {
             rows[r].rule && content.iter().any(|&k| k < r) && content.iter().any(|&k| k >= r)
         })
         .unwrap_or(0);
+    // A row that shows a value is no header: then the table has none.
+    let header_end = if cells.iter().any(|c| c.row.is_some_and(|r| r < header_end)) {
+        0
+    } else {
+        header_end
+    };
     let mut out = Vec::new();
     for (r, row) in rows.iter().enumerate() {
         if blank(row) && !cells.iter().any(|c| c.row == Some(r)) {
@@ -92,21 +162,27 @@ pub fn grid(tex: &str, cells: &[CellRow]) -> Option<Vec<Vec<GridCell>>> {
                 .enumerate()
                 .map(|(col, raw)| {
                     let (colspan, inner) = multicolumn(raw);
-                    GridCell {
-                        text: plain(&inner),
-                        header: r < header_end,
-                        colspan,
-                        values: cells
-                            .iter()
-                            .filter(|c| c.row == Some(r) && c.column == Some(col))
-                            .map(|c| {
+                    let text = plain(&inner);
+                    let here: Vec<(&CellRow, (String, String, String))> = cells
+                        .iter()
+                        .filter(|c| c.row == Some(r) && c.column == Some(col))
+                        .map(|c| {
+                            (
+                                c,
                                 (
                                     c.anchor.clone(),
                                     c.status.clone().unwrap_or_default(),
                                     c.shown.clone(),
-                                )
-                            })
-                            .collect(),
+                                ),
+                            )
+                        })
+                        .collect();
+                    GridCell {
+                        parts: parts(&text, &here),
+                        text,
+                        header: r < header_end,
+                        colspan,
+                        values: here.into_iter().map(|(_, v)| v).collect(),
                     }
                 })
                 .collect(),
@@ -671,6 +747,37 @@ mod tests {
         assert!(grid(tex, &[valued(0, 1, "a", "1.00")]).is_some());
         assert!(grid(tex, &[valued(1, 1, "a", "1.00")]).is_none());
         assert!(grid(tex, &[valued(7, 1, "a", "1.00")]).is_none());
+    }
+
+    #[test]
+    fn two_values_in_one_cell_each_link_to_their_own_provenance() {
+        let tex =
+            "\\begin{tabular}{lc}\nx & 1.00 / \\textcolor{red}{\\textbf{??}} \\\\\n\\end{tabular}";
+        let mut a = valued(0, 1, "a", "1.00");
+        a.shown_text = "1.00".to_owned();
+        a.shown = "value".to_owned();
+        let mut b = valued(0, 1, "b", "\\textcolor{red}{\\textbf{??}}");
+        b.shown = "placeholder".to_owned();
+        let g = grid(tex, &[a, b]).unwrap();
+        let linked: Vec<(String, String)> = g[0][1]
+            .parts
+            .iter()
+            .filter_map(|p| p.value.as_ref().map(|v| (p.text.clone(), v.0.clone())))
+            .collect();
+        assert_eq!(
+            linked,
+            [
+                ("1.00".to_owned(), "a".to_owned()),
+                ("??".to_owned(), "b".to_owned())
+            ]
+        );
+    }
+
+    #[test]
+    fn a_row_that_shows_a_value_is_never_a_header() {
+        let tex = "\\begin{tabular}{lc}\n\\hline\nA & 1.00 \\\\ \\hline\nB & 2.00 \\\\ \\hline\n\\end{tabular}";
+        let g = grid(tex, &[valued(0, 1, "a", "1.00"), valued(1, 1, "b", "2.00")]).unwrap();
+        assert!(g.iter().flatten().all(|c| !c.header));
     }
 
     #[test]

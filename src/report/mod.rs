@@ -348,7 +348,16 @@ fn campaign_sections(
     }
     let mut by_stage: BTreeMap<&str, Vec<&Finding>> = BTreeMap::new();
     for f in &report.findings {
-        if let Some(id) = owner.get(f.subject.as_str()) {
+        // A finding about a shared file (the lock, the ledger) names its stage in its message:
+        // the first `id` there that is a stage's.
+        let named = || {
+            f.message
+                .split('`')
+                .skip(1)
+                .step_by(2)
+                .find_map(|quoted| owner.get(quoted).filter(|id| **id == quoted))
+        };
+        if let Some(id) = owner.get(f.subject.as_str()).or_else(named) {
             by_stage.entry(id).or_default().push(f);
         }
     }

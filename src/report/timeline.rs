@@ -95,8 +95,7 @@ pub struct Span {
     pub end: Option<String>,
     /// It is an execution a rule judges and it broke that rule (a finding names its stage).
     pub violation: bool,
-    /// Its stage executed with the same key before: a reproduction, which the rules do not
-    /// judge.
+    /// A success of a key that succeeded before: a reproduction, which the rules do not judge.
     pub reproduction: bool,
 }
 
@@ -443,7 +442,10 @@ pub fn build(
         let broken = judged_broken(c, ledger, i, xs, &|r| broke(r, &s.id));
         let mut keys = BTreeSet::new();
         for (k, x) in xs.iter().enumerate() {
-            let reproduction = !keys.insert(x.key.as_str());
+            // A success whose key succeeded before reproduces it; no rule judges it (a
+            // failure is only a failure, and a first success after failures is judged).
+            let reproduction = x.outcome == Some(crate::store::record::Outcome::Succeeded)
+                && !keys.insert(x.key.as_str());
             let Some(start) = seconds(&x.start) else {
                 continue;
             };

@@ -646,6 +646,16 @@ fn report_refuses_to_write_over_the_archive_or_into_a_missing_directory() {
         "the archive is intact"
     );
     assert!(!p.join("no").exists());
+    // Nor over a file of the project that is not a page.
+    let lock = std::fs::read(p.join("dossier.lock")).unwrap();
+    let out = dossier(p.path(), "0", &["report", "--out", "dossier.lock"]);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert_eq!(std::fs::read(p.join("dossier.lock")).unwrap(), lock);
+    // An earlier page is replaced.
+    for _ in 0..2 {
+        let out = dossier(p.path(), "0", &["report", "--out", "r.html"]);
+        assert_eq!(out.code, 0, "{}", out.stderr);
+    }
 }
 
 #[test]
