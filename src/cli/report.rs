@@ -17,6 +17,14 @@ pub struct ReportArgs {
     out: Option<PathBuf>,
 }
 
+/// The sha256 of the regular file at `path` (`None` for a pipe, or when it cannot be read).
+fn file_sha256(path: &Path) -> Option<String> {
+    if !std::fs::metadata(path).ok()?.is_file() {
+        return None;
+    }
+    crate::store::hashing::both_file(path).ok()?.sha256
+}
+
 /// Renders the page and writes it to `out` (atomically), or to stdout; the exit code of a
 /// failure to render or write, `None` when written.
 fn write_page(
@@ -144,12 +152,19 @@ pub(super) fn for_archive(
     // The archive's identity: the sha256 of its tar as `pack` printed it, hashed in the very
     // pass that verified it.
     let identity = archived.and_then(|a| a.identity.clone());
+    // An archive rejected before its end has no tar identity; the file's own sha256 is still
+    // what a reviewer compares a download with (a regular file can be read again).
+    let file_sha256 = match identity {
+        Some(_) => None,
+        None => file_sha256(archive),
+    };
     let origin = Origin::Archive {
         name: archive
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default(),
         identity,
+        file_sha256,
         recompute,
     };
     let empty = Archived {

@@ -34,6 +34,8 @@ pub enum Origin {
     Archive {
         name: String,
         identity: Option<String>,
+        /// The sha256 of the archive file, when it was rejected before its tar could be hashed.
+        file_sha256: Option<String>,
         recompute: bool,
     },
     /// A working project, before it is packed: what `pack` would refuse besides findings.
@@ -64,6 +66,8 @@ pub struct Verdict {
     /// The archive's file name, or the release's name for a project.
     pub source: String,
     pub identity: Option<String>,
+    /// The file's sha256, for an archive rejected before its tar could be hashed.
+    pub file_sha256: Option<String>,
     pub top: String,
     pub name: Option<String>,
     pub version: Option<String>,
@@ -243,13 +247,20 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
         .ok()
         .flatten()
         .and_then(|t| serde_json::from_str(&t).ok());
-    let (source, identity, recompute, refusals) = match origin {
+    let (source, identity, file_sha256, recompute, refusals) = match origin {
         Origin::Archive {
             name,
             identity,
+            file_sha256,
             recompute,
-        } => (name.clone(), identity.clone(), *recompute, Vec::new()),
-        Origin::Project { refusals } => (a.top.clone(), None, false, refusals.clone()),
+        } => (
+            name.clone(),
+            identity.clone(),
+            file_sha256.clone(),
+            *recompute,
+            Vec::new(),
+        ),
+        Origin::Project { refusals } => (a.top.clone(), None, None, false, refusals.clone()),
     };
     let verdict = Verdict {
         origin: match origin {
@@ -258,6 +269,7 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
         },
         source,
         identity,
+        file_sha256,
         top: a.top.clone(),
         name: project.as_ref().map(|p| p.config.project.value.clone()),
         version: project.as_ref().map(|p| p.config.version.value.clone()),

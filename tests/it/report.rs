@@ -620,6 +620,13 @@ fn a_rejected_archive_gives_a_page_of_its_verdict_and_finding_only() {
     assert_eq!(sections, ["verdict", "findings"]);
     assert_eq!(page_findings(&dom), json_findings(&json));
     assert!(text(&select(&dom, "#verdict")[0]).contains("rejected"));
+    // No tar identity, but the file's sha256, to compare a download with.
+    use sha2::Digest as _;
+    let sha: String = sha2::Sha256::digest(b"hello\n")
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(text(&select(&dom, "#file-sha256")[0]), sha);
 }
 
 #[test]
