@@ -142,6 +142,8 @@ pub struct PredictionRow {
     pub frozen: Option<String>,
     /// The amendment's `ledger entry N at T`: the text and rule shown are the amended ones.
     pub amended: Option<String>,
+    /// What the rule reads, as the archived results hold it: (`audit.path`, value or why not).
+    pub reads: Vec<(String, String)>,
 }
 
 /// One table or figure.
@@ -414,6 +416,11 @@ fn campaign_sections(
             frozen: ledger
                 .frozen(&p.prereg)
                 .map(|e| format!("ledger entry {} at {}", e.seq, e.at)),
+            reads: p
+                .rule
+                .as_deref()
+                .map(|r| rule_reads(r, c, a))
+                .unwrap_or_default(),
             amended: p
                 .amended_by
                 .as_deref()
@@ -469,6 +476,96 @@ fn outcome_str(o: Option<crate::store::record::Outcome>) -> String {
             .and_then(|v| v.as_str().map(str::to_owned))
             .unwrap_or_default(),
     }
+}
+
+/// The values a prediction's rule reads (`audits["x"].a.b`, `audits.x.a`), looked up in the
+/// archived results, for the reader to see what the outcome rests on. Display only: the
+/// outcome itself is the evaluator's.
+fn rule_reads(rule: &str, c: &Campaign, a: &Archived) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = Vec::new();
+    let bytes = rule.as_bytes();
+    let mut at = 0;
+    while let Some(k) = rule[at..].find("audits") {
+        let mut i = at + k + "audits".len();
+        at = i;
+        let mut path: Vec<String> = Vec::new();
+        // Segments: `["key"]`, `['key']`, `[0]`, `.name`.
+        loop {
+            match bytes.get(i) {
+                Some(b'.') => {
+                    let start = i + 1;
+                    let mut j = start;
+                    while bytes
+                        .get(j)
+                        .is_some_and(|b| b.is_ascii_alphanumeric() || *b == b'_')
+                    {
+                        j += 1;
+                    }
+                    if j == start {
+                        break;
+                    }
+                    path.push(rule[start..j].to_owned());
+                    i = j;
+                }
+                Some(b'[') => {
+                    let Some(close) = rule[i..].find(']') else {
+                        break;
+                    };
+                    let inner = rule[i + 1..i + close].trim();
+                    let key = inner.trim_matches(|ch| ch == '"' || ch == '\'');
+                    if key.is_empty() {
+                        break;
+                    }
+                    path.push(key.to_owned());
+                    i += close + 1;
+                }
+                _ => break,
+            }
+        }
+        let Some((audit, fields)) = path.split_first() else {
+            continue;
+        };
+        let label = format!("{audit}.{}", fields.join("."));
+        if fields.is_empty() || out.iter().any(|(l, _)| *l == label) {
+            continue;
+        }
+        let stage = c
+            .stages
+            .iter()
+            .filter(|s| s.kind() == StageKind::Audit)
+            .find(|s| s.id == *audit)
+            .or_else(|| {
+                let mut named = c
+                    .stages
+                    .iter()
+                    .filter(|s| s.kind() == StageKind::Audit && s.decl == *audit);
+                named.next().filter(|_| named.next().is_none())
+            });
+        let value = match stage.map(|s| crate::project::campaign::audit_result_path(&s.id)) {
+            None => "no such audit".to_owned(),
+            Some(path) => match a
+                .read(&path)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            {
+                None => "no result".to_owned(),
+                Some(v) => {
+                    let found = fields.iter().try_fold(&v, |v, f| match v {
+                        serde_json::Value::Array(xs) => {
+                            f.parse::<usize>().ok().and_then(|n| xs.get(n))
+                        }
+                        _ => v.get(f),
+                    });
+                    match found {
+                        Some(x) => x.to_string(),
+                        None => "not in its result".to_owned(),
+                    }
+                }
+            },
+        };
+        out.push((label, value));
+    }
+    out
 }
 
 /// A page-wide anchor for `id` (`#` ids keep only `[A-Za-z0-9_-]`; the rest is hex-escaped,

@@ -509,6 +509,11 @@ tables:
     let html = std::fs::read_to_string(&page).unwrap();
     assert!(!html.contains("<script>document"), "escaped in the bytes");
     assert!(!html.contains("<img"), "escaped in the bytes");
+    // The prediction says what its rule read, from the result.
+    assert!(
+        html.contains("read: <code>s.mean</code> = <code>1.5</code>"),
+        "the value the rule read is shown"
+    );
 
     let Some(browser) = browser() else { return };
     let seen = browser.open(&page);
