@@ -383,7 +383,7 @@ fn campaign_sections(
             let xs = &executions[i];
             StageRow {
                 id: s.id.clone(),
-                kind: kind_str(s.kind()),
+                kind: s.kind().as_str(),
                 decl: s.decl.clone(),
                 status: status_str(statuses.stages[i]),
                 reason: statuses.reasons[i].clone(),
@@ -457,15 +457,6 @@ fn campaign_sections(
             ex
         })
         .collect();
-}
-
-fn kind_str(k: StageKind) -> &'static str {
-    match k {
-        StageKind::Run => "run",
-        StageKind::Audit => "audit",
-        StageKind::Table => "table",
-        StageKind::Figure => "figure",
-    }
 }
 
 fn outcome_str(o: Option<crate::store::record::Outcome>) -> String {
@@ -584,7 +575,7 @@ pub fn anchor(prefix: &str, id: &str) -> String {
 
 /// One table or figure from its archived `.tex` and sidecar.
 fn exhibit(s: &crate::project::campaign::Stage, status: &'static str, a: &Archived) -> Exhibit {
-    let kind = kind_str(s.kind());
+    let kind = s.kind().as_str();
     let tex = s.outs.get("tex").cloned().unwrap_or_default();
     let mut ex = Exhibit {
         id: s.id.clone(),

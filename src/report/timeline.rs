@@ -136,6 +136,26 @@ pub struct Order {
     pub findings: Vec<String>,
 }
 
+impl Order {
+    /// `first` (a description and its time) before `then`; kept when no finding says otherwise.
+    fn new(
+        rule: &'static str,
+        first: (String, Option<String>),
+        then: (String, Option<String>),
+        findings: Vec<String>,
+    ) -> Order {
+        Order {
+            rule,
+            first: first.0,
+            first_at: first.1,
+            then: then.0,
+            then_at: then.1,
+            ok: findings.is_empty(),
+            findings,
+        }
+    }
+}
+
 fn seconds(at: &str) -> Option<f64> {
     let t = humantime::parse_rfc3339(at).ok()?;
     Some(t.duration_since(UNIX_EPOCH).ok()?.as_secs_f64())
@@ -216,12 +236,13 @@ fn first_of_each_key(xs: &[Execution]) -> impl Iterator<Item = (usize, &Executio
         .filter(move |(_, x)| seen.insert(x.key.as_str()))
 }
 
-/// The first success of each key (R6 judges these).
-fn first_successes(xs: &[Execution]) -> impl Iterator<Item = &Execution> {
+/// The first success of each key, with its index (R6 judges these).
+fn first_successes(xs: &[Execution]) -> impl Iterator<Item = (usize, &Execution)> {
     let mut seen = BTreeSet::new();
     xs.iter()
-        .filter(|x| x.outcome == Some(crate::store::record::Outcome::Succeeded))
-        .filter(move |x| seen.insert(x.key.as_str()))
+        .enumerate()
+        .filter(|(_, x)| x.outcome == Some(crate::store::record::Outcome::Succeeded))
+        .filter(move |(_, x)| seen.insert(x.key.as_str()))
 }
 
 /// For each execution of stage `i`, whether it is one a rule judges and it broke that rule,
@@ -263,20 +284,20 @@ fn judged_broken(
             .as_deref()
             .and_then(|seal| at(ledger.find(Kind::Unseal, seal)))
     {
-        let mut seen = BTreeSet::new();
-        for (k, x) in xs.iter().enumerate() {
-            if x.outcome == Some(crate::store::record::Outcome::Succeeded)
-                && seen.insert(x.key.as_str())
-            {
-                out[k] |= x
-                    .end
-                    .as_deref()
-                    .and_then(seconds)
-                    .is_none_or(|e| e > reveal);
-            }
+        for (k, x) in first_successes(xs) {
+            out[k] |= x
+                .end
+                .as_deref()
+                .and_then(seconds)
+                .is_none_or(|e| e > reveal);
         }
     }
     out
+}
+
+/// `1 run`, `3 runs`.
+fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 /// `2h 5m`, `3d 4h`, `40s`.
@@ -426,7 +447,7 @@ pub fn build(
         tl.lanes.push(Lane {
             label: decl.clone(),
             short,
-            kind: super::kind_str(*kind),
+            kind: kind.as_str(),
             stages,
             y: round(lane_y(l)),
             h: LANE,
@@ -503,6 +524,17 @@ pub fn build(
             label,
         });
     };
+    // An order, and its guide from `entry` through the lanes of `stages` when the entry exists.
+    let mut ordered = |tl: &mut Timeline,
+                       order: Order,
+                       entry: Option<&crate::ledger::chain::Entry>,
+                       stages: &[usize],
+                       label: String| {
+        if let Some(e) = entry {
+            guide(tl, order.rule, e.seq, stages, order.ok, label);
+        }
+        orders.push(order);
+    };
     // R1: a confirmatory run executes only after its preregistration is frozen.
     for pid in c.decisions.preregs.keys() {
         let runs: Vec<usize> = c
@@ -520,31 +552,29 @@ pub fn build(
             continue;
         }
         let ids: Vec<&str> = runs.iter().map(|&i| c.stages[i].id.as_str()).collect();
-        let bad = findings_on("R1", &ids);
         let freeze = ledger.frozen(pid).filter(|e| e.kind == Kind::Freeze);
-        orders.push(Order {
-            rule: "R1",
-            first: format!("freeze of preregistration `{pid}`"),
-            first_at: freeze.map(|e| e.at.clone()),
-            then: format!(
-                "the first execution of its {} confirmatory run{}",
-                runs.len(),
-                if runs.len() == 1 { "" } else { "s" }
+        let order = Order::new(
+            "R1",
+            (
+                format!("freeze of preregistration `{pid}`"),
+                freeze.map(|e| e.at.clone()),
             ),
-            then_at: first_start(&runs),
-            ok: bad.is_empty(),
-            findings: bad.clone(),
-        });
-        if let Some(f) = freeze {
-            guide(
-                &mut tl,
-                "R1",
-                f.seq,
-                &runs,
-                bad.is_empty(),
-                format!("R1: `{pid}` frozen before its confirmatory runs"),
-            );
-        }
+            (
+                format!(
+                    "the first execution of its {}",
+                    count(runs.len(), "confirmatory run")
+                ),
+                first_start(&runs),
+            ),
+            findings_on("R1", &ids),
+        );
+        ordered(
+            &mut tl,
+            order,
+            freeze,
+            &runs,
+            format!("R1: `{pid}` frozen before its confirmatory runs"),
+        );
     }
     // R3: an amendment is frozen before the first execution of any run it affects.
     for (aid, d) in &c.decisions.amendments {
@@ -556,47 +586,48 @@ pub fn build(
             continue;
         }
         let ids: Vec<&str> = runs.iter().map(|&i| c.stages[i].id.as_str()).collect();
-        let bad = findings_on("R3", &ids);
         let entry = ledger.frozen(aid);
-        orders.push(Order {
-            rule: "R3",
-            first: format!("freeze of amendment `{aid}`"),
-            first_at: entry.map(|e| e.at.clone()),
-            then: format!(
-                "the first execution of the {} run{} it affects",
-                runs.len(),
-                if runs.len() == 1 { "" } else { "s" }
+        let order = Order::new(
+            "R3",
+            (
+                format!("freeze of amendment `{aid}`"),
+                entry.map(|e| e.at.clone()),
             ),
-            then_at: first_start(&runs),
-            ok: bad.is_empty(),
-            findings: bad.clone(),
-        });
-        if let Some(e) = entry {
-            guide(
-                &mut tl,
-                "R3",
-                e.seq,
-                &runs,
-                bad.is_empty(),
-                format!("R3: amendment `{aid}` frozen before what it affects"),
-            );
-        }
+            (
+                format!(
+                    "the first execution of the {} it affects",
+                    count(runs.len(), "run")
+                ),
+                first_start(&runs),
+            ),
+            findings_on("R3", &ids),
+        );
+        ordered(
+            &mut tl,
+            order,
+            entry,
+            &runs,
+            format!("R3: amendment `{aid}` frozen before what it affects"),
+        );
     }
     // R5: an external confirmatory artifact is recorded after its preregistration's freeze.
     for (id, a) in &c.decisions.artifacts {
         let (Some(DeclaredStatus::Confirmatory), Some(p)) = (a.status, &a.prereg) else {
             continue;
         };
-        let bad = findings_on("R5", &[id.as_str()]);
-        orders.push(Order {
-            rule: "R5",
-            first: format!("freeze of preregistration `{p}`"),
-            first_at: ledger.frozen(p).map(|e| e.at.clone()),
-            then: format!("the record of artifact `{id}`"),
-            then_at: ledger.find(Kind::Record, id).map(|e| e.at.clone()),
-            ok: bad.is_empty(),
-            findings: bad,
-        });
+        let order = Order::new(
+            "R5",
+            (
+                format!("freeze of preregistration `{p}`"),
+                ledger.frozen(p).map(|e| e.at.clone()),
+            ),
+            (
+                format!("the record of artifact `{id}`"),
+                ledger.find(Kind::Record, id).map(|e| e.at.clone()),
+            ),
+            findings_on("R5", &[id.as_str()]),
+        );
+        ordered(&mut tl, order, None, &[], String::new());
     }
     // R6: a sealed file is unsealed only after every run blind to it has finished.
     for sid in c.decisions.seals.keys() {
@@ -619,12 +650,11 @@ pub fn build(
         }
         let mut ids: Vec<&str> = runs.iter().map(|&i| c.stages[i].id.as_str()).collect();
         ids.extend(&artifacts);
-        let bad = findings_on("R6", &ids);
         let unseal = ledger.find(Kind::Unseal, sid);
         // What R6 judges: the first success of each key (a later one reproduces it).
         let last_end = runs
             .iter()
-            .flat_map(|&i| first_successes(&executions[i]).filter_map(|x| x.end.clone()))
+            .flat_map(|&i| first_successes(&executions[i]).filter_map(|(_, x)| x.end.clone()))
             .max_by(|a, b| {
                 seconds(a)
                     .unwrap_or(0.0)
@@ -632,41 +662,33 @@ pub fn build(
             });
         let mut blind = Vec::new();
         if !runs.is_empty() {
-            blind.push(format!(
-                "{} blind run{}",
-                runs.len(),
-                if runs.len() == 1 { "" } else { "s" }
-            ));
+            blind.push(count(runs.len(), "blind run"));
         }
         if !artifacts.is_empty() {
-            blind.push(format!(
-                "{} blind artifact{}",
-                artifacts.len(),
-                if artifacts.len() == 1 { "" } else { "s" }
-            ));
+            blind.push(count(artifacts.len(), "blind artifact"));
         }
-        orders.push(Order {
-            rule: "R6",
-            first: format!(
-                "the end of its {} (the first success of each key)",
-                blind.join(" and ")
+        let order = Order::new(
+            "R6",
+            (
+                format!(
+                    "the end of its {} (the first success of each key)",
+                    blind.join(" and ")
+                ),
+                last_end,
             ),
-            first_at: last_end,
-            then: format!("the unseal of `{sid}`"),
-            then_at: unseal.map(|e| e.at.clone()),
-            ok: bad.is_empty(),
-            findings: bad.clone(),
-        });
-        if let Some(u) = unseal {
-            guide(
-                &mut tl,
-                "R6",
-                u.seq,
-                &runs,
-                bad.is_empty(),
-                format!("R6: `{sid}` unsealed after its blind runs ended"),
-            );
-        }
+            (
+                format!("the unseal of `{sid}`"),
+                unseal.map(|e| e.at.clone()),
+            ),
+            findings_on("R6", &ids),
+        );
+        ordered(
+            &mut tl,
+            order,
+            unseal,
+            &runs,
+            format!("R6: `{sid}` unsealed after its blind runs ended"),
+        );
     }
 
     // Ledger markers (a marker is a violation when an order it is part of is not kept).
