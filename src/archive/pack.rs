@@ -372,7 +372,7 @@ pub fn pack(
     c: &Campaign,
     opts: &Options,
 ) -> Result<Packed, Vec<String>> {
-    let ledger = crate::ledger::chain::Ledger::load(root).map_err(|e| vec![e.to_string()])?;
+    let mut ledger = crate::ledger::chain::Ledger::load(root).map_err(|e| vec![e.to_string()])?;
     if let Err(e) = ledger.verify() {
         return Err(vec![e.to_string()]);
     }
@@ -393,6 +393,15 @@ pub fn pack(
     } else {
         stale_stages(root, project, c).map_err(|e| vec![e])?
     };
+    // The records and the lock as released are bound into the chain (no entry when the last
+    // checkpoint already covers them, so packing twice gives the same archive).
+    crate::ledger::checkpoint::append_if_changed(
+        root,
+        &mut ledger,
+        &crate::base::clock::SystemClock,
+        &crate::ledger::git::SystemGit::new(root),
+    )
+    .map_err(|e| vec![e.to_string()])?;
     let base = base_name(project);
     let out = opts
         .out
@@ -596,7 +605,25 @@ pub fn pack(
 pub fn preview(root: &Path, project: &Project, c: &Campaign) -> Result<Preview, String> {
     let ledger = crate::ledger::chain::Ledger::load(root).map_err(|e| e.to_string())?;
     let lock = crate::store::lockfile::Lock::load(root).map_err(|e| e.to_string())?;
-    let (files, collected, warnings) = collect(root, project, c, &ledger, &lock, BTreeSet::new());
+    let (mut files, collected, warnings) =
+        collect(root, project, c, &ledger, &lock, BTreeSet::new());
+    // The checkpoint `pack` would append, in the ledger as it would archive it.
+    let checkpoint = crate::ledger::checkpoint::next_if_changed(
+        root,
+        &ledger,
+        &crate::base::clock::SystemClock,
+        &crate::ledger::git::SystemGit::new(root),
+    )
+    .ok()
+    .flatten();
+    if let Some(e) = checkpoint {
+        let mut ledger = ledger.clone();
+        ledger.entries.push(e);
+        files.insert(
+            crate::ledger::chain::LEDGER_FILE.to_owned(),
+            Source::Generated(ledger.to_bytes()),
+        );
+    }
     // What pack refuses before it writes anything, as it says it.
     let mut problems = Vec::new();
     if lock.pending {

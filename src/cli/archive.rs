@@ -30,6 +30,8 @@ pub struct VerifyArgs {
     /// whose line hashes to it, so everything up to it is fixed.
     #[arg(long = "anchor", value_name = "HASH")]
     anchors: Vec<String>,
+    #[command(flatten)]
+    trust: super::ledger::TrustArgs,
     /// With `--recompute`: most bytes copied into a private, unnamed temporary file (the files
     /// an audit reads that are too large to hold in memory; it vanishes with the verifier).
     #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL, requires = "recompute")]
@@ -151,6 +153,7 @@ impl VerifyArgs {
                 ));
             }
         }
+        let trust = self.trust.read()?;
         Ok(verifier::Options {
             limits: Limits {
                 max_entry: self.max_entry,
@@ -163,6 +166,8 @@ impl VerifyArgs {
             recompute: self.recompute,
             max_spool: self.max_spool,
             identity: self.report.is_some(),
+            allowed_signers: trust.allowed_signers,
+            tsa_ca: trust.tsa_ca,
         })
     }
 }
@@ -231,6 +236,13 @@ fn checked_line(c: &verifier::Checked) -> String {
     if c.audits > 0 {
         parts.push(n(c.audits, "audit recomputed", "audits recomputed"));
     }
+    if c.checkpointed_records > 0 {
+        parts.push(n(
+            c.checkpointed_records,
+            "records file against its checkpoint",
+            "records files against their checkpoints",
+        ));
+    }
     if c.expect_head {
         parts.push("the published head".to_owned());
     }
@@ -285,6 +297,24 @@ fn human(path: &Path, r: &verifier::Report) -> String {
         }
         None if r.checked_semantics => {}
         None => {}
+    }
+    // Said when the campaign draws seeds from its freezes at all.
+    if r.after_freeze.iter().any(|a| a.uses_seed) {
+        let provable = r.after_freeze.iter().filter(|a| a.provable).count();
+        s.push_str(&format!(
+            "provably after their freeze: {provable} of {} confirmatory runs (their commands carry a seed drawn from the freeze entry)\n",
+            r.after_freeze.len()
+        ));
+        let not: Vec<_> = r.after_freeze.iter().filter(|a| !a.provable).collect();
+        for a in not.iter().take(8) {
+            s.push_str(&format!("  not provably: {}: {}\n", a.stage, a.why));
+        }
+        if not.len() > 8 {
+            s.push_str(&format!("  … and {} more\n", not.len() - 8));
+        }
+    }
+    for line in r.attestations.lines() {
+        s.push_str(&format!("{line}\n"));
     }
     if !r.disclosed.is_empty() {
         s.push_str("disclosed (R7: failed and killed executions, kept in the record):\n");

@@ -2,7 +2,7 @@
 //! [`crate::ledger::decide`]) and `ledger list|verify|head|rules`.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use clap::Subcommand;
 use serde::Serialize;
@@ -46,13 +46,85 @@ pub struct LedgerArgs {
 pub enum LedgerAction {
     /// Print every entry.
     List,
-    /// Recompute every `prev` and `digest`; name the first bad entry.
-    Verify,
+    /// Recompute every `prev` and `digest`, and compare the records with the checkpoints that
+    /// cover them; name the first bad entry. Check every signature and time-stamp token, and
+    /// say who signed which head and which times are proven.
+    Verify(TrustArgs),
+    /// Sign the head with an SSH key and append a `sign` entry (the SSHSIG format of
+    /// `ssh-keygen -Y sign -n dossier-ledger`, over the head's 64 hex characters).
+    Sign {
+        /// The private key (default: `~/.ssh/id_ed25519`, then `id_ecdsa`, then `id_rsa`).
+        #[arg(long, value_name = "PATH")]
+        key: Option<PathBuf>,
+    },
+    /// Ask an RFC 3161 time-stamping authority for a token over the head and append a
+    /// `timestamp` entry: proof that every entry so far existed before the token's time.
+    Timestamp {
+        /// The authority's URL (HTTP POST of `application/timestamp-query`).
+        #[arg(long, value_name = "URL")]
+        tsa: String,
+    },
     /// Print the head hash (publish it elsewhere to anchor the chain).
     Head,
     /// Judge the ledger and the execution records against rules R1–R7; list the failed and
     /// killed executions the records disclose.
     Rules,
+}
+
+/// What a reviewer trusts, for `ledger verify` and `verify`: whose keys sign, which
+/// authorities time-stamp.
+#[derive(clap::Args, Debug, Default, Clone)]
+pub struct TrustArgs {
+    /// An OpenSSH allowed-signers file (`ssh-keygen(1)`, ALLOWED SIGNERS): each signature must
+    /// be by a key it allows for the namespace `dossier-ledger`.
+    #[arg(long, value_name = "FILE")]
+    pub allowed_signers: Option<PathBuf>,
+    /// The CA certificates (PEM) time-stamping authorities must chain to; without it a token's
+    /// signature is checked, but its time is reported as not trusted.
+    #[arg(long, value_name = "FILE")]
+    pub tsa_ca: Option<PathBuf>,
+}
+
+/// What [`TrustArgs`] name, read.
+pub struct TrustFiles {
+    pub allowed_signers: Option<crate::ledger::sshsig::AllowedSigners>,
+    pub tsa_ca: Option<Vec<u8>>,
+}
+
+impl TrustArgs {
+    /// Reads the files; `Err` names the one that does not read or parse.
+    pub fn read(&self) -> Result<TrustFiles, String> {
+        let allowed_signers = match &self.allowed_signers {
+            None => None,
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| format!("cannot read `{}`: {e}", p.display()))?;
+                Some(
+                    crate::ledger::sshsig::AllowedSigners::parse(&text, &p.display().to_string())
+                        .map_err(|e| e.to_string())?,
+                )
+            }
+        };
+        let tsa_ca = match &self.tsa_ca {
+            None => None,
+            Some(p) => {
+                Some(std::fs::read(p).map_err(|e| format!("cannot read `{}`: {e}", p.display()))?)
+            }
+        };
+        Ok(TrustFiles {
+            allowed_signers,
+            tsa_ca,
+        })
+    }
+}
+
+impl TrustFiles {
+    pub fn trusted(&self) -> crate::ledger::attest::Trusted<'_> {
+        crate::ledger::attest::Trusted {
+            allowed_signers: self.allowed_signers.as_ref(),
+            tsa_ca: self.tsa_ca.as_deref(),
+        }
+    }
 }
 
 /// Which entry a ledger command appends.
@@ -129,7 +201,19 @@ pub(super) fn ledger(printer: &Printer, root: Option<&Path>, args: LedgerArgs) -
     let json = args.json;
     match args.action {
         LedgerAction::List => with_ledger(printer, root, |l| list(printer, l, json)),
-        LedgerAction::Verify => with_ledger(printer, root, |l| verify(printer, l, json)),
+        LedgerAction::Verify(trust) => {
+            let files = match trust.read() {
+                Ok(f) => f,
+                Err(why) => {
+                    printer.error(&why);
+                    return exit_code::USAGE;
+                }
+            };
+            let dir = project_root(root);
+            with_ledger(printer, root, |l| verify(printer, &dir, l, &files, json))
+        }
+        LedgerAction::Sign { key } => attest(printer, root, Attest::Sign(key)),
+        LedgerAction::Timestamp { tsa } => attest(printer, root, Attest::Timestamp(tsa)),
         LedgerAction::Head => with_ledger(printer, root, |l| head(printer, l, json)),
         LedgerAction::Rules => rules(printer, root, json),
     }
@@ -205,6 +289,56 @@ struct Verdict {
     bad_entry: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     why: Option<String>,
+    /// The entries of each form, as `[first, last]` runs.
+    forms: Forms,
+}
+
+/// Which entries are of which form: `first`, whose `digest` covers only what they commit to,
+/// and `second`, whose `digest` covers the whole entry.
+#[derive(Serialize)]
+struct Forms {
+    first: Vec<(u64, u64)>,
+    second: Vec<(u64, u64)>,
+}
+
+impl Forms {
+    fn of(ledger: &Ledger) -> Forms {
+        let (first, second) = ledger.forms();
+        Forms { first, second }
+    }
+
+    /// `entries 1–3, 7` / `none`.
+    fn runs(runs: &[(u64, u64)]) -> String {
+        let parts: Vec<String> = runs
+            .iter()
+            .map(|&(a, b)| {
+                if a == b {
+                    a.to_string()
+                } else {
+                    format!("{a}–{b}")
+                }
+            })
+            .collect();
+        parts.join(", ")
+    }
+
+    /// The line `ledger verify` prints, or `None` for an empty ledger.
+    fn line(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        if !self.second.is_empty() {
+            parts.push(format!(
+                "whole-entry digests: entries {}",
+                Forms::runs(&self.second)
+            ));
+        }
+        if !self.first.is_empty() {
+            parts.push(format!(
+                "first form (the digest covers what the entry commits to, not its seq, time, prev or git): entries {}",
+                Forms::runs(&self.first)
+            ));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
 }
 
 impl Verdict {
@@ -217,6 +351,7 @@ impl Verdict {
                 head: Some(ledger.head()),
                 bad_entry: None,
                 why: None,
+                forms: Forms::of(ledger),
             },
             Err(LedgerError::Bad { entry, why }) => Verdict {
                 ok: false,
@@ -224,6 +359,7 @@ impl Verdict {
                 head: None,
                 bad_entry: Some(*entry),
                 why: Some(why.clone()),
+                forms: Forms::of(ledger),
             },
             Err(e) => Verdict {
                 ok: false,
@@ -231,16 +367,50 @@ impl Verdict {
                 head: None,
                 bad_entry: None,
                 why: Some(e.to_string()),
+                forms: Forms::of(ledger),
             },
         }
     }
 }
 
 /// `dossier ledger verify`: recomputes the chain; names the first bad entry.
-fn verify(printer: &Printer, ledger: &Ledger, json: bool) -> i32 {
-    let result = ledger.verify();
+fn verify(printer: &Printer, dir: &Path, ledger: &Ledger, trust: &TrustFiles, json: bool) -> i32 {
+    let attestations = crate::ledger::attest::check(ledger, &trust.trusted());
+    let result = ledger.verify().and_then(|()| {
+        // The records as they are now against the checkpoints that covered them.
+        let read = |rel: &str| std::fs::read(dir.join(rel)).ok();
+        let differences = crate::ledger::checkpoint::Committed::of(ledger).differences(&read);
+        match differences.first() {
+            None => Ok(()),
+            Some(d) => Err(LedgerError::Bad {
+                entry: d.seq,
+                why: format!(
+                    "`{}` differs from what this checkpoint committed to: {}{}",
+                    d.path,
+                    d.why,
+                    match differences.len() {
+                        1 => String::new(),
+                        n => format!(" (and {} more records files)", n - 1),
+                    }
+                ),
+            }),
+        }
+    });
+    let result = result.and_then(|()| match attestations.problems().first() {
+        None => Ok(()),
+        Some((entry, why)) => Err(LedgerError::Bad {
+            entry: *entry,
+            why: why.clone(),
+        }),
+    });
     if json {
-        printer.json_sorted(&Verdict::of(ledger, &result));
+        let mut v = serde_json::to_value(Verdict::of(ledger, &result)).unwrap_or_default();
+        v["attestations"] = serde_json::to_value(&attestations).unwrap_or_default();
+        printer.json_sorted(&v);
+    } else {
+        for line in attestations.lines() {
+            eprintln!("{line}");
+        }
     }
     match result {
         Ok(()) => {
@@ -255,7 +425,96 @@ fn verify(printer: &Printer, ledger: &Ledger, json: bool) -> i32 {
                     },
                     ledger.head()
                 );
+                if let Some(line) = Forms::of(ledger).line() {
+                    eprintln!("  {line}");
+                }
             }
+            exit_code::OK
+        }
+        Err(e) => {
+            printer.error(&e.to_string());
+            exit_code::PROBLEMS
+        }
+    }
+}
+
+/// What `ledger sign` and `ledger timestamp` append.
+enum Attest {
+    Sign(Option<PathBuf>),
+    Timestamp(String),
+}
+
+/// The key `ledger sign` uses without `--key`: the first of OpenSSH's default identities.
+fn default_key() -> Result<PathBuf, String> {
+    let home = std::env::var_os("HOME").ok_or("`HOME` is not set; give `--key PATH`")?;
+    let ssh = Path::new(&home).join(".ssh");
+    ["id_ed25519", "id_ecdsa", "id_rsa"]
+        .iter()
+        .map(|n| ssh.join(n))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            format!(
+                "no SSH key at `{}/id_ed25519`, `id_ecdsa` or `id_rsa`; give `--key PATH`",
+                ssh.display()
+            )
+        })
+}
+
+/// `dossier ledger sign|timestamp`: one attestation entry, under the project lock.
+fn attest(printer: &Printer, root: Option<&Path>, what: Attest) -> i32 {
+    let dir = project_root(root);
+    let _lock = match crate::run::executor::RunLock::acquire(&dir, false, &mut |m| eprintln!("{m}"))
+    {
+        Ok(l) => l,
+        Err(p) => {
+            printer.error(&p.0);
+            return exit_code::PROBLEMS;
+        }
+    };
+    let mut ledger = match Ledger::load(&dir) {
+        Ok(l) => l,
+        Err(e) => {
+            printer.error(&e.to_string());
+            return exit_code::PROBLEMS;
+        }
+    };
+    let git = crate::ledger::git::SystemGit::new(&dir);
+    let clock = crate::base::clock::SystemClock;
+    let said = match what {
+        Attest::Sign(key) => {
+            let key = match key.map_or_else(default_key, Ok) {
+                Ok(k) => k,
+                Err(why) => {
+                    printer.error(&why);
+                    return exit_code::USAGE;
+                }
+            };
+            crate::ledger::attest::sign(&dir, &mut ledger, &clock, &git, &key).map(|(e, s)| {
+                format!(
+                    "signed head {} (entry {}) with {}: ledger entry {}",
+                    e.prev,
+                    e.seq - 1,
+                    s.fingerprint,
+                    e.seq
+                )
+            })
+        }
+        Attest::Timestamp(url) => {
+            crate::ledger::attest::timestamp(&dir, &mut ledger, &clock, &git, &url).map(|(e, i)| {
+                format!(
+                    "timestamped head {} (entry {}) at {} by {}: ledger entry {}",
+                    e.prev,
+                    e.seq - 1,
+                    i.gen_time,
+                    i.tsa,
+                    e.seq
+                )
+            })
+        }
+    };
+    match said {
+        Ok(line) => {
+            eprintln!("{line}");
             exit_code::OK
         }
         Err(e) => {

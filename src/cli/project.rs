@@ -350,6 +350,9 @@ struct StageView<'a> {
     resources: Option<&'a Resources>,
     /// An audit's result, if it has one that reads.
     result: Option<serde_json::Value>,
+    /// A confirmatory run's: whether it is provably computed after its freeze.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    after_freeze: Option<crate::ledger::rules::AfterFreeze>,
 }
 
 /// `dossier show ID`: a stage (an unknown id is an error with a hint).
@@ -399,6 +402,12 @@ fn show_stage(
         outs: &s.outs,
         resources: s.resources.as_ref(),
         result,
+        after_freeze: crate::ledger::rules::after_freeze(c, ledger, &|sid| {
+            (sid == s.id)
+                .then(|| crate::store::record::read(&project.root, sid).unwrap_or_default())
+        })
+        .into_iter()
+        .find(|a| a.stage == s.id),
     };
     if json {
         printer.json_sorted(&view);
@@ -417,6 +426,10 @@ impl StageView<'_> {
                 .prereg_frozen
                 .map_or("not frozen".to_owned(), |at| format!("frozen at {at}"));
             let _ = writeln!(text, "  prereg: {p} ({frozen})");
+        }
+        if let Some(a) = &self.after_freeze {
+            let verdict = if a.provable { "yes" } else { "no" };
+            let _ = writeln!(text, "  provably after its freeze: {verdict}: {}", a.why);
         }
         let _ = writeln!(text, "  cmd: {}", self.cmd);
         if self.resources.is_some() {

@@ -33,6 +33,11 @@ use crate::ledger::git::{Git, Head};
 pub const LEDGER_FILE: &str = "dossier.ledger";
 /// The domain tag of seal commitments.
 pub const SEAL_TAG: &[u8] = b"dossier-seal-v1\0";
+/// A run of consecutive sequence numbers, `(first, last)`.
+pub type Run = (u64, u64);
+
+/// The form new entries are written in: `digest` covers the whole entry.
+pub const FORM: u64 = 2;
 const ZERO: &str = "0000000000000000000000000000000000000000000000000000000000000000";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -44,6 +49,9 @@ pub enum Kind {
     Record,
     Seal,
     Unseal,
+    Checkpoint,
+    Sign,
+    Timestamp,
 }
 
 impl Kind {
@@ -55,6 +63,9 @@ impl Kind {
             Kind::Record => "record",
             Kind::Seal => "seal",
             Kind::Unseal => "unseal",
+            Kind::Checkpoint => "checkpoint",
+            Kind::Sign => "sign",
+            Kind::Timestamp => "timestamp",
         }
     }
 }
@@ -70,6 +81,14 @@ pub struct Entry {
     pub prev: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub git: Option<Head>,
+    /// The entry's form: absent in the first form (whose `digest` is what it commits to),
+    /// [`FORM`] in the second (whose `digest` covers the whole entry, and whose `content` is
+    /// what it commits to).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub form: Option<u64>,
+    /// What an entry of the second form commits to (the first form's `digest`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub content: Option<String>,
     /// The kind's own fields.
     #[serde(flatten)]
     pub body: BTreeMap<String, serde_json::Value>,
@@ -79,6 +98,25 @@ impl Entry {
     /// The entry's hash: sha256 of its canonical bytes.
     pub fn hash(&self) -> String {
         canonical::digest(self)
+    }
+
+    /// What the entry commits to (the table above): its `content` in the second form, its
+    /// `digest` in the first.
+    pub fn content_digest(&self) -> &str {
+        match self.form {
+            Some(_) => self.content.as_deref().unwrap_or(""),
+            None => &self.digest,
+        }
+    }
+
+    /// The whole-entry digest of the second form: sha256 of the entry's canonical bytes with
+    /// the `digest` member removed.
+    pub fn whole_digest(&self) -> String {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let Some(o) = v.as_object_mut() {
+            o.remove("digest");
+        }
+        canonical::digest(&v)
     }
 
     pub fn at_time(&self) -> Option<SystemTime> {
@@ -242,6 +280,8 @@ impl Ledger {
         let mut prev_hash = ZERO.to_owned();
         let mut prev_at: Option<SystemTime> = None;
         let mut seals: BTreeMap<&str, &Entry> = BTreeMap::new();
+        let mut second_form: Option<u64> = None;
+        let mut checkpoints = crate::ledger::checkpoint::Committed::default();
         for (i, e) in self.entries.iter().enumerate() {
             let k = i as u64 + 1;
             let bad = |why: String| Err(LedgerError::Bad { entry: k, why });
@@ -249,6 +289,39 @@ impl Ledger {
                 return bad(
                     "its line is not the entry's canonical bytes (RFC 8785: no spaces, sorted keys, shortest numbers), so `sha256sum` of the line is not the hash the chain uses".to_owned(),
                 );
+            }
+            match (e.form, &e.content) {
+                (Some(FORM), Some(_)) => {
+                    if e.whole_digest() != e.digest {
+                        return bad(format!(
+                            "its `digest` does not cover its bytes: {} `{}` was altered after it was written",
+                            e.kind.as_str(),
+                            e.id
+                        ));
+                    }
+                    second_form = Some(k);
+                }
+                (Some(FORM), None) => {
+                    return bad("it is of the second form but has no `content`".to_owned());
+                }
+                (Some(f), _) => {
+                    return bad(format!(
+                        "`form` is {f}, which this dossier does not know (it writes form {FORM})"
+                    ));
+                }
+                (None, Some(_)) => {
+                    return bad(
+                        "it has a `content`, a field of the second form, but no `form` (its `form` was removed or altered)"
+                            .to_owned(),
+                    );
+                }
+                (None, None) => {
+                    if let Some(j) = second_form {
+                        return bad(format!(
+                            "it is of the first form, after entry {j} of the second: a ledger never goes back to the first form (its `form` was removed or altered)"
+                        ));
+                    }
+                }
             }
             if e.seq != k {
                 return bad(format!(
@@ -289,7 +362,7 @@ impl Ledger {
                         &e.files(),
                         e.commits().as_ref(),
                     );
-                    if want != e.digest {
+                    if want != e.content_digest() {
                         return bad(format!(
                             "its `digest` does not match its content ({} `{}` was altered)",
                             e.kind.as_str(),
@@ -304,7 +377,7 @@ impl Ledger {
                     let Some(seal) = seals.get(e.id.as_str()) else {
                         return bad(format!("unseals `{}`, which was never sealed", e.id));
                     };
-                    if seal.digest != e.digest {
+                    if seal.content_digest() != e.content_digest() {
                         return bad(format!(
                             "its `digest` is not the commitment of seal `{}` (entry {})",
                             e.id, seal.seq
@@ -313,6 +386,19 @@ impl Ledger {
                     let nonce = e.body.get("nonce").and_then(|n| n.as_str()).unwrap_or("");
                     if nonce.len() != 64 || !nonce.bytes().all(|b| b.is_ascii_hexdigit()) {
                         return bad("`nonce` is not 32 bytes of hex".to_owned());
+                    }
+                }
+                Kind::Checkpoint => {
+                    if let Err(why) = checkpoints.apply(e) {
+                        return bad(why);
+                    }
+                }
+                Kind::Sign | Kind::Timestamp => {
+                    if e.content_digest() != e.prev {
+                        return bad(format!(
+                            "it attests `{}`, which is not the hash of the entry before it",
+                            e.content_digest()
+                        ));
                     }
                 }
                 Kind::Record => {}
@@ -330,6 +416,24 @@ impl Ledger {
             });
         }
         Ok(())
+    }
+
+    /// The entries of each form, as runs of consecutive sequence numbers: `(first, second)`.
+    pub fn forms(&self) -> (Vec<Run>, Vec<Run>) {
+        let mut first: Vec<Run> = Vec::new();
+        let mut second: Vec<Run> = Vec::new();
+        for e in &self.entries {
+            let runs = if e.form.is_some() {
+                &mut second
+            } else {
+                &mut first
+            };
+            match runs.last_mut() {
+                Some((_, end)) if *end + 1 == e.seq => *end = e.seq,
+                _ => runs.push((e.seq, e.seq)),
+            }
+        }
+        (first, second)
     }
 
     /// The last entry of `kind` for `id`.
@@ -356,7 +460,25 @@ impl Ledger {
         git: &dyn Git,
         kind: Kind,
         id: &str,
-        digest: String,
+        content: String,
+        body: BTreeMap<String, serde_json::Value>,
+    ) -> Result<Entry, LedgerError> {
+        let entry = self.next(clock, git, kind, id, content, body)?;
+        let line = String::from_utf8_lossy(&canonical::bytes(&entry)).into_owned();
+        crate::base::atomic::append_line(&root.join(LEDGER_FILE), &line)
+            .map_err(|e| LedgerError::Io(format!("cannot append to `{LEDGER_FILE}`: {e}")))?;
+        self.entries.push(entry.clone());
+        Ok(entry)
+    }
+
+    /// The entry [`Ledger::append`] would append, after the same checks; nothing is written.
+    pub fn next(
+        &self,
+        clock: &dyn Clock,
+        git: &dyn Git,
+        kind: Kind,
+        id: &str,
+        content: String,
         body: BTreeMap<String, serde_json::Value>,
     ) -> Result<Entry, LedgerError> {
         self.verify().map_err(|e| {
@@ -376,21 +498,30 @@ impl Ledger {
                 last.at
             )));
         }
-        let entry = Entry {
+        let mut entry = Entry {
             seq: self.entries.len() as u64 + 1,
             kind,
             id: id.to_owned(),
             at: rfc3339(now),
-            digest,
+            digest: String::new(),
             prev: self.head(),
             git: git.head(),
+            form: Some(FORM),
+            content: Some(content),
             body,
         };
-        let line = String::from_utf8_lossy(&canonical::bytes(&entry)).into_owned();
-        crate::base::atomic::append_line(&root.join(LEDGER_FILE), &line)
-            .map_err(|e| LedgerError::Io(format!("cannot append to `{LEDGER_FILE}`: {e}")))?;
-        self.entries.push(entry.clone());
+        entry.digest = entry.whole_digest();
         Ok(entry)
+    }
+
+    /// The ledger's bytes: every entry's canonical bytes, one a line.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        for e in &self.entries {
+            out.extend(canonical::bytes(e));
+            out.push(b'\n');
+        }
+        out
     }
 }
 
@@ -439,6 +570,160 @@ mod tests {
         assert_eq!(again.entries, vec![a, b.clone()]);
         assert_eq!(again.head(), b.hash());
         assert_eq!(again.verify(), Ok(()));
+    }
+
+    /// A ledger of every kind that dossier writes without reading files.
+    fn ledger_of_every_kind(root: &Path) -> Ledger {
+        let clock = FakeClock::at(1_800_000_000);
+        let mut ledger = Ledger::default();
+        freeze(&mut ledger, root, &clock, "a");
+        let git = crate::ledger::git::NoGit;
+        let body = |pairs: &[(&str, serde_json::Value)]| -> BTreeMap<String, serde_json::Value> {
+            pairs
+                .iter()
+                .map(|(k, v)| ((*k).to_owned(), v.clone()))
+                .collect()
+        };
+        clock.set(1_800_000_100);
+        let sha = canonical::sha256_hex(b"measured");
+        let record = body(&[("path", "m.csv".into()), ("size", 8.into())]);
+        ledger
+            .append(root, &clock, &git, Kind::Record, "m", sha, record)
+            .unwrap();
+        let commitment = seal_commitment(&[7u8; 32], b"map");
+        let seal = body(&[("path", "map.json".into())]);
+        ledger
+            .append(
+                root,
+                &clock,
+                &git,
+                Kind::Seal,
+                "map",
+                commitment.clone(),
+                seal,
+            )
+            .unwrap();
+        clock.set(1_800_000_200);
+        let unseal = body(&[("nonce", hex::encode([7u8; 32]).into())]);
+        ledger
+            .append(root, &clock, &git, Kind::Unseal, "map", commitment, unseal)
+            .unwrap();
+        freeze(&mut ledger, root, &clock, "b");
+        ledger
+    }
+
+    #[test]
+    fn every_one_byte_edit_of_every_entry_is_caught_and_names_the_entry() {
+        let dir = tempfile::tempdir().unwrap();
+        let ledger = ledger_of_every_kind(dir.path());
+        assert_eq!(ledger.verify(), Ok(()));
+        let text = std::fs::read_to_string(dir.path().join(LEDGER_FILE)).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 5);
+        let mut edits = 0;
+        for (i, line) in lines.iter().enumerate() {
+            for pos in 0..line.len() {
+                let b = line.as_bytes()[pos];
+                for new in [b ^ 0x01, b ^ 0x20, if b == b'0' { b'1' } else { b'0' }] {
+                    if new == b || new == b'\n' {
+                        continue;
+                    }
+                    let mut bytes = text.clone().into_bytes();
+                    let offset: usize = lines[..i].iter().map(|l| l.len() + 1).sum();
+                    bytes[offset + pos] = new;
+                    let edited = String::from_utf8_lossy(&bytes);
+                    let result = Ledger::parse(&edited).verify();
+                    let k = i as u64 + 1;
+                    match result {
+                        Err(LedgerError::Bad { entry, .. }) if entry == k => {}
+                        other => panic!(
+                            "entry {k}, byte {pos}: {:?} -> {:?} gave {other:?}",
+                            b as char, new as char
+                        ),
+                    }
+                    edits += 1;
+                }
+            }
+        }
+        assert!(edits > 3000, "{edits} edits");
+    }
+
+    #[test]
+    fn the_last_entry_s_time_is_covered() {
+        let dir = tempfile::tempdir().unwrap();
+        let ledger = ledger_of_every_kind(dir.path());
+        let text = std::fs::read_to_string(dir.path().join(LEDGER_FILE)).unwrap();
+        let last = ledger.entries.last().unwrap();
+        let cut = text.trim_end().rfind('\n').unwrap() + 1;
+        let edited = format!(
+            "{}{}",
+            &text[..cut],
+            text[cut..].replacen(&last.at, &last.at.replacen("2027", "2007", 1), 1)
+        );
+        assert_ne!(edited, text);
+        assert_eq!(
+            Ledger::parse(&edited).verify(),
+            Err(LedgerError::Bad {
+                entry: 5,
+                why: "its `digest` does not cover its bytes: freeze `b` was altered after it was written".to_owned()
+            })
+        );
+    }
+
+    #[test]
+    fn first_form_entries_verify_by_the_first_rule_and_a_ledger_never_goes_back() {
+        // An entry of the first form, as dossier wrote them before whole-entry digests.
+        let decl = serde_json::json!({"title": "a"});
+        let files = BTreeMap::from([("p.md".to_owned(), canonical::sha256_hex(b"text"))]);
+        let old = Entry {
+            seq: 1,
+            kind: Kind::Freeze,
+            id: "a".to_owned(),
+            at: "2027-01-15T08:00:00.000000Z".to_owned(),
+            digest: decision_digest(Kind::Freeze, "a", &decl, &files, None),
+            prev: ZERO.to_owned(),
+            git: None,
+            form: None,
+            content: None,
+            body: BTreeMap::from([
+                ("declaration".to_owned(), decl),
+                ("files".to_owned(), serde_json::to_value(&files).unwrap()),
+            ]),
+        };
+        let line = String::from_utf8(canonical::bytes(&old)).unwrap();
+        assert!(!line.contains("form"), "{line}");
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(LEDGER_FILE), format!("{line}\n")).unwrap();
+        let mut ledger = Ledger::load(dir.path()).unwrap();
+        assert_eq!(ledger.verify(), Ok(()));
+        let clock = FakeClock::at(1_800_000_100);
+        let new = freeze(&mut ledger, dir.path(), &clock, "b");
+        assert_eq!(new.form, Some(FORM));
+        assert_eq!(ledger.forms(), (vec![(1, 1)], vec![(2, 2)]));
+        assert_eq!(ledger.verify(), Ok(()));
+        // The first form's weakness, which the second closes: its time is not covered.
+        let text = std::fs::read_to_string(dir.path().join(LEDGER_FILE)).unwrap();
+        let moved = text.replacen("2027-01-15T08:00:00", "2027-01-15T07:00:00", 1);
+        let only_old = moved.lines().next().unwrap().to_owned() + "\n";
+        assert_eq!(Ledger::parse(&only_old).verify(), Ok(()));
+        // A ledger cannot go back: an entry of the first form after one of the second.
+        let mut back = new.clone();
+        back.seq = 3;
+        back.prev = new.hash();
+        back.form = None;
+        back.content = None;
+        back.digest = new.content_digest().to_owned();
+        let appended = format!(
+            "{text}{}\n",
+            String::from_utf8(canonical::bytes(&back)).unwrap()
+        );
+        assert_eq!(
+            Ledger::parse(&appended).verify(),
+            Err(LedgerError::Bad {
+                entry: 3,
+                why: "it is of the first form, after entry 2 of the second: a ledger never goes back to the first form (its `form` was removed or altered)".to_owned()
+            })
+        );
     }
 
     #[test]

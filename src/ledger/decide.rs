@@ -23,7 +23,7 @@ pub fn nonce_path(id: &str) -> String {
 /// A fresh seal nonce: 32 bytes from the operating system, the one use of OS randomness
 /// (everything seeded draws from [`crate::base::rng::PortableRng`]).
 #[allow(clippy::disallowed_methods, reason = "the one draw of OS randomness")]
-fn seal_nonce() -> Result<[u8; 32], getrandom::Error> {
+pub(crate) fn seal_nonce() -> Result<[u8; 32], getrandom::Error> {
     let mut nonce = [0u8; 32];
     getrandom::fill(&mut nonce)?;
     Ok(nonce)
@@ -167,7 +167,7 @@ impl Context<'_> {
             crate::ledger::chain::decision_digest(kind, id, &d.declaration, &files, Some(&commits));
         if let Some(e) = self.ledger.frozen(id) {
             let legacy = e.commits().is_none()
-                && e.digest
+                && e.content_digest()
                     == crate::ledger::chain::decision_digest(
                         kind,
                         id,
@@ -175,7 +175,7 @@ impl Context<'_> {
                         &files,
                         None,
                     );
-            if e.digest == digest || legacy {
+            if e.content_digest() == digest || legacy {
                 (self.say)(&format!(
                     "{what} `{id}` is already frozen (ledger entry {}, at {}); nothing to do",
                     e.seq, e.at
@@ -439,7 +439,7 @@ impl Context<'_> {
         }
         let (sha, _, size) = content(self.root, &path)?;
         if let Some(e) = self.ledger.find(Kind::Record, id) {
-            if e.digest == sha {
+            if e.content_digest() == sha {
                 (self.say)(&format!(
                     "artifact `{id}` is already recorded with this content (ledger entry {}, at {}); nothing to do",
                     e.seq, e.at
@@ -448,7 +448,9 @@ impl Context<'_> {
             }
             return Err(Refusal::Problem(format!(
                 "artifact `{id}` was recorded at {} (ledger entry {}) with sha256 {}; `{path}` has changed since (sha256 {sha})\n  = hint: a recorded measurement is never replaced; declare a new artifact, and invalidate what used the old one",
-                e.at, e.seq, e.digest
+                e.at,
+                e.seq,
+                e.content_digest()
             )));
         }
         let body = BTreeMap::from([
@@ -584,7 +586,7 @@ impl Context<'_> {
             Refusal::Problem(format!("`{}` is not 32 bytes of hex", nonce_path(id)))
         })?;
         let (_, bytes, _) = content(self.root, path)?;
-        if seal_commitment(&nonce, &bytes) != seal.digest {
+        if seal_commitment(&nonce, &bytes) != seal.content_digest() {
             return Err(Refusal::Problem(format!(
                 "`{path}` does not match the commitment of seal `{id}` (ledger entry {}): it changed since it was sealed, or the nonce is wrong",
                 seal.seq
@@ -597,7 +599,7 @@ impl Context<'_> {
             self.git,
             Kind::Unseal,
             id,
-            seal.digest.clone(),
+            seal.content_digest().to_owned(),
             body,
         )?;
         (self.say)(&format!(
@@ -605,7 +607,7 @@ impl Context<'_> {
             text.trim(),
             e.seq,
             e.at,
-            seal.digest
+            seal.content_digest()
         ));
         Ok(Done::Appended(e.seq))
     }

@@ -240,6 +240,19 @@ pub fn preflight(c: &Campaign, ledger: &Ledger, targets: &[usize]) -> Vec<String
     let mut problems = Vec::new();
     for &i in targets {
         let s = &c.stages[i];
+        for (p, hash) in &s.freeze_seeds {
+            match (hash, ledger.find(Kind::Freeze, p)) {
+                (None, _) | (_, None) => problems.push(format!(
+                    "run `{}` uses `freeze_seed(\"{p}\")`, but preregistration `{p}` is not frozen: its seed does not exist yet\n  = hint: freeze it first with `dossier freeze {p}`",
+                    s.id
+                )),
+                (Some(h), Some(e)) if *h != e.hash() => problems.push(format!(
+                    "run `{}` uses `freeze_seed(\"{p}\")` of a freeze entry that is not ledger entry {} (the campaign was read from another ledger)",
+                    s.id, e.seq
+                )),
+                _ => {}
+            }
+        }
         if s.kind() != StageKind::Run || s.status != Some(DeclaredStatus::Confirmatory) {
             continue;
         }
@@ -261,6 +274,88 @@ pub fn preflight(c: &Campaign, ledger: &Ledger, targets: &[usize]) -> Vec<String
         }
     }
     problems
+}
+
+/// Whether a confirmatory run is provably computed after its preregistration's freeze: its
+/// command used `freeze_seed` of that preregistration, the seed comes from the ledger's freeze
+/// entry, and its last successful execution ran that very command.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct AfterFreeze {
+    pub stage: String,
+    pub prereg: String,
+    pub provable: bool,
+    /// Whether its command uses `freeze_seed` of its preregistration at all.
+    pub uses_seed: bool,
+    /// Why, in words.
+    pub why: String,
+}
+
+/// [`AfterFreeze`] for every confirmatory run of the campaign; `records` gives a stage's
+/// execution records.
+pub fn after_freeze(
+    c: &Campaign,
+    ledger: &Ledger,
+    records: &dyn Fn(&str) -> Option<Vec<Line>>,
+) -> Vec<AfterFreeze> {
+    let mut out = Vec::new();
+    for s in &c.stages {
+        if s.kind() != StageKind::Run || s.status != Some(DeclaredStatus::Confirmatory) {
+            continue;
+        }
+        let Some(p) = &s.prereg else { continue };
+        let freeze = ledger.find(Kind::Freeze, p);
+        let last_success = records(&s.id).and_then(|lines| {
+            lines.into_iter().rev().find_map(|l| match l {
+                Line::Ended(e) if e.outcome == Outcome::Succeeded => Some(e),
+                _ => None,
+            })
+        });
+        let cmd = match &s.work {
+            crate::project::campaign::Work::Run { cmd } => cmd.as_str(),
+            _ => "",
+        };
+        let (provable, why) = match (freeze, s.freeze_seeds.get(p)) {
+            (None, _) => (false, format!("`{p}` is not frozen")),
+            (Some(_), None) => (
+                false,
+                format!("its command does not use `freeze_seed(\"{p}\")`"),
+            ),
+            (Some(e), Some(h)) if h.as_deref() != Some(e.hash().as_str()) => (
+                false,
+                format!(
+                    "its `freeze_seed(\"{p}\")` is not from freeze entry {}",
+                    e.seq
+                ),
+            ),
+            (Some(e), Some(_)) => match &last_success {
+                None => (false, "it has no successful execution".to_owned()),
+                Some(ended) if ended.command != cmd => (
+                    false,
+                    format!(
+                        "its last successful execution ran another command than the one with the seed of freeze entry {}",
+                        e.seq
+                    ),
+                ),
+                Some(ended) => (
+                    true,
+                    format!(
+                        "its command, as executed at {}, carries `freeze_seed(\"{p}\")`, derived from freeze entry {} (hash {}…): it could not be computed before that entry, the preregistration in it, was fixed",
+                        ended.start,
+                        e.seq,
+                        &e.hash()[..16]
+                    ),
+                ),
+            },
+        };
+        out.push(AfterFreeze {
+            stage: s.id.clone(),
+            prereg: p.clone(),
+            provable,
+            uses_seed: s.freeze_seeds.contains_key(p),
+            why,
+        });
+    }
+    out
 }
 
 /// The sha256 of a committed file now (`None`: missing or unreadable).
@@ -394,7 +489,7 @@ pub fn check_frozen(
             Err(_) => FileState::Missing,
         };
         consulted.push((path.clone(), state));
-        if now.as_deref() != Some(e.digest.as_str()) {
+        if now.as_deref() != Some(e.content_digest()) {
             let how = if now.is_none() {
                 "is missing"
             } else {
@@ -409,7 +504,7 @@ pub fn check_frozen(
                     a.file,
                     a.loc,
                 )
-                .with_note(format!("recorded sha256 {}", e.digest))
+                .with_note(format!("recorded sha256 {}", e.content_digest()))
                 .with_hint("a recorded measurement is never replaced: restore it, or declare a new artifact (and invalidate what used the old one)"),
             );
         }

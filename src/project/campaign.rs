@@ -99,6 +99,11 @@ pub struct Stage {
     /// key: where a command runs does not change what it computes).
     #[serde(default)]
     pub resources: Option<Resources>,
+    /// The preregistrations whose `freeze_seed` its command uses → the hash of the freeze
+    /// entry the seed came from (`None`: not frozen when the campaign was read). Part of its
+    /// key.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub freeze_seeds: BTreeMap<String, Option<String>>,
 }
 
 /// What a run asks of a Slurm cluster; each maps to an `sbatch` option ([`crate::run::slurm`]).

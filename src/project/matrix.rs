@@ -12,7 +12,16 @@ use crate::project::ids::{is_valid_matrix_key, is_valid_matrix_string};
 use crate::project::manifest::{Matrix, MatrixValue};
 
 /// Names a matrix variable may not take, because templates define them.
-pub const RESERVED: [&str; 7] = ["params", "outs", "deps", "split", "out", "artifact", "loop"];
+pub const RESERVED: [&str; 8] = [
+    "params",
+    "outs",
+    "deps",
+    "split",
+    "out",
+    "artifact",
+    "freeze_seed",
+    "loop",
+];
 
 /// The most stages a campaign expands to, in all (the benchmark validates 20,000 in well under
 /// a second; a million stages take about a gigabyte).

@@ -2,9 +2,10 @@
 //!
 //! String fields of runs, audits and tables are minijinja templates rendered strictly: an
 //! undefined variable is an error. Templates see the matrix variables, `params`, `outs`,
-//! `deps`, and three functions: `split(name)` (the path of the generated id list of a split),
-//! `out(selector, name)` (another run's output path, which adds a DAG edge) and
-//! `artifact(id)` (a declared external artifact's path). `out()` returns a list exactly when its
+//! `deps`, and four functions: `split(name)` (the path of the generated id list of a split),
+//! `out(selector, name)` (another run's output path, which adds a DAG edge),
+//! `artifact(id)` (a declared external artifact's path) and `freeze_seed(prereg[, salt])` (a
+//! 63-bit integer derived from the preregistration's freeze entry: [`freeze_seed`]). `out()` returns a list exactly when its
 //! selector contains a glob character; a list inserted into a template renders as
 //! shell-quoted words separated by spaces.
 //!
@@ -30,7 +31,51 @@ pub fn split_path(name: &str) -> String {
 }
 
 /// Names every template may use besides the stage's own variables.
-pub const FUNCTIONS: [&str; 3] = ["split", "out", "artifact"];
+pub const FUNCTIONS: [&str; 4] = ["split", "out", "artifact", "freeze_seed"];
+
+/// The domain tag of `freeze_seed`.
+pub const FREEZE_SEED_TAG: &[u8] = b"dossier-freeze-seed-v1\0";
+
+/// `freeze_seed(id, salt)` of a preregistration whose freeze entry hashes to `hash` (64
+/// lowercase hex): the first 8 bytes of `sha256(FREEZE_SEED_TAG ‖ hash ‖ "\0" ‖ salt)`, read
+/// big-endian, shifted right by one bit (a 63-bit integer, so it fits every signed 64-bit
+/// seed argument).
+pub fn freeze_seed(hash: &str, salt: &str) -> u64 {
+    use sha2::{Digest as _, Sha256};
+    let mut h = Sha256::new();
+    h.update(FREEZE_SEED_TAG);
+    h.update(hash.as_bytes());
+    h.update(b"\0");
+    h.update(salt.as_bytes());
+    let d = h.finalize();
+    let mut first = [0u8; 8];
+    first.copy_from_slice(&d[..8]);
+    u64::from_be_bytes(first) >> 1
+}
+
+/// The freeze entries of a ledger's text, read without verifying it: preregistration id → the
+/// hash of its first `freeze` entry (sha256 of the entry's line).
+pub fn freezes_of(ledger: &str) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    for line in ledger.lines() {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            break;
+        };
+        if v.get("kind").and_then(|k| k.as_str()) == Some("freeze")
+            && let Some(id) = v.get("id").and_then(|i| i.as_str())
+        {
+            out.entry(id.to_owned())
+                .or_insert_with(|| crate::base::canonical::sha256_hex(line.as_bytes()));
+        }
+    }
+    out
+}
+
+/// What a command renders for `freeze_seed` of a preregistration not frozen yet: not a number,
+/// so it cannot pass for one (and `dossier run` refuses the run).
+pub fn unfrozen_seed(id: &str) -> String {
+    format!("UNFROZEN-{id}")
+}
 
 /// minijinja's own globals.
 const BUILTIN_GLOBALS: [&str; 4] = ["range", "dict", "debug", "namespace"];
@@ -44,6 +89,10 @@ pub struct Shared {
     pub runs: Option<RunOutputs>,
     pub log: CallLog,
     pub selectors: HashMap<String, Result<Selector, String>>,
+    /// The declared preregistrations.
+    pub preregs: BTreeSet<String>,
+    /// Preregistration → the hash of its freeze entry, for `freeze_seed`.
+    pub freezes: BTreeMap<String, String>,
 }
 
 /// The runs `out()` can name.
@@ -67,6 +116,9 @@ pub struct CallLog {
     pub paths: Vec<String>,
     pub splits: BTreeSet<String>,
     pub artifacts: BTreeSet<String>,
+    /// Preregistrations whose `freeze_seed` was asked for → the freeze entry hash it came from
+    /// (`None`: not frozen yet).
+    pub freeze_seeds: BTreeMap<String, Option<String>>,
     /// The first structured error a function raised: message, hint, and the text to point at.
     pub error: Option<FnError>,
 }
@@ -163,6 +215,31 @@ impl Templates {
                 }
             }
         });
+
+        let s = Arc::clone(&shared);
+        env.add_function(
+            "freeze_seed",
+            move |id: String, salt: Option<String>| -> Result<Value, Error> {
+                let (known, hash) = {
+                    let g = lock(&s);
+                    (g.preregs.contains(&id), g.freezes.get(&id).cloned())
+                };
+                if !known {
+                    let hint = did_you_mean(&id, lock(&s).preregs.iter().map(String::as_str));
+                    return Err(fail(
+                        &s,
+                        format!("`freeze_seed`: unknown preregistration `{id}`"),
+                        hint,
+                        &id,
+                    ));
+                }
+                lock(&s).log.freeze_seeds.insert(id.clone(), hash.clone());
+                Ok(match hash {
+                    Some(h) => Value::from(freeze_seed(&h, salt.as_deref().unwrap_or(""))),
+                    None => Value::from(unfrozen_seed(&id)),
+                })
+            },
+        );
 
         let s = Arc::clone(&shared);
         env.add_function(
@@ -333,6 +410,7 @@ pub fn undefined_variables(
     }
     if scope == Scope::Full {
         top.push("deps".into());
+        top.push("freeze_seed".into());
     }
     top.push("split".into());
     top.extend(BUILTIN_GLOBALS.map(String::from));

@@ -629,6 +629,8 @@ impl Executor<'_> {
         self.lock
             .compact(self.root)
             .map_err(|e| Problem(format!("cannot write `dossier.lock`: {e}")))?;
+        // What this run recorded is bound into the chain (nothing, when nothing executed).
+        self.checkpoint(&*reporter);
         let summary = sched.summary();
         // A run that recorded adopted jobs changed the lock without judging their outputs
         // through the stat cache: its verdict is not snapshotted.
@@ -640,6 +642,27 @@ impl Executor<'_> {
         self.end_verdict(verdict, fresh, counts);
         let _ = self.stat.save(&self.root.join(STAT_CACHE));
         Ok(summary)
+    }
+
+    /// Appends a checkpoint of the records and the lock to the ledger, re-read under the
+    /// project lock (a failure is a warning: the records themselves are already written).
+    fn checkpoint(&mut self, sink: &dyn Sink) {
+        let git = crate::ledger::git::SystemGit::new(self.root);
+        let result = Ledger::load(self.root).and_then(|mut ledger| {
+            let e = crate::ledger::checkpoint::append_if_changed(
+                self.root,
+                &mut ledger,
+                self.clock.as_ref(),
+                &git,
+            );
+            self.ledger = ledger;
+            e
+        });
+        if let Err(e) = result {
+            sink.emit(RunEvent::Warning(&format!(
+                "the records of this run are not bound into `dossier.ledger` by a checkpoint: {e}"
+            )));
+        }
     }
 
     /// `run --dry-run`: what would run, and why; nothing is executed.

@@ -34,6 +34,18 @@ pub struct KeyInput<'a> {
     /// The effective status of an audit or table (a later invalidation recomputes it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub status: Option<&'a str>,
+    /// The freeze entries whose `freeze_seed` the command uses (preregistration → entry hash).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub freezes: BTreeMap<&'a str, &'a str>,
+}
+
+/// The freeze entry hashes a stage's key includes: those its `freeze_seed` calls used.
+pub fn freezes_of(stage: &Stage) -> BTreeMap<&str, &str> {
+    stage
+        .freeze_seeds
+        .iter()
+        .filter_map(|(p, h)| Some((p.as_str(), h.as_deref()?)))
+        .collect()
 }
 
 impl KeyInput<'_> {
@@ -51,7 +63,7 @@ pub fn prereg_digest(stage: &Stage, ledger: &Ledger) -> Option<String> {
         return None;
     }
     let p = stage.prereg.as_deref()?;
-    ledger.frozen(p).map(|e| e.digest.clone())
+    ledger.frozen(p).map(|e| e.content_digest().to_owned())
 }
 
 /// Why a stage must run.
@@ -280,6 +292,7 @@ impl Keys<'_> {
             outs: &stage.outs,
             prereg_digest: prereg_digest.as_deref(),
             status,
+            freezes: freezes_of(stage),
         };
         Ok(Inputs {
             key: key_input.key(),

@@ -519,8 +519,6 @@ fn tampering_is_named_with_its_own_code_and_file() {
     });
     rebag_with(&mut f, false);
     check(&f, "ledger-chain", "data/dossier.ledger");
-    // ... and the head bag-info states is no longer the ledger's.
-    check(&f, "bag-info-mismatch", "bag-info.txt");
 
     let mut f = files.clone();
     edit(&mut f, "data/prereg/plan.md", |b| {
@@ -1363,9 +1361,16 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
     let archive = pack_despite_findings(&p);
     let (out, report) = verify(&archive, &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
+    // The checkpoint of the run that recorded it names it too.
     assert_eq!(
         findings(&report),
-        vec![("rule-R7".to_owned(), "train@seed=2".to_owned())]
+        vec![
+            (
+                "checkpoint-records".to_owned(),
+                "data/records/train@seed=2.jsonl".to_owned()
+            ),
+            ("rule-R7".to_owned(), "train@seed=2".to_owned())
+        ]
     );
     assert!(
         out.stderr.contains("error[rule-R7] `train@seed=2`: the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing"),
@@ -1702,12 +1707,20 @@ fn a_table_edited_with_its_lock_and_record_is_found_by_plain_verify() {
     rebag(&mut f);
     let (out, json) = verify(&tar_of(&f), &[]);
     assert_eq!(out.code, 1, "{}", out.stderr);
+    // The checkpoint catches the rewritten record and lock; re-rendering, the table.
     assert_eq!(
         findings(&json),
-        vec![(
-            "table-mismatch".to_owned(),
-            "data/tables/main.tex".to_owned()
-        )],
+        vec![
+            (
+                "checkpoint-records".to_owned(),
+                "data/records/main.jsonl".to_owned()
+            ),
+            ("checkpoint-lock".to_owned(), "data/dossier.lock".to_owned()),
+            (
+                "table-mismatch".to_owned(),
+                "data/tables/main.tex".to_owned()
+            )
+        ],
         "{}",
         out.stderr
     );

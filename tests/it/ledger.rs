@@ -231,7 +231,9 @@ fn an_amendment_frozen_after_an_affected_run_started_is_refused() {
             started["start"].as_str().unwrap()
         )
     );
-    assert_eq!(entries(&p).len(), 1);
+    // Nothing was appended: the freeze, and the checkpoint of the run.
+    let kinds: Vec<_> = entries(&p).iter().map(|e| e["kind"].clone()).collect();
+    assert_eq!(kinds, ["freeze", "checkpoint"]);
 }
 
 #[test]
@@ -249,7 +251,7 @@ fn an_amendment_makes_its_runs_amended_and_its_prediction_not_applicable() {
     let rec = std::fs::read_to_string(p.join("records/train@seed=2.jsonl")).unwrap();
     let ended: serde_json::Value = serde_json::from_str(rec.lines().nth(1).unwrap()).unwrap();
     assert_eq!(ended["status"], "amended");
-    assert_eq!(ended["prereg_digest"], entries(&p)[0]["digest"]);
+    assert_eq!(ended["prereg_digest"], entries(&p)[0]["content"]);
     let pred = ok(&p, &["show", "prediction", "gate", "--json"]).stdout;
     let pred: serde_json::Value = serde_json::from_str(&pred).unwrap();
     assert_eq!(pred["outcome"], "not_applicable");
@@ -333,7 +335,7 @@ fn a_confirmatory_artifact_recorded_before_its_prereg_is_refused() {
     let out = ok(&p, &["record", "trials"]);
     let e = &entries(&p)[1];
     assert_eq!(e["kind"], "record");
-    assert_eq!(e["digest"], sha256_hex_python(b"trial,ok\n1,1\n").as_str());
+    assert_eq!(e["content"], sha256_hex_python(b"trial,ok\n1,1\n").as_str());
     assert!(
         out.stderr
             .starts_with("recorded `trials` (`data/trials.csv`, 13 bytes, sha256 "),
@@ -400,7 +402,10 @@ fn unseal_waits_for_every_blind_run_and_the_commitment_is_checkable_by_hand() {
     ok(&p, &["record", "trials"]);
     ok(&p, &["run"]);
     ok(&p, &["unseal", "key"]);
-    let unseal = entries(&p)[3].clone();
+    let unseal = entries(&p)
+        .into_iter()
+        .rfind(|e| e["kind"] == "unseal")
+        .unwrap();
     assert_eq!(unseal["kind"], "unseal");
     let nonce = unseal["nonce"].as_str().unwrap();
     assert_eq!(nonce.len(), 64);
@@ -415,8 +420,8 @@ fn unseal_waits_for_every_blind_run_and_the_commitment_is_checkable_by_hand() {
         .output()
         .expect("python3");
     let by_hand = String::from_utf8(out.stdout).unwrap();
-    assert_eq!(by_hand.trim(), seal["digest"].as_str().unwrap());
-    assert_eq!(unseal["digest"], seal["digest"]);
+    assert_eq!(by_hand.trim(), seal["content"].as_str().unwrap());
+    assert_eq!(unseal["content"], seal["content"]);
     ok(&p, &["ledger", "verify"]);
     // Once unsealed, no blind data may be recorded any more.
     let out = p.run(&["ledger", "rules"]);
@@ -514,8 +519,22 @@ fn verify_names_an_entry_with_one_byte_changed() {
     assert_eq!(head.trim().len(), 64);
     assert_eq!(
         ok(&p, &["ledger", "verify"]).stderr,
-        format!("ledger ok: 3 entries, head {}", head)
+        format!(
+            "ledger ok: 3 entries, head {}  whole-entry digests: entries 1–3\n",
+            head
+        )
     );
+    // Independently, with Python: each entry's `digest` is the sha256 of its canonical bytes
+    // (sorted keys, no spaces) without the `digest` member.
+    let out = std::process::Command::new("python3")
+        .args([
+            "-c",
+            "import hashlib,json,sys\nfor l in open(sys.argv[1]):\n e=json.loads(l); d=e.pop('digest')\n print(d==hashlib.sha256(json.dumps(e,sort_keys=True,separators=(',',':'),ensure_ascii=False).encode()).hexdigest())",
+            p.join("dossier.ledger").to_str().unwrap(),
+        ])
+        .output()
+        .expect("python3");
+    assert_eq!(String::from_utf8_lossy(&out.stdout), "True\nTrue\nTrue\n");
     // One byte of entry 2's reason (inside its declaration).
     let mut l = lines(&p);
     l[1] = l[1].replacen("the gate moved", "the gate moveD", 1);
@@ -523,9 +542,9 @@ fn verify_names_an_entry_with_one_byte_changed() {
     let err = fails(&p, &["ledger", "verify"], 1);
     assert_eq!(
         err,
-        "error: `dossier.ledger` entry 2: its `digest` does not match its content (amend `late` was altered)\n"
+        "error: `dossier.ledger` entry 2: its `digest` does not cover its bytes: amend `late` was altered after it was written\n"
     );
-    // One byte of entry 1's time (not covered by its digest): caught by entry 2's `prev`.
+    // One byte of entry 1's time: its whole-entry digest covers it.
     let p = four();
     let mut l = lines(&p);
     let t = at(&p, 1);
@@ -542,12 +561,12 @@ fn verify_names_an_entry_with_one_byte_changed() {
     let err = fails(&p, &["ledger", "verify"], 1);
     assert_eq!(
         err,
-        "error: `dossier.ledger` entry 1: its hash is not the `prev` of entry 2: entry 1 was altered after entry 2 was written\n"
+        "error: `dossier.ledger` entry 1: its `digest` does not cover its bytes: freeze `plan` was altered after it was written\n"
     );
     // Nothing is appended to a broken ledger: the project does not even validate.
     let err = fails(&p, &["freeze", "plan", "--yes"], 1);
     assert!(
-        err.starts_with("error: `dossier.ledger` entry 1: its hash is not the `prev` of entry 2"),
+        err.starts_with("error: `dossier.ledger` entry 1: its `digest` does not cover its bytes"),
         "{err}"
     );
     assert_eq!(lines(&p).len(), 3);

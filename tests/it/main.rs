@@ -8,6 +8,7 @@
 mod harness;
 
 mod archive;
+mod attest;
 mod audits;
 mod campaign;
 mod check_tex;
@@ -26,9 +27,12 @@ mod run;
 mod schema;
 mod slurm;
 mod splits;
+mod sshsig;
 mod stats;
 mod table_stages;
 mod tables;
 mod templating;
 mod tidy;
+mod tsa;
+mod tsa_server;
 mod validate;

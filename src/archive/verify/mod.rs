@@ -58,6 +58,10 @@ pub struct Options {
     pub max_spool: u64,
     /// Also hash the tar stream in the same pass ([`Archived::identity`]), for the report.
     pub identity: bool,
+    /// Whose keys may sign the ledger (`--allowed-signers`).
+    pub allowed_signers: Option<crate::ledger::sshsig::AllowedSigners>,
+    /// The CA certificates (PEM) time-stamping authorities must chain to (`--tsa-ca`).
+    pub tsa_ca: Option<Vec<u8>>,
 }
 
 /// The default of [`Options::max_spool`]: 16 GiB.
@@ -72,6 +76,8 @@ impl Default for Options {
             recompute: false,
             max_spool: MAX_SPOOL,
             identity: false,
+            allowed_signers: None,
+            tsa_ca: None,
         }
     }
 }
@@ -111,6 +117,12 @@ pub struct Report {
     pub checked_semantics: bool,
     /// What was recomputed and compared (whether it matched is in `findings`).
     pub checked: Checked,
+    /// For every confirmatory run, whether it is provably computed after its freeze (its
+    /// command carries the seed drawn from the archived freeze entry).
+    pub after_freeze: Vec<crate::ledger::rules::AfterFreeze>,
+    /// The ledger's signatures and time-stamp tokens, checked against what the reviewer
+    /// trusts.
+    pub attestations: crate::ledger::attest::Attestations,
 }
 
 /// What a verify recomputed and compared.
@@ -131,6 +143,9 @@ pub struct Checked {
     pub anchors: usize,
     /// LaTeX files and templates searched for numbers typed by hand (`typed-number`).
     pub typed_texts: usize,
+    /// Records files compared with the checkpoints that cover them.
+    #[serde(default)]
+    pub checkpointed_records: usize,
 }
 
 /// Verifies the archive read from `input`, in one pass. With `--recompute` every payload file

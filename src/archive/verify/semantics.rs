@@ -127,6 +127,81 @@ pub(crate) fn frozen_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) 
     out
 }
 
+/// The archived records and lock against the ledger's checkpoints
+/// ([`crate::ledger::checkpoint`]): a covered prefix that changed, a records file or bytes no
+/// checkpoint covers, a lock other than the last checkpoint's. `pack` checkpoints what it
+/// archives, so in a release everything is covered.
+fn checkpoint_checks(ledger: &Ledger, a: &Archived, report: &mut Report) -> Vec<Finding> {
+    use crate::ledger::checkpoint::{Committed, Sum, is_records_file};
+    let committed = Committed::of(ledger);
+    let Some((last, lock)) = &committed.last else {
+        if a.files.keys().any(|p| p.starts_with("data/records/")) {
+            report.warnings.push(
+                "no checkpoint in the ledger binds the execution records: an execution deleted from them, or added, with the bag's manifests recomputed, would not be found".to_owned(),
+            );
+        }
+        return Vec::new();
+    };
+    let read = |rel: &str| {
+        a.payload(rel)
+            .and_then(|f| f.bytes.as_ref().map(|b| b.to_vec()))
+    };
+    let mut out: Vec<Finding> = committed
+        .differences(&read)
+        .into_iter()
+        .map(|d| {
+            Finding::new(
+                "checkpoint-records",
+                format!("data/{}", d.path),
+                format!(
+                    "differs from what checkpoint ledger entry {} committed to: {}",
+                    d.seq, d.why
+                ),
+            )
+        })
+        .collect();
+    let archived: Vec<&str> = a
+        .files
+        .keys()
+        .filter_map(|p| p.strip_prefix("data/"))
+        .filter(|p| is_records_file(p))
+        .collect();
+    for rel in &archived {
+        let size = a.payload(rel).map_or(0, |f| f.sums.size);
+        let why = match committed.records.get(*rel) {
+            None => Some("no checkpoint covers it".to_owned()),
+            Some((seq, sum)) if size > sum.size => Some(format!(
+                "its last {} bytes are covered by no checkpoint (ledger entry {seq} covered its first {})",
+                size - sum.size,
+                sum.size
+            )),
+            Some(_) => None,
+        };
+        if let Some(why) = why {
+            out.push(Finding::new(
+                "checkpoint-records",
+                format!("data/{rel}"),
+                format!(
+                    "{why}; `pack` checkpoints the records it archives, so they were changed after"
+                ),
+            ));
+        }
+    }
+    report.checked.checkpointed_records = archived.len();
+    let now = read(crate::store::lockfile::LOCK_FILE).map(|b| Sum::of(&b));
+    if now != *lock {
+        out.push(Finding::new(
+            "checkpoint-lock",
+            format!("data/{}", crate::store::lockfile::LOCK_FILE),
+            format!(
+                "differs from the lock the last checkpoint (ledger entry {last}) committed to (sha256 {}); `pack` checkpoints the lock it archives",
+                lock.as_ref().map_or("none", |l| l.sha256.as_str())
+            ),
+        ));
+    }
+    out
+}
+
 /// Recorded external artifacts against the files.
 pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>) -> Vec<Finding> {
     let mut out = Vec::new();
@@ -154,7 +229,7 @@ pub(crate) fn artifact_mismatches(ledger: &Ledger, sums: &BTreeMap<String, Sums>
                 &subject,
                 format!("artifact `{id}` is recorded in the ledger (entry {}) but not archived", e.seq),
             )),
-            Some(sha) if sha != e.digest => out.push(Finding::new(
+            Some(sha) if sha != e.content_digest() => out.push(Finding::new(
                 "artifact-mismatch",
                 &subject,
                 format!("`{path}` is not the content artifact `{id}` was recorded with (ledger entry {})", e.seq),
@@ -353,6 +428,21 @@ pub(super) fn semantics(
     report.ledger_head = Some(head);
     out.extend(frozen_mismatches(&ledger, &sums));
     out.extend(artifact_mismatches(&ledger, &sums));
+    out.extend(checkpoint_checks(&ledger, a, report));
+    report.attestations = crate::ledger::attest::check(
+        &ledger,
+        &crate::ledger::attest::Trusted {
+            allowed_signers: opts.allowed_signers.as_ref(),
+            tsa_ca: opts.tsa_ca.as_deref(),
+        },
+    );
+    for (entry, why) in report.attestations.problems() {
+        out.push(Finding::new(
+            "attestation",
+            &ledger_subject,
+            format!("entry {entry}: {why}"),
+        ));
+    }
     let mut lock = None;
     match a.text(crate::store::lockfile::LOCK_FILE) {
         Ok(Some(t)) => match serde_json::from_str::<Lock>(&t) {
@@ -390,6 +480,9 @@ pub(super) fn semantics(
             ));
         }
         out.extend(result_input_checks(c, a));
+        report.after_freeze = crate::ledger::rules::after_freeze(c, &ledger, &|id| {
+            a.payload(&record_rel(id)).map(|_| stage_records(a, id))
+        });
         {
             let empty = Lock::default();
             let keys = key_checks(
@@ -691,7 +784,7 @@ fn seal_checks(ledger: &Ledger, a: &Archived) -> Vec<Finding> {
                     unseal.seq
                 ),
             )),
-            Some(b) if crate::ledger::chain::seal_commitment(&nonce, &b) != seal.digest => out.push(Finding::new(
+            Some(b) if crate::ledger::chain::seal_commitment(&nonce, &b) != seal.content_digest() => out.push(Finding::new(
                 "seal-mismatch",
                 &subject,
                 format!(
@@ -1310,6 +1403,7 @@ fn key_checks(
             outs: &stage.outs,
             prereg_digest: prereg.as_deref(),
             status,
+            freezes: crate::run::keys::freezes_of(stage),
         }
         .key();
         v.checked += 1;

@@ -239,9 +239,21 @@ impl<'a> Validator<'a> {
         }
 
         // Runs: expand, render outputs, then dependencies and commands.
+        // `freeze_seed` reads the ledger (which is then consulted: a freeze changes the
+        // command it renders).
+        let freezes = if runs
+            .iter()
+            .any(|e| e.decl.value.cmd.value.contains("freeze_seed"))
+        {
+            self.read_ledger_freezes()
+        } else {
+            BTreeMap::new()
+        };
         let mut templates = Templates::new(Shared {
             splits: campaign.splits.keys().cloned().collect(),
             artifacts: artifact_paths,
+            preregs: prereg_ids.keys().map(|k| (*k).to_owned()).collect(),
+            freezes,
             ..Shared::default()
         });
         let mut stages: Vec<Stage> = Vec::new();
@@ -476,6 +488,23 @@ impl<'a> Validator<'a> {
         }
     }
 
+    /// The freeze entries of the project's ledger ([`crate::project::template::freezes_of`]);
+    /// the ledger is recorded as consulted.
+    fn read_ledger_freezes(&mut self) -> BTreeMap<String, String> {
+        const LEDGER: &str = "dossier.ledger";
+        let text = self
+            .project
+            .files
+            .read_to_string(&self.project.root, LEDGER);
+        let state = match &text {
+            Ok(t) => FileState::Content(blake3::hash(t.as_bytes()).to_hex().to_string()),
+            Err(_) => FileState::Missing,
+        };
+        self.consulted.insert(LEDGER.to_owned(), state);
+        text.map(|t| crate::project::template::freezes_of(&t))
+            .unwrap_or_default()
+    }
+
     fn check_existing_file(&mut self, path: &str, file: FileId, loc: Loc, what: &str) {
         if !self.check_path(path, file, loc, what) {
             return;
@@ -662,6 +691,7 @@ fn new_stage(
         blind_to: None,
         resources: None,
         globals: BTreeSet::new(),
+        freeze_seeds: BTreeMap::new(),
     }
 }
 

@@ -220,6 +220,7 @@ impl Validator<'_> {
                                 deps.push(p);
                             }
                         }
+                        stage.freeze_seeds.extend(log.freeze_seeds);
                         stage.work = Work::Run { cmd: rendered };
                     }
                     Err(err) => {
