@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use super::Printer;
 use super::open::with_project;
-use crate::archive::{pack as packer, tar_read::Limits, verify as verifier};
+use crate::archive::{pack as packer, reexecute, tar_read::Limits, verify as verifier};
 use crate::base::exit_code;
 
 /// The arguments of `dossier verify`.
@@ -34,6 +34,15 @@ pub struct VerifyArgs {
     /// an audit reads that are too large to hold in memory; it vanishes with the verifier).
     #[arg(long, value_name = "BYTES", default_value_t = verifier::MAX_SPOOL, requires = "recompute")]
     max_spool: u64,
+    /// Also run N of the release's run stages again, drawn at random (all of them when it has
+    /// no more), in a private temporary copy of the release, and compare their outputs with
+    /// the hashes the lock records. This executes the release's own commands.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    reexecute: Option<u64>,
+    /// With `--reexecute`: the seed of the draw, decimal or 0x-hex (default: derived from the
+    /// archive's identity; the seed used is printed, to repeat a draw).
+    #[arg(long, value_name = "SEED", requires = "reexecute", value_parser = reexecute::parse_seed)]
+    seed: Option<u64>,
     /// Largest file accepted, in bytes.
     #[arg(long, value_name = "BYTES", default_value_t = Limits::default().max_entry)]
     max_entry: u64,
@@ -162,7 +171,9 @@ impl VerifyArgs {
             anchors: self.anchors.clone(),
             recompute: self.recompute,
             max_spool: self.max_spool,
-            identity: self.report.is_some(),
+            // `--reexecute` derives its default seed from the identity.
+            identity: self.report.is_some() || self.reexecute.is_some(),
+            reexecute: self.reexecute.is_some(),
         })
     }
 }
@@ -182,13 +193,24 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
         printer.error(&e);
         return exit_code::USAGE;
     }
-    let (report, archived) = match verifier::examine_file(&args.archive, &opts) {
+    let (mut report, archived) = match verifier::examine_file(&args.archive, &opts) {
         Ok(r) => r,
         Err(e) => {
             printer.error(&format!("cannot read `{}`: {e}", args.archive.display()));
             return exit_code::USAGE;
         }
     };
+    if let Some(n) = args.reexecute {
+        let n = usize::try_from(n).unwrap_or(usize::MAX);
+        reexecute(
+            &args.archive,
+            &mut report,
+            archived.as_ref(),
+            n,
+            args.seed,
+            &opts,
+        );
+    }
     eprint!("{}", human(&args.archive, &report));
     if args.json {
         printer.json(&report);
@@ -213,8 +235,65 @@ pub(super) fn verify(printer: &Printer, args: &VerifyArgs) -> i32 {
     }
 }
 
-/// `checked: …`: what was recomputed and compared (a mismatch is a finding below).
-fn checked_line(c: &verifier::Checked) -> String {
+/// `--reexecute N`: after the checks, `n` drawn run stages executed again in a private copy of
+/// the release (the warning first, on stderr); what they gave goes into `report`.
+fn reexecute(
+    path: &Path,
+    report: &mut verifier::Report,
+    archived: Option<&verifier::Archived>,
+    n: usize,
+    seed: Option<u64>,
+    opts: &verifier::Options,
+) {
+    let Some(a) = archived else {
+        eprintln!(
+            "reexecute: the archive was rejected while reading it, so nothing was re-executed"
+        );
+        return;
+    };
+    let release = match reexecute::Release::of(a) {
+        Ok(r) => r,
+        Err(why) => {
+            eprintln!("reexecute: {why}, so nothing was re-executed");
+            return;
+        }
+    };
+    let seed = seed.unwrap_or_else(|| reexecute::default_seed(a.identity.as_deref().unwrap_or("")));
+    let draw = reexecute::draw(&release, n, seed);
+    let seed_text = reexecute::seed_text(seed);
+    report.reexecute_seed = Some(seed_text.clone());
+    report.reexecute_candidates = Some(draw.candidates);
+    report.reexecuted = Some(Vec::new());
+    let k = draw.stages.len();
+    let plural = |k: usize| if k == 1 { "" } else { "s" };
+    if k == 0 {
+        eprintln!(
+            "reexecute: the release has no run stage with a success in its lock: nothing to re-execute"
+        );
+        return;
+    }
+    if k < n {
+        eprintln!(
+            "reexecute: the release has {k} run stage{} with a success in its lock, fewer than the {n} asked: all of them are run",
+            plural(k)
+        );
+    }
+    eprintln!(
+        "reexecute: running {k} of the release's {} run stage{} (seed {seed_text}) in a private temporary directory; these are the release's own commands",
+        draw.candidates,
+        plural(draw.candidates)
+    );
+    let done = reexecute::run(path, a, &release, &draw, &opts.limits, &mut |id, i| {
+        eprintln!("reexecute: [{i}/{k}] {id}");
+    });
+    report.findings.extend(done.findings);
+    report.ok = report.findings.is_empty();
+    report.reexecuted = Some(done.stages);
+}
+
+/// `checked: …`: what was recomputed and compared (a mismatch is a finding below), and with
+/// `--reexecute` how many runs were re-executed and reproduced.
+fn checked_line(c: &verifier::Checked, reexecuted: Option<&[reexecute::Reexecuted]>) -> String {
     let n = |k: usize, one: &str, many: &str| format!("{k} {}", if k == 1 { one } else { many });
     let mut parts = vec![
         n(
@@ -244,6 +323,27 @@ fn checked_line(c: &verifier::Checked) -> String {
             "texts searched for typed numbers",
         ));
     }
+    if let Some(stages) = reexecuted {
+        use reexecute::Verdict;
+        let ran = stages
+            .iter()
+            .filter(|s| {
+                matches!(
+                    s.outcome,
+                    Verdict::Reproduced | Verdict::NotReproduced | Verdict::Failed
+                )
+            })
+            .count();
+        let reproduced = stages
+            .iter()
+            .filter(|s| s.outcome == Verdict::Reproduced)
+            .count();
+        parts.push(n(ran, "run re-executed", "runs re-executed"));
+        parts.push(format!("{reproduced} reproduced"));
+        if ran < stages.len() {
+            parts.push(format!("{} not re-executed", stages.len() - ran));
+        }
+    }
     format!("checked: {}\n", parts.join(", "))
 }
 
@@ -265,7 +365,19 @@ fn human(path: &Path, r: &verifier::Report) -> String {
         if let Some(head) = &r.ledger_head {
             s.push_str(&format!("ledger head {head}\n"));
         }
-        s.push_str(&checked_line(&r.checked));
+        s.push_str(&checked_line(&r.checked, r.reexecuted.as_deref()));
+        if let Some(stages) = r.reexecuted.as_deref().filter(|s| !s.is_empty()) {
+            let of = r.reexecute_candidates.unwrap_or(stages.len());
+            s.push_str(&format!(
+                "re-executed (seed {}, {} of {of} run stage{}):\n",
+                r.reexecute_seed.as_deref().unwrap_or(""),
+                stages.len(),
+                if of == 1 { "" } else { "s" }
+            ));
+            for stage in stages {
+                s.push_str(&format!("  {}\n", stage.line()));
+            }
+        }
     }
     match &r.checklist {
         Some(items) => {

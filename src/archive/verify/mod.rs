@@ -33,6 +33,7 @@ use super::tar_read::{Limits, Reject};
 pub use crate::ledger::rules::Finding;
 pub use bag::bag_checks;
 pub use read::{Archived, ArchivedFile, HOLD_RECORDS, Holder, Spool, read};
+pub(crate) use read::{REMOVE_ON_INTERRUPT, exit_on_interrupt};
 pub use recompute::recompute;
 pub(crate) use semantics::{artifact_mismatches, frozen_mismatches, lock_mismatches};
 pub use semantics::{campaign, loaded, stage_records};
@@ -56,8 +57,13 @@ pub struct Options {
     /// `--recompute`: at most this many bytes are copied into the private temporary file (the
     /// files an audit reads that are too large to hold in memory).
     pub max_spool: u64,
-    /// Also hash the tar stream in the same pass ([`Archived::identity`]), for the report.
+    /// Also hash the tar stream in the same pass ([`Archived::identity`]), for the report (and
+    /// `--reexecute`'s default seed).
     pub identity: bool,
+    /// The release will be extracted after the checks (`--reexecute`,
+    /// [`crate::archive::reexecute`]): an archive that cannot be read twice (a pipe) then has
+    /// every file held by the one pass.
+    pub reexecute: bool,
 }
 
 /// The default of [`Options::max_spool`]: 16 GiB.
@@ -72,6 +78,7 @@ impl Default for Options {
             recompute: false,
             max_spool: MAX_SPOOL,
             identity: false,
+            reexecute: false,
         }
     }
 }
@@ -111,6 +118,18 @@ pub struct Report {
     pub checked_semantics: bool,
     /// What was recomputed and compared (whether it matched is in `findings`).
     pub checked: Checked,
+    /// `--reexecute`: the seed the run stages were drawn with (`0x` and 16 hex digits), once
+    /// they were drawn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reexecute_seed: Option<String>,
+    /// `--reexecute`: how many run stages the draw was made from (those with a success in the
+    /// archived lock).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reexecute_candidates: Option<usize>,
+    /// `--reexecute`: each drawn run stage and what its re-execution gave, in the campaign's
+    /// order (a mismatch is also in `findings`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reexecuted: Option<Vec<super::reexecute::Reexecuted>>,
 }
 
 /// What a verify recomputed and compared.
@@ -157,11 +176,18 @@ pub fn examine_file(path: &Path, opts: &Options) -> std::io::Result<(Report, Opt
     let first = std::io::BufReader::new(file);
     if !regular {
         let (mut report, archived) = run(first, opts, None);
-        if opts.recompute {
-            report.warnings.push(
-                "the archive is not a regular file, so `--recompute` held every file in memory"
-                    .to_owned(),
-            );
+        let flags: Vec<&str> = [
+            (opts.recompute, "`--recompute`"),
+            (opts.reexecute, "`--reexecute`"),
+        ]
+        .into_iter()
+        .filter_map(|(on, flag)| on.then_some(flag))
+        .collect();
+        if !flags.is_empty() {
+            report.warnings.push(format!(
+                "the archive is not a regular file, so {} held every file in memory",
+                flags.join(" and ")
+            ));
         }
         return Ok((report, archived));
     }
@@ -179,7 +205,7 @@ type Reopen<'a> = &'a dyn Fn() -> std::io::Result<Box<dyn Read>>;
 /// Stages 1 to 4 over `input`; `reopen`, when the archive can be read again, for a second pass.
 fn run(input: impl Read, opts: &Options, reopen: Option<Reopen<'_>>) -> (Report, Option<Archived>) {
     let mut report = Report::default();
-    let hold_all = opts.recompute && reopen.is_none();
+    let hold_all = (opts.recompute || opts.reexecute) && reopen.is_none();
     let mut archived = match read(input, &opts.limits, hold_all, opts.identity) {
         Ok(a) => a,
         Err(f) => {

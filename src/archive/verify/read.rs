@@ -32,6 +32,8 @@ pub struct ArchivedFile {
     pub blake3: String,
     /// Its bytes, when held.
     pub bytes: Option<Arc<Vec<u8>>>,
+    /// Whether its tar header gives it an execute bit (`pack` writes 0755 for an executable).
+    pub executable: bool,
 }
 
 /// The archive as the single pass saw it.
@@ -142,6 +144,7 @@ struct Current {
     blake3: blake3::Hasher,
     size: u64,
     bytes: Option<Vec<u8>>,
+    executable: bool,
 }
 
 /// Whether a file is one of the small control files the semantic checks read.
@@ -191,6 +194,7 @@ impl tar_read::Sink for Collector {
             size: 0,
             // Grown as bytes arrive: a header may lie about a size the data never reaches.
             bytes: hold.then(|| Vec::with_capacity(e.size.min(1 << 20) as usize)),
+            executable: e.mode & 0o111 != 0,
         });
         Ok(())
     }
@@ -232,6 +236,7 @@ impl tar_read::Sink for Collector {
                     },
                     blake3: c.blake3.finalize().to_hex().to_string(),
                     bytes: c.bytes.map(Arc::new),
+                    executable: c.executable,
                 },
             );
         }
@@ -409,12 +414,22 @@ impl tar_read::Sink for Fetcher<'_> {
     }
 }
 
-/// Makes an interrupt (Ctrl-C, SIGTERM) exit 130, once per process. There is nothing to clean
-/// up: the spool has no name, and the system frees it with the process.
-fn exit_on_interrupt() {
+/// The private temporary directory `--reexecute` extracted the release into, while it exists:
+/// what an interrupt removes before exiting.
+pub(crate) static REMOVE_ON_INTERRUPT: Mutex<Option<std::path::PathBuf>> = Mutex::new(None);
+
+/// Makes an interrupt (Ctrl-C, SIGTERM) exit 130, once per process. The spool needs no
+/// cleaning up (it has no name, and the system frees it with the process); the directory of
+/// [`REMOVE_ON_INTERRUPT`], when there is one, is removed first.
+pub(crate) fn exit_on_interrupt() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = ctrlc::set_handler(|| {
+            if let Ok(dir) = REMOVE_ON_INTERRUPT.lock()
+                && let Some(dir) = dir.as_deref()
+            {
+                let _ = std::fs::remove_dir_all(dir);
+            }
             eprintln!("interrupted");
             std::process::exit(130);
         });
