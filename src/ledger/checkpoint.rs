@@ -106,12 +106,12 @@ struct Body {
     records: BTreeMap<String, Sum>,
 }
 
-/// Every checkpoint of a ledger, folded: for each records file the last checkpoint that
-/// covered it and what it committed to.
+/// Every checkpoint of a ledger, folded: for each records file every checkpoint that covered
+/// it and what it committed to.
 #[derive(Clone, Debug, Default)]
 pub struct Committed {
-    /// Path → (the entry's seq, its size and sha256 then).
-    pub records: BTreeMap<String, (u64, Sum)>,
+    /// Path → (the entry's seq, its size and sha256 then), oldest first.
+    pub records: BTreeMap<String, Vec<(u64, Sum)>>,
     /// The last checkpoint: its seq and the lock it committed to.
     pub last: Option<(u64, Option<Sum>)>,
 }
@@ -124,7 +124,7 @@ impl Committed {
             records: self
                 .records
                 .iter()
-                .map(|(p, (_, s))| (p.clone(), s.clone()))
+                .filter_map(|(p, all)| Some((p.clone(), all.last()?.1.clone())))
                 .collect(),
         }
     }
@@ -139,7 +139,7 @@ impl Committed {
             return Err(format!("it covers `{bad}`, which is not a records file"));
         }
         for (path, sum) in body.records {
-            self.records.insert(path, (e.seq, sum));
+            self.records.entry(path).or_default().push((e.seq, sum));
         }
         self.last = Some((e.seq, body.lock));
         if self.state().content() != e.content_digest() {
@@ -161,13 +161,38 @@ impl Committed {
         c
     }
 
+    /// The last checkpoint covering `path`: its seq and what it committed to.
+    pub fn last_covering(&self, path: &str) -> Option<&(u64, Sum)> {
+        self.records.get(path)?.last()
+    }
+
     /// How `now` differs from what the checkpoints committed to: each records file whose
-    /// covered prefix is gone or changed, with the seq of the checkpoint and why. `read` gives
-    /// a file's bytes. A file longer than it was (appended since) is not a difference.
+    /// prefix covered by any checkpoint is gone or changed (the first such checkpoint, by seq,
+    /// and why). Every checkpoint is checked, not only the last: a later checkpoint rewritten
+    /// around edited records does not make an earlier one's prefix match. `read` gives a
+    /// file's bytes. A file longer than it was (appended since) is not a difference.
     pub fn differences(&self, read: &dyn Fn(&str) -> Option<Vec<u8>>) -> Vec<Difference> {
         let mut out = Vec::new();
-        for (path, (seq, sum)) in &self.records {
-            let why = match read(path) {
+        for (path, all) in &self.records {
+            let bytes = read(path);
+            let first_bad = all
+                .iter()
+                .find_map(|(seq, sum)| Some((*seq, Self::difference(bytes.as_deref(), sum)?)));
+            if let Some((seq, why)) = first_bad {
+                out.push(Difference {
+                    path: path.clone(),
+                    seq,
+                    why,
+                });
+            }
+        }
+        out
+    }
+
+    /// Why `bytes` (`None`: missing) do not begin with what `sum` committed to.
+    fn difference(bytes: Option<&[u8]>, sum: &Sum) -> Option<String> {
+        {
+            match bytes {
                 None => Some("it is missing".to_owned()),
                 Some(bytes) if (bytes.len() as u64) < sum.size => Some(format!(
                     "it has {} bytes where the checkpoint covered {} (executions were deleted)",
@@ -185,16 +210,8 @@ impl Committed {
                         )
                     })
                 }
-            };
-            if let Some(why) = why {
-                out.push(Difference {
-                    path: path.clone(),
-                    seq: *seq,
-                    why,
-                });
             }
         }
-        out
     }
 }
 
@@ -318,11 +335,20 @@ mod tests {
         assert_eq!(ledger.verify(), Ok(()));
         // The content is the digest of the whole state, recomputable from the files.
         assert_eq!(e2.content_digest(), State::of_project(root).content());
-        // Deleting an execution's line is found, and names the checkpoint that covered it.
+        // Deleting an execution's line is found, and names the first checkpoint that covered
+        // it (a later one, rewritten around the edit, would not hide it).
         std::fs::write(&a, "{\"line\":1}\n{\"line\":3}\n").unwrap();
         let d = Committed::of(&ledger).differences(&read);
         assert_eq!(d.len(), 1, "{d:?}");
-        assert_eq!((d[0].path.as_str(), d[0].seq), ("records/a.jsonl", 2));
+        assert_eq!((d[0].path.as_str(), d[0].seq), ("records/a.jsonl", 1));
+        assert!(
+            d[0].why.contains("were altered, deleted or inserted"),
+            "{}",
+            d[0].why
+        );
+        // Cut short: fewer bytes than covered.
+        std::fs::write(&a, "{\"line\":1}\n").unwrap();
+        let d = Committed::of(&ledger).differences(&read);
         assert!(d[0].why.contains("executions were deleted"), "{}", d[0].why);
         // So is an altered line of the same length.
         std::fs::write(&a, "{\"line\":1}\n{\"line\":9}\n{\"line\":3}\n").unwrap();

@@ -1310,6 +1310,50 @@ fn a_run_that_failed_then_succeeded_is_disclosed_and_its_release_verifies() {
 }
 
 #[test]
+fn a_failed_execution_deleted_from_a_release_with_the_bag_recomputed_is_a_finding() {
+    let p = campaign_that_failed_once();
+    let (bytes, _, _) = pack(&p, "1700000000", None);
+    let (out, _) = verify(&bytes, &[]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stderr.contains("disclosed (R7"), "{}", out.stderr);
+    // The failed execution's two lines, deleted; the last checkpoint and the bag recomputed
+    // around them: R7 cannot see it (nothing refers to a failure), the checkpoints can.
+    let rel = "data/records/train@seed=1.jsonl";
+    let mut f = files_of(&bytes);
+    let text = String::from_utf8(archived(&f, rel).to_vec()).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[1].contains("\"outcome\":\"failed\""), "{text}");
+    let kept = lines[2..].join("\n") + "\n";
+    edit(&mut f, rel, |b| *b = kept.into_bytes());
+    edit(&mut f, "bag-info.txt", |b| {
+        *b = String::from_utf8(b.clone())
+            .unwrap()
+            .replace(
+                "Dossier-Disclosed-Executions: 1",
+                "Dossier-Disclosed-Executions: 0",
+            )
+            .into_bytes()
+    });
+    recheckpoint(&mut f);
+    rebag(&mut f);
+    let (out, json) = verify(&tar_of(&f), &[]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert_eq!(
+        findings(&json),
+        vec![("checkpoint-records".to_owned(), rel.to_owned())],
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr
+            .contains("differs from what checkpoint ledger entry 2 committed to"),
+        "{}",
+        out.stderr
+    );
+    assert!(!out.stderr.contains("disclosed (R7"), "{}", out.stderr);
+}
+
+#[test]
 fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
     // The `ended` line of the success the lock relies on, deleted: the execution is hidden.
     let p = campaign_that_failed_once();
@@ -1608,6 +1652,52 @@ fn replace_in(files: &mut [(String, Vec<u8>, u32)], suffix: &str, from: &str, to
         assert!(text.contains(from), "no `{from}` in `{suffix}`");
         *b = text.replace(from, to).into_bytes();
     });
+}
+
+/// The forger's next step after rewriting records or the lock: the ledger's last entry, a
+/// checkpoint, recomputed to commit to them (its sums, `content` and whole-entry digest), as
+/// nothing after it can catch. Call [`rebag`] after.
+pub(crate) fn recheckpoint(files: &mut [(String, Vec<u8>, u32)]) {
+    use dossier::ledger::chain::{Kind, Ledger};
+    use dossier::ledger::checkpoint::{Committed, Sum};
+    let text = String::from_utf8(archived(files, "data/dossier.ledger").to_vec()).unwrap();
+    let mut ledger = Ledger::parse(&text);
+    let mut entry = ledger.entries.pop().unwrap();
+    assert_eq!(
+        entry.kind,
+        Kind::Checkpoint,
+        "the last entry is not a checkpoint"
+    );
+    let mut earlier = Committed::default();
+    for e in ledger.entries.iter().filter(|e| e.kind == Kind::Checkpoint) {
+        earlier.apply(e).unwrap();
+    }
+    let read = |rel: &str| -> Option<Vec<u8>> {
+        files
+            .iter()
+            .find(|f| f.0.ends_with(&format!("/data/{rel}")))
+            .map(|f| f.1.clone())
+    };
+    let mut state = earlier.state();
+    let mut records = serde_json::Map::new();
+    for path in entry.body["records"].as_object().unwrap().keys() {
+        let sum = Sum::of(&read(path).unwrap_or_default());
+        state.records.insert(path.clone(), sum.clone());
+        records.insert(path.clone(), serde_json::to_value(sum).unwrap());
+    }
+    state.lock = read("dossier.lock").map(|b| Sum::of(&b));
+    entry
+        .body
+        .insert("records".to_owned(), serde_json::Value::Object(records));
+    entry.body.insert(
+        "lock".to_owned(),
+        serde_json::to_value(&state.lock).unwrap(),
+    );
+    entry.content = Some(state.content());
+    entry.digest = entry.whole_digest();
+    ledger.entries.push(entry);
+    let bytes = ledger.to_bytes();
+    edit(files, "data/dossier.ledger", |b| *b = bytes);
 }
 
 pub(crate) fn archived<'a>(files: &'a [(String, Vec<u8>, u32)], suffix: &str) -> &'a [u8] {

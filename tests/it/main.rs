@@ -22,6 +22,7 @@ mod ledger;
 mod paper_tables;
 mod plan_cache;
 mod readme;
+mod reexecute;
 mod report;
 mod run;
 mod schema;

@@ -168,7 +168,7 @@ fn checkpoint_checks(ledger: &Ledger, a: &Archived, report: &mut Report) -> Vec<
         .collect();
     for rel in &archived {
         let size = a.payload(rel).map_or(0, |f| f.sums.size);
-        let why = match committed.records.get(*rel) {
+        let why = match committed.last_covering(rel) {
             None => Some("no checkpoint covers it".to_owned()),
             Some((seq, sum)) if size > sum.size => Some(format!(
                 "its last {} bytes are covered by no checkpoint (ledger entry {seq} covered its first {})",
