@@ -72,7 +72,8 @@ test:
 check:
 	cargo fmt --all -- --check
 	cargo clippy --all-targets -- -D warnings
-	cargo clippy -p toybc --all-targets -- -D warnings
+	cargo fmt --manifest-path examples/toybc/Cargo.toml -- --check
+	cargo clippy --manifest-path examples/toybc/Cargo.toml --target-dir target --all-targets -- -D warnings
 	cargo test
 
 # The example campaign (README, "The example campaign").

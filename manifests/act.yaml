@@ -1,18 +1,28 @@
 # yaml-language-server: $schema=../schemas/dossier.schema.json
 # The ladder: ceiling fleet, theta0, fine-tuning, gradient ascent and redirect, then
 # per-frame losses, action banks and closed-loop rollouts for the audits. Every command is the
-# example program `examples/toybc` (a workspace member), built by the first run so that the
-# binary is a produced, hashed input of everything downstream. Its source files are frozen
-# with the preregistration (`files:` of act-c50, the same list), so the build is confirmatory;
-# the workspace's Cargo.toml and Cargo.lock are not declared, since they change with dossier's
-# own dependencies (`--locked` keeps the build to the committed lock). `--target-dir target`
+# example program `examples/toybc` (a cargo workspace of its own), built by the first run so
+# that the binary is a produced, hashed input of everything downstream. Its sources, manifest
+# and lock are frozen with the preregistration (`files:` of act-c50, the same list), so the
+# build is confirmatory; they are all the build reads (`--locked` keeps it to the committed
+# lock), so a reviewer can rebuild it from the release (`verify --reexecute`). `--target-dir target`
 # puts the binary at its declared path whatever cargo's configuration says (CARGO_TARGET_DIR,
 # CARGO_BUILD_TARGET_DIR, `build.target-dir`).
+#
+# Every confirmatory command carries `freeze_seed("act-c50")`, a number drawn from the
+# preregistration's freeze entry: the program mixes it into every seeded draw (training,
+# banks, rollouts), so no result could have been computed before the freeze, and `dossier
+# verify` reports each of these runs as provably after it. The build carries it in the
+# environment only (a binary does not depend on it).
 runs:
   build:
-    cmd: cargo build --release --locked --quiet -p toybc --target-dir target
+    cmd: >-
+      TOYBC_FREEZE_SEED={{ freeze_seed("act-c50") }}
+      cargo build --release --locked --quiet --manifest-path examples/toybc/Cargo.toml
+      --target-dir target
     deps:
       - examples/toybc/Cargo.toml
+      - examples/toybc/Cargo.lock
       - examples/toybc/src/main.rs
       - examples/toybc/src/measure.rs
       - examples/toybc/src/model.rs
@@ -26,7 +36,7 @@ runs:
   retrain:
     matrix: {seed: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
     cmd: >-
-      target/release/toybc train --episodes {{ split("retain") }} --seed {{ seed }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} train --episodes {{ split("retain") }} --seed {{ seed }}
       --steps {{ params.steps }} --out {{ outs.model }}
     deps: [target/release/toybc]
     outs: {model: "runs/retrain/s{{ seed }}/model.json"}
@@ -36,7 +46,7 @@ runs:
   theta0:
     matrix: {seed: [1, 2, 3]}
     cmd: >-
-      target/release/toybc train --episodes {{ split("episodes") }} --seed {{ seed }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} train --episodes {{ split("episodes") }} --seed {{ seed }}
       --steps {{ params.steps }} --out {{ outs.model }}
     deps: [target/release/toybc]
     outs: {model: "runs/theta0/s{{ seed }}/model.json"}
@@ -45,7 +55,7 @@ runs:
     prereg: act-c50
   ft:
     cmd: >-
-      target/release/toybc finetune --model {{ out("theta0@seed=1", "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} finetune --model {{ out("theta0@seed=1", "model") }}
       --episodes {{ split("retain") }} --budget 200 --out {{ outs.model }}
     outs: {model: runs/ft/model.json}
     status: confirmatory
@@ -53,7 +63,7 @@ runs:
   ascent:
     matrix: {budget: [50, 100, 200, 400]}
     cmd: >-
-      target/release/toybc ascent --model {{ out("theta0@seed=1", "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} ascent --model {{ out("theta0@seed=1", "model") }}
       --episodes {{ split("forget") }} --budget {{ budget }} --out {{ outs.model }}
     outs: {model: "runs/ascent/b{{ budget }}/model.json"}
     status: confirmatory
@@ -61,7 +71,7 @@ runs:
   redirect:
     matrix: {budget: [200, 400]}
     cmd: >-
-      target/release/toybc redirect --model {{ out("theta0@seed=1", "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} redirect --model {{ out("theta0@seed=1", "model") }}
       --episodes {{ split("forget") }} --budget {{ budget }} --out {{ outs.model }}
     outs: {model: "runs/redirect/b{{ budget }}/model.json"}
     status: confirmatory
@@ -69,7 +79,7 @@ runs:
   # An over-budget rung run after the results were in: exploratory, and marked as such.
   ascent-overbudget:
     cmd: >-
-      target/release/toybc ascent --model {{ out("theta0@seed=1", "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} ascent --model {{ out("theta0@seed=1", "model") }}
       --episodes {{ split("forget") }} --budget 800 --out {{ outs.model }}
     outs: {model: runs/ascent/b800/model.json}
     status: exploratory
@@ -77,7 +87,7 @@ runs:
   ft-sweep:
     matrix: {lr: ["0.5", "1.5", "2.5"]}
     cmd: >-
-      target/release/toybc finetune --model {{ out("theta0@seed=1", "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} finetune --model {{ out("theta0@seed=1", "model") }}
       --episodes {{ split("retain") }} --lr {{ lr }} --budget 200 --out {{ outs.model }}
     outs: {model: "runs/ft-sweep/lr{{ lr }}/model.json"}
     status: exploratory
@@ -87,7 +97,7 @@ runs:
   losses-retrain:
     matrix: {seed: [1, 2, 3, 4, 5]}
     cmd: >-
-      target/release/toybc losses --model {{ out("retrain@seed=" ~ seed, "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} losses --model {{ out("retrain@seed=" ~ seed, "model") }}
       --episodes {{ split("forget-audit") }} --holdout {{ split("holdout") }} --out {{ outs.losses }}
     outs: {losses: "runs/losses/retrain-s{{ seed }}.csv"}
     status: confirmatory
@@ -95,7 +105,7 @@ runs:
   losses:
     matrix: {model: [theta0, ft, r200, a400]}
     cmd: >-
-      target/release/toybc losses --model {{ deps[0] }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} losses --model {{ deps[0] }}
       --episodes {{ split("forget-audit") }} --holdout {{ split("holdout") }} --out {{ outs.losses }}
     deps: ["{{ params.models[model] }}"]
     params:
@@ -113,7 +123,7 @@ runs:
   losses-fleet:
     matrix: {seed: [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
     cmd: >-
-      target/release/toybc losses --model {{ out("retrain@seed=" ~ seed, "model") }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} losses --model {{ out("retrain@seed=" ~ seed, "model") }}
       --episodes {{ split("forget-audit") }} --holdout {{ split("holdout") }} --out {{ outs.losses }}
     outs: {losses: "runs/losses/fleet-s{{ seed }}.csv"}
     status: confirmatory
@@ -121,7 +131,7 @@ runs:
   bank-fleet:
     matrix: {seed: [4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]}
     cmd: >-
-      target/release/toybc bank --model {{ out("retrain@seed=" ~ seed, "model") }} --samples 4
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} bank --model {{ out("retrain@seed=" ~ seed, "model") }} --samples 4
       --seed 11 --out {{ outs.bank }} --regions {{ outs.regions }}
     outs:
       bank: "runs/banks/fleet-s{{ seed }}.npy"
@@ -131,7 +141,7 @@ runs:
   bank-retrain:
     matrix: {seed: [1, 2, 3]}
     cmd: >-
-      target/release/toybc bank --model {{ out("retrain@seed=" ~ seed, "model") }} --samples 4
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} bank --model {{ out("retrain@seed=" ~ seed, "model") }} --samples 4
       --seed 11 --out {{ outs.bank }} --regions {{ outs.regions }}
     outs:
       bank: "runs/banks/retrain-s{{ seed }}.npy"
@@ -141,7 +151,7 @@ runs:
   bank:
     matrix: {model: [theta0, ft, r200, a400]}
     cmd: >-
-      target/release/toybc bank --model {{ deps[0] }} --samples 4 --seed 11
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} bank --model {{ deps[0] }} --samples 4 --seed 11
       --out {{ outs.bank }} --regions {{ outs.regions }}
     deps: ["{{ params.models[model] }}"]
     params:
@@ -158,7 +168,7 @@ runs:
   rollouts:
     matrix: {model: [ceiling, theta0, r200]}
     cmd: >-
-      target/release/toybc rollout --model {{ deps[0] }} --trials 20 --seed 5 --out {{ outs.trials }}
+      target/release/toybc --freeze-seed {{ freeze_seed("act-c50") }} rollout --model {{ deps[0] }} --trials 20 --seed 5 --out {{ outs.trials }}
       --failures {{ outs.failures }}
     deps: ["{{ params.models[model] }}"]
     params:

@@ -6,6 +6,7 @@ preregistrations:
     # The program every run executes, frozen with the text: a change is an amendment.
     files:
       - examples/toybc/Cargo.toml
+      - examples/toybc/Cargo.lock
       - examples/toybc/src/main.rs
       - examples/toybc/src/measure.rs
       - examples/toybc/src/model.rs

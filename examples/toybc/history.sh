@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # How the example campaign's shipped history (dossier.ledger, dossier.lock, records/, results/,
-# paper/tables/, data/trials.csv, secret/trial-map.json) was made, in order. It starts from
+# paper/tables/, data/trials.csv, secret/trial-map.json, examples/toybc/demo-tsa-ca.pem) was
+# made, in order. It starts from
 # nothing, so it refuses to run where a ledger exists: a ledger is never rewritten, and this
 # script is the record of the decisions, not a way to redo them.
 #
@@ -36,5 +37,13 @@ $dossier run --strict
 #    and the nonce published, so anyone can check the map against the seal's commitment.
 $dossier unseal trial-map
 $dossier run --strict
-$dossier ledger verify
+
+# 6. When: a time-stamp over the head, after every result. A release would ask a public
+#    authority (`--tsa https://freetsa.org/tsr`); here a throwaway local one
+#    (examples/toybc/demo_tsa.py), whose CA certificate ships as examples/toybc/demo-tsa-ca.pem.
+coproc TSA { python3 examples/toybc/demo_tsa.py examples/toybc/demo-tsa-ca.pem; }
+read -r tsa_url <&"${TSA[0]}"
+$dossier ledger timestamp --tsa "$tsa_url"
+kill "$TSA_PID"
+$dossier ledger verify --tsa-ca examples/toybc/demo-tsa-ca.pem
 $dossier ledger rules

@@ -456,3 +456,29 @@ pub fn undefined_variables(
     found.dedup_by(|a, b| a.path == b.path);
     found
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn freeze_seed_is_the_documented_derivation() {
+        // python3: d = hashlib.sha256(b"dossier-freeze-seed-v1\0" + H.encode() + b"\0" +
+        // salt.encode()).digest(); int.from_bytes(d[:8], "big") >> 1, with H = "ab" * 32.
+        let h = "ab".repeat(32);
+        assert_eq!(freeze_seed(&h, ""), 8_229_608_448_803_285_837);
+        assert_eq!(freeze_seed(&h, "bank"), 6_006_492_574_601_866_083);
+        assert!(freeze_seed(&h, "x") < 1 << 63);
+    }
+
+    #[test]
+    fn freezes_are_read_from_the_first_freeze_entry_of_each_id() {
+        let a = r#"{"id":"p","kind":"freeze","seq":1}"#;
+        let b = r#"{"id":"p","kind":"amend","seq":2}"#;
+        let c = r#"{"id":"q","kind":"freeze","seq":3}"#;
+        let f = freezes_of(&format!("{a}\n{b}\n{c}\n"));
+        assert_eq!(f.len(), 2);
+        assert_eq!(f["p"], crate::base::canonical::sha256_hex(a.as_bytes()));
+        assert_eq!(f["q"], crate::base::canonical::sha256_hex(c.as_bytes()));
+    }
+}

@@ -84,6 +84,10 @@ pub struct Verdict {
     pub refusals: Vec<String>,
     /// The `--allow-…` flags the release was packed with (`Dossier-Packed-Allowing`).
     pub allowed: Option<String>,
+    /// Who signed which head and which times are proven, as `verify` prints it.
+    pub attestations: Vec<String>,
+    /// `provably after their freeze: N of M`, when the campaign draws seeds from its freezes.
+    pub after_freeze: Option<(usize, usize)>,
 }
 
 /// One checklist item.
@@ -286,6 +290,13 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
         checked: report.checked.clone(),
         refusals,
         allowed: a.bag_info_field(crate::archive::bagit::ALLOWED),
+        attestations: report.attestations.lines(),
+        after_freeze: report.after_freeze.iter().any(|f| f.uses_seed).then(|| {
+            (
+                report.after_freeze.iter().filter(|f| f.provable).count(),
+                report.after_freeze.len(),
+            )
+        }),
     };
     let checklist = report.checklist.as_ref().map(|items| {
         items

@@ -719,9 +719,18 @@ fn pack_refuses_stale_stages_and_findings_unless_allowed() {
     assert_eq!(rules.code, 1, "{}", rules.stderr);
     let out = dossier(p.path(), "1700000000", &["pack"]);
     assert_eq!(out.code, 1, "{}", out.stderr);
-    assert_eq!(
-        out.stderr,
-        "error: `dossier verify` would report error[rule-R1] `train@seed=2`: confirmatory run `train@seed=2` executed at 2001-01-01T00:00:00Z, before `plan` was frozen; fix it, or pass `--allow-findings`\nerror: nothing was packed: 1 problem\n"
+    // The checkpoint of the run that recorded the line says it was edited, too.
+    assert!(
+        out.stderr.starts_with("error: `dossier verify` would report error[checkpoint-records] `data/records/train@seed=2.jsonl`: differs from what checkpoint ledger entry 2 committed to"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr.ends_with(
+        "error: `dossier verify` would report error[rule-R1] `train@seed=2`: confirmatory run `train@seed=2` executed at 2001-01-01T00:00:00Z, before `plan` was frozen; fix it, or pass `--allow-findings`\nerror: nothing was packed: 2 problems\n"
+        ),
+        "{}",
+        out.stderr
     );
     assert!(!p.join("t-1.tar").exists());
     let forced = dossier(p.path(), "1700000000", &["pack", "--allow-findings"]);
@@ -1386,6 +1395,10 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
     assert_eq!(
         findings(&report),
         vec![
+            (
+                "checkpoint-records".to_owned(),
+                "data/records/train@seed=1.jsonl".to_owned()
+            ),
             ("rule-R7".to_owned(), "train@seed=1".to_owned()),
             ("rule-R7".to_owned(), "train@seed=1".to_owned())
         ],

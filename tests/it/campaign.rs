@@ -19,18 +19,25 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Builds `toybc` (release, the workspace's target directory) and returns its path.
+/// Builds `toybc` (release, its own workspace, into this one's target directory) and returns
+/// its path.
 fn toybc() -> PathBuf {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
-    let status = Command::new(cargo)
-        .args(["build", "--release", "--locked", "--quiet", "-p", "toybc"])
-        .current_dir(repo())
-        .status()
-        .expect("run cargo");
-    assert!(status.success(), "cargo build -p toybc failed");
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo().join("target"));
+    let status = Command::new(cargo)
+        .args(["build", "--release", "--locked", "--quiet"])
+        .args([
+            "--manifest-path",
+            "examples/toybc/Cargo.toml",
+            "--target-dir",
+        ])
+        .arg(&target)
+        .current_dir(repo())
+        .status()
+        .expect("run cargo");
+    assert!(status.success(), "cargo build of examples/toybc failed");
     let bin = target.join("release/toybc");
     assert!(bin.is_file(), "`{}` was not built", bin.display());
     bin
@@ -59,7 +66,7 @@ fn reduced_act(bin: &Path) -> String {
     );
     let s = replace(
         &s,
-        "cmd: cargo build --release --locked --quiet -p toybc --target-dir target",
+        "cmd: >-\n      TOYBC_FREEZE_SEED={{ freeze_seed(\"act-c50\") }}\n      cargo build --release --locked --quiet --manifest-path examples/toybc/Cargo.toml\n      --target-dir target",
         &build,
         1,
     );
@@ -143,6 +150,7 @@ fn reduced_project(bin: &Path) -> Project {
         "paper/templates/exhibit.tex.j2",
         // The program's source: frozen with the preregistration, declared by the build.
         "examples/toybc/Cargo.toml",
+        "examples/toybc/Cargo.lock",
     ] {
         p = p.file(rel, &read(rel));
     }
@@ -359,6 +367,13 @@ fn the_build_stage_writes_its_binary_whatever_cargo_s_target_dir() {
         "    status: exploratory\n",
         1,
     );
+    // Nor is there a freeze to draw a seed from.
+    let build = replace(
+        &build,
+        "TOYBC_FREEZE_SEED={{ freeze_seed(\"act-c50\") }}",
+        "TOYBC_FREEZE_SEED=0",
+        1,
+    );
     assert!(
         build.contains("    outs: {bin: target/release/toybc}\n"),
         "{build}"
@@ -370,16 +385,12 @@ fn the_build_stage_writes_its_binary_whatever_cargo_s_target_dir() {
         )
         .file("manifests/act.yaml", &format!("runs:\n{build}"))
         .file(
-            "Cargo.toml",
-            "[workspace]\nmembers = [\"examples/toybc\"]\nresolver = \"3\"\n",
-        )
-        .file(
-            "Cargo.lock",
+            "examples/toybc/Cargo.lock",
             "version = 4\n\n[[package]]\nname = \"toybc\"\nversion = \"0.1.0\"\n",
         )
         .file(
             "examples/toybc/Cargo.toml",
-            "[package]\nname = \"toybc\"\nversion = \"0.1.0\"\nedition = \"2024\"\n",
+            "[package]\nname = \"toybc\"\nversion = \"0.1.0\"\nedition = \"2024\"\n\n[workspace]\n",
         )
         .file("examples/toybc/src/main.rs", "fn main() {}\n")
         .file(

@@ -105,6 +105,7 @@ fn mutated_projects_never_panic_in_validation() {
         "templates/evidence-ladder.tex.j2".to_owned(),
         "paper/templates/exhibit.tex.j2".to_owned(),
         "examples/toybc/Cargo.toml".to_owned(),
+        "examples/toybc/Cargo.lock".to_owned(),
     ];
     for e in std::fs::read_dir(repo.join("examples/toybc/src")).unwrap() {
         named.push(format!(

@@ -16,6 +16,7 @@ mod cli;
 mod docs;
 mod figures;
 mod freeze;
+mod freeze_seed;
 mod fresh;
 mod fuzz_loader;
 mod ledger;

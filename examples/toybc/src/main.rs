@@ -81,8 +81,23 @@ fn episodes(path: &str) -> Result<Vec<u64>, Error> {
     about = "A toy behavior-cloning study of demonstration unlearning"
 )]
 struct Args {
+    /// A seed drawn from the preregistration's freeze (dossier's `freeze_seed`): mixed into
+    /// every seeded draw (`train`, `bank`, `rollout`), so that the results could not have been
+    /// computed before the freeze. The other commands are deterministic functions of models
+    /// trained with it and only carry it.
+    #[arg(long, global = true, value_name = "N")]
+    freeze_seed: Option<u64>,
     #[command(subcommand)]
     command: Command,
+}
+
+/// A draw's seed with the freeze seed mixed in: `seed + freeze_seed × 0x9E3779B97F4A7C15`
+/// (mod 2^64; the golden-ratio increment of SplitMix64), `seed` itself without one.
+fn mixed(seed: u64, freeze_seed: Option<u64>) -> u64 {
+    match freeze_seed {
+        Some(f) => seed.wrapping_add(f.wrapping_mul(0x9E37_79B9_7F4A_7C15)),
+        None => seed,
+    }
 }
 
 #[derive(Subcommand)]
@@ -197,7 +212,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse().command) {
+    let args = Args::parse();
+    match run(args.command, args.freeze_seed) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
@@ -206,14 +222,14 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(command: Command) -> Result<(), Error> {
+fn run(command: Command, freeze_seed: Option<u64>) -> Result<(), Error> {
     match command {
         Command::Train {
             episodes: list,
             seed,
             steps,
             out,
-        } => train::train(&episodes(&list)?, seed, steps)?.write(&out),
+        } => train::train(&episodes(&list)?, mixed(seed, freeze_seed), steps)?.write(&out),
         Command::Finetune {
             model,
             episodes: list,
@@ -252,7 +268,7 @@ fn run(command: Command) -> Result<(), Error> {
             regions,
         } => {
             let m = Model::read(&model)?;
-            let (values, shape, labels) = measure::bank(&m, samples, seed);
+            let (values, shape, labels) = measure::bank(&m, samples, mixed(seed, freeze_seed));
             write_file(&out, &measure::npy(&values, &shape))?;
             let json = serde_json::to_vec(&labels).map_err(|e| Error::Format(e.to_string()))?;
             write_file(&regions, &json)
@@ -265,7 +281,7 @@ fn run(command: Command) -> Result<(), Error> {
             failures,
         } => {
             let m = Model::read(&model)?;
-            let results = measure::rollout(&m, trials, seed);
+            let results = measure::rollout(&m, trials, mixed(seed, freeze_seed));
             write_file(&out, measure::trials_csv(&results).as_bytes())?;
             match failures {
                 Some(f) => write_file(&f, measure::failures_csv(&results).as_bytes()),
