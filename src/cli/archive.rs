@@ -176,6 +176,7 @@ impl VerifyArgs {
             max_spool: self.max_spool,
             allowed_signers: trust.allowed_signers,
             tsa_ca: trust.tsa_ca,
+            now: Some(trust.now),
             // `--reexecute` derives its default seed from the identity.
             identity: self.report.is_some() || self.reexecute.is_some(),
             reexecute: self.reexecute.is_some(),
@@ -263,6 +264,7 @@ fn reexecute(
             return;
         }
     };
+    let opts_seed_is_default = seed.is_none();
     let seed = seed.unwrap_or_else(|| reexecute::default_seed(a.identity.as_deref().unwrap_or("")));
     let draw = reexecute::draw(&release, n, seed);
     let seed_text = reexecute::seed_text(seed);
@@ -288,6 +290,11 @@ fn reexecute(
         draw.candidates,
         plural(draw.candidates)
     );
+    if opts_seed_is_default {
+        eprintln!(
+            "reexecute: the seed comes from the archive's identity, which its author could steer; give your own with `--seed`"
+        );
+    }
     let done = reexecute::run(path, a, &release, &draw, &opts.limits, &mut |id, i| {
         eprintln!("reexecute: [{i}/{k}] {id}");
     });
@@ -426,6 +433,9 @@ fn human(path: &Path, r: &verifier::Report) -> String {
         }
     }
     for line in r.attestations.lines() {
+        s.push_str(&format!("{line}\n"));
+    }
+    if let Some(line) = r.fixed_line() {
         s.push_str(&format!("{line}\n"));
     }
     if !r.disclosed.is_empty() {

@@ -61,6 +61,7 @@ pub enum LedgerAction {
     /// `timestamp` entry: proof that every entry so far existed before the token's time.
     Timestamp {
         /// The authority's URL (HTTP POST of `application/timestamp-query`).
+        /// (The exchange must finish within 30 seconds.)
         #[arg(long, value_name = "URL")]
         tsa: String,
     },
@@ -89,6 +90,8 @@ pub struct TrustArgs {
 pub struct TrustFiles {
     pub allowed_signers: Option<crate::ledger::sshsig::AllowedSigners>,
     pub tsa_ca: Option<Vec<u8>>,
+    /// The verifier's clock, seconds since the epoch (a signing key's validity is judged then).
+    pub now: i64,
 }
 
 impl TrustArgs {
@@ -108,12 +111,22 @@ impl TrustArgs {
         let tsa_ca = match &self.tsa_ca {
             None => None,
             Some(p) => {
-                Some(std::fs::read(p).map_err(|e| format!("cannot read `{}`: {e}", p.display()))?)
+                let pem =
+                    std::fs::read(p).map_err(|e| format!("cannot read `{}`: {e}", p.display()))?;
+                crate::ledger::tsa::ca_certificates(&pem)
+                    .map_err(|e| format!("`--tsa-ca` `{}`: {e}", p.display()))?;
+                Some(pem)
             }
         };
+        use crate::base::clock::Clock as _;
+        let now = crate::base::clock::SystemClock
+            .now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs() as i64);
         Ok(TrustFiles {
             allowed_signers,
             tsa_ca,
+            now,
         })
     }
 }
@@ -123,6 +136,7 @@ impl TrustFiles {
         crate::ledger::attest::Trusted {
             allowed_signers: self.allowed_signers.as_ref(),
             tsa_ca: self.tsa_ca.as_deref(),
+            now: Some(self.now),
         }
     }
 }
@@ -407,10 +421,6 @@ fn verify(printer: &Printer, dir: &Path, ledger: &Ledger, trust: &TrustFiles, js
         let mut v = serde_json::to_value(Verdict::of(ledger, &result)).unwrap_or_default();
         v["attestations"] = serde_json::to_value(&attestations).unwrap_or_default();
         printer.json_sorted(&v);
-    } else {
-        for line in attestations.lines() {
-            eprintln!("{line}");
-        }
     }
     match result {
         Ok(()) => {
@@ -428,10 +438,18 @@ fn verify(printer: &Printer, dir: &Path, ledger: &Ledger, trust: &TrustFiles, js
                 if let Some(line) = Forms::of(ledger).line() {
                     eprintln!("  {line}");
                 }
+                for line in attestations.lines() {
+                    eprintln!("{line}");
+                }
             }
             exit_code::OK
         }
         Err(e) => {
+            if !json {
+                for line in attestations.lines() {
+                    eprintln!("{line}");
+                }
+            }
             printer.error(&e.to_string());
             exit_code::PROBLEMS
         }
@@ -634,6 +652,15 @@ fn judge(project: &Project, c: &Campaign) -> Result<Judged, String> {
         findings.push(Finding::new("record", subject, message));
     }
     findings.extend(drawer.errors);
+    // The drawer is only as complete as the records: they must be what the checkpoints fixed.
+    let read = |rel: &str| std::fs::read(project.root.join(rel)).ok();
+    for d in crate::ledger::checkpoint::Committed::of(&ledger).differences(&read) {
+        let message = format!(
+            "`{}` differs from what checkpoint ledger entry {} committed to: {}; the executions disclosed below may be incomplete (restore the file from version control or a backup)",
+            d.path, d.seq, d.why
+        );
+        findings.push(Finding::new("R7", d.path, message));
+    }
     Ok(Judged {
         findings,
         disclosed: drawer.disclosed,

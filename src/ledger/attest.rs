@@ -32,6 +32,9 @@ pub struct Trusted<'a> {
     pub allowed_signers: Option<&'a sshsig::AllowedSigners>,
     /// The PEM of the CA certificates time-stamping authorities must chain to.
     pub tsa_ca: Option<&'a [u8]>,
+    /// The verifier's clock (seconds since the epoch), at which a signing key's validity is
+    /// judged when no trusted time-stamp covers its signature; `None`: the entry's own `at`.
+    pub now: Option<i64>,
 }
 
 /// What one `sign` entry proves.
@@ -43,7 +46,8 @@ pub struct SignatureReport {
     pub covers: u64,
     pub fingerprint: String,
     /// `signed` (by an allowed signer), `unchecked` (valid, but no allowed-signers file was
-    /// given), or `bad`.
+    /// given), `not-allowed` (valid, by a key the allowed-signers file does not allow here), or
+    /// `bad` (not a valid signature of the head).
     pub verdict: &'static str,
     /// The allowed-signers principals that accepted it.
     pub principals: Vec<String>,
@@ -88,14 +92,21 @@ impl Attestations {
     /// The problems: bad signatures and tokens, and claimed times a trusted time contradicts.
     pub fn problems(&self) -> Vec<(u64, String)> {
         let mut out = Vec::new();
-        for s in self.signatures.iter().filter(|s| s.verdict == "bad") {
-            out.push((
-                s.entry,
-                format!(
-                    "its signature of entry {}'s hash does not hold: {}",
-                    s.covers, s.why
-                ),
-            ));
+        for s in &self.signatures {
+            match s.verdict {
+                "bad" => out.push((
+                    s.entry,
+                    format!("its signature of entry {}'s hash does not hold: {}", s.covers, s.why),
+                )),
+                "not-allowed" => out.push((
+                    s.entry,
+                    format!(
+                        "its signature of entry {}'s hash is valid, but not by a signer you allow: {}",
+                        s.covers, s.why
+                    ),
+                )),
+                _ => {}
+            }
         }
         for t in self.timestamps.iter().filter(|t| t.verdict == "bad") {
             out.push((
@@ -118,6 +129,21 @@ impl Attestations {
         out
     }
 
+    /// The last entry a signature by an allowed signer, or a trusted time-stamp, covers.
+    pub fn fixed_until(&self) -> Option<u64> {
+        let signed = self
+            .signatures
+            .iter()
+            .filter(|s| s.verdict == "signed")
+            .map(|s| s.covers);
+        let stamped = self
+            .timestamps
+            .iter()
+            .filter(|t| t.verdict == "trusted")
+            .map(|t| t.covers);
+        signed.chain(stamped).max()
+    }
+
     /// Lines for a human: who signed which head, which times are proven.
     pub fn lines(&self) -> Vec<String> {
         let mut out = Vec::new();
@@ -132,6 +158,10 @@ impl Attestations {
                 ),
                 "unchecked" => format!(
                     "signed: entry {} (the head at entry {}) by key {}, not checked against allowed signers ({})",
+                    s.entry, s.covers, s.fingerprint, s.why
+                ),
+                "not-allowed" => format!(
+                    "NOT ALLOWED signer: entry {} (the head at entry {}): a valid signature by {}, but {}",
                     s.entry, s.covers, s.fingerprint, s.why
                 ),
                 _ => format!(
@@ -180,122 +210,156 @@ fn seq_of(ledger: &Ledger, hash: &str, before: u64) -> u64 {
 /// Checks every `sign` and `timestamp` entry of `ledger` against what is trusted.
 pub fn check(ledger: &Ledger, trusted: &Trusted<'_>) -> Attestations {
     let mut out = Attestations::default();
-    for e in &ledger.entries {
-        let covered = e.content_digest().to_owned();
-        let covers = seq_of(ledger, &covered, e.seq);
-        let field = |k: &str| e.body.get(k).and_then(|v| v.as_str()).unwrap_or("");
-        match e.kind {
-            Kind::Sign => {
-                let armored = field("signature");
-                let at = e.at_time().map_or(0, |t| {
-                    t.duration_since(std::time::UNIX_EPOCH)
-                        .map_or(0, |d| d.as_secs() as i64)
-                });
-                let report =
-                    |verdict, fingerprint: String, principals, why: String| SignatureReport {
-                        entry: e.seq,
-                        covers,
-                        fingerprint,
-                        verdict,
-                        principals,
-                        why,
+    // Time-stamps first: a signature's key is judged valid at the trusted time that covers it.
+    for pass in [Kind::Timestamp, Kind::Sign] {
+        for e in ledger.entries.iter().filter(|e| e.kind == pass) {
+            let covered = e.content_digest().to_owned();
+            let covers = seq_of(ledger, &covered, e.seq);
+            let field = |k: &str| e.body.get(k).and_then(|v| v.as_str()).unwrap_or("");
+            match e.kind {
+                Kind::Sign => {
+                    let armored = field("signature");
+                    // `valid-after`/`valid-before` are judged at the earliest trusted time the
+                    // entry is proven to precede, else at the verifier's clock (as
+                    // `ssh-keygen -Y verify` does), never at the entry's own claimed `at`.
+                    let unix = |t: std::time::SystemTime| {
+                        t.duration_since(std::time::UNIX_EPOCH)
+                            .map_or(0, |d| d.as_secs() as i64)
                     };
-                let r = match trusted.allowed_signers {
-                    Some(signers) => match sshsig::verify(armored, covered.as_bytes(), signers, at)
-                    {
-                        Ok(s) => report("signed", s.fingerprint, s.principals, String::new()),
-                        Err(why) => report("bad", e.id.clone(), Vec::new(), why.to_string()),
-                    },
-                    None => match sshsig::verify_self(armored, covered.as_bytes()) {
-                        Ok(fp) if fp == e.id => report(
-                            "unchecked",
-                            fp,
-                            Vec::new(),
-                            "give `--allowed-signers FILE` to say whose key it is".to_owned(),
-                        ),
-                        Ok(fp) => report(
+                    let at = out
+                        .proven_before
+                        .get(&e.seq)
+                        .and_then(|(t, _)| humantime::parse_rfc3339(t).ok())
+                        .map(unix)
+                        .or(trusted.now)
+                        .unwrap_or_else(|| e.at_time().map_or(0, unix));
+                    let report =
+                        |verdict, fingerprint: String, principals, why: String| SignatureReport {
+                            entry: e.seq,
+                            covers,
+                            fingerprint,
+                            verdict,
+                            principals,
+                            why,
+                        };
+                    let valid = match field("namespace") {
+                        sshsig::NAMESPACE => sshsig::verify_self(armored, covered.as_bytes())
+                            .map_err(|e| e.to_string()),
+                        other => Err(format!(
+                            "its `namespace` is `{other}`, not `{}`",
+                            sshsig::NAMESPACE
+                        )),
+                    };
+                    let r = match (trusted.allowed_signers, valid) {
+                        (_, Err(why)) => report("bad", e.id.clone(), Vec::new(), why.to_string()),
+                        (_, Ok(fp)) if fp != e.id => report(
                             "bad",
                             fp.clone(),
                             Vec::new(),
                             format!("the entry names key {} but the signature is by {fp}", e.id),
                         ),
-                        Err(why) => report("bad", e.id.clone(), Vec::new(), why.to_string()),
-                    },
-                };
-                out.signatures.push(r);
-            }
-            Kind::Timestamp => {
-                let token = base64::engine::general_purpose::STANDARD.decode(field("token"));
-                let result = match (token, imprint(&covered)) {
-                    (Ok(token), Some(imprint)) => {
-                        tsa::verify_token(&token, &imprint, trusted.tsa_ca)
-                            .map_err(|e| e.to_string())
-                    }
-                    (Err(err), _) => Err(format!("its `token` is not base64: {err}")),
-                    (_, None) => Err("it covers no entry hash".to_owned()),
-                };
-                let r = match result {
-                    Ok((info, _)) if info.gen_time != field("gen_time") => TimestampReport {
-                        entry: e.seq,
-                        covers,
-                        gen_time: info.gen_time.clone(),
-                        tsa: info.tsa,
-                        verdict: "bad",
-                        why: format!(
-                            "the entry says `gen_time` {} but the token says {}",
-                            field("gen_time"),
-                            info.gen_time
-                        ),
-                    },
-                    Ok((info, trust)) => {
-                        let trusted_now = trust == tsa::Trust::Trusted;
-                        if trusted_now {
-                            for earlier in ledger.entries.iter().take(covers as usize) {
-                                out.proven_before
-                                    .entry(earlier.seq)
-                                    .or_insert_with(|| (info.gen_time.clone(), e.seq));
-                                // `genTime` is given to the second (the fraction, if
-                                // any, is kept): a claimed time within a second of it is
-                                // not contradicted.
-                                if let (Some(at), Some(proven)) = (
-                                    earlier.at_time(),
-                                    humantime::parse_rfc3339(&info.gen_time).ok(),
-                                ) && at >= proven + std::time::Duration::from_secs(1)
-                                {
-                                    out.conflicts.push(TimeConflict {
-                                        entry: earlier.seq,
-                                        at: earlier.at.clone(),
-                                        timestamp_entry: e.seq,
-                                        gen_time: info.gen_time.clone(),
-                                    });
+                        (Some(signers), Ok(fp)) => {
+                            match sshsig::verify(armored, covered.as_bytes(), signers, at) {
+                                Ok(s) => {
+                                    report("signed", s.fingerprint, s.principals, String::new())
                                 }
+                                // Valid, but not by a key the reviewer allows (for this namespace,
+                                // at this time).
+                                Err(why) => report("not-allowed", fp, Vec::new(), why.to_string()),
                             }
                         }
-                        TimestampReport {
+                        (None, Ok(fp)) => report(
+                            "unchecked",
+                            fp,
+                            Vec::new(),
+                            "give `--allowed-signers FILE` to say whose key it is".to_owned(),
+                        ),
+                    };
+                    out.signatures.push(r);
+                }
+                Kind::Timestamp => {
+                    let token = base64::engine::general_purpose::STANDARD.decode(field("token"));
+                    let result = match (token, imprint(&covered)) {
+                        (Ok(token), Some(imprint)) => {
+                            tsa::verify_token(&token, &imprint, trusted.tsa_ca)
+                                .map_err(|e| e.to_string())
+                        }
+                        (Err(err), _) => Err(format!("its `token` is not base64: {err}")),
+                        (_, None) => Err("it covers no entry hash".to_owned()),
+                    };
+                    let r = match result {
+                        Ok((info, _))
+                            if info.gen_time != field("gen_time")
+                                || info.tsa != field("tsa")
+                                || info.serial != field("serial") =>
+                        {
+                            TimestampReport {
+                                entry: e.seq,
+                                covers,
+                                gen_time: info.gen_time.clone(),
+                                tsa: info.tsa.clone(),
+                                verdict: "bad",
+                                why: format!(
+                                    "the entry says `gen_time` {}, `tsa` {}, `serial` {}, but the token says {}, {}, {}",
+                                    field("gen_time"),
+                                    field("tsa"),
+                                    field("serial"),
+                                    info.gen_time,
+                                    info.tsa,
+                                    info.serial
+                                ),
+                            }
+                        }
+                        Ok((info, trust)) => {
+                            let trusted_now = trust == tsa::Trust::Trusted;
+                            if trusted_now {
+                                for earlier in ledger.entries.iter().take(covers as usize) {
+                                    out.proven_before
+                                        .entry(earlier.seq)
+                                        .or_insert_with(|| (info.gen_time.clone(), e.seq));
+                                    // `genTime` is given to the second (the fraction, if
+                                    // any, is kept): a claimed time within a second of it is
+                                    // not contradicted.
+                                    if let (Some(at), Some(proven)) = (
+                                        earlier.at_time(),
+                                        humantime::parse_rfc3339(&info.gen_time).ok(),
+                                    ) && at >= proven + std::time::Duration::from_secs(1)
+                                    {
+                                        out.conflicts.push(TimeConflict {
+                                            entry: earlier.seq,
+                                            at: earlier.at.clone(),
+                                            timestamp_entry: e.seq,
+                                            gen_time: info.gen_time.clone(),
+                                        });
+                                    }
+                                }
+                            }
+                            TimestampReport {
+                                entry: e.seq,
+                                covers,
+                                gen_time: info.gen_time,
+                                tsa: info.tsa,
+                                verdict: if trusted_now { "trusted" } else { "unchecked" },
+                                why: if trusted_now {
+                                    String::new()
+                                } else {
+                                    "the token's signature holds, but no CA was given (`--tsa-ca FILE`) to say whose authority it is".to_owned()
+                                },
+                            }
+                        }
+                        Err(why) => TimestampReport {
                             entry: e.seq,
                             covers,
-                            gen_time: info.gen_time,
-                            tsa: info.tsa,
-                            verdict: if trusted_now { "trusted" } else { "unchecked" },
-                            why: if trusted_now {
-                                String::new()
-                            } else {
-                                "the token's signature holds, but no CA was given (`--tsa-ca FILE`) to say whose authority it is".to_owned()
-                            },
-                        }
-                    }
-                    Err(why) => TimestampReport {
-                        entry: e.seq,
-                        covers,
-                        gen_time: field("gen_time").to_owned(),
-                        tsa: field("tsa").to_owned(),
-                        verdict: "bad",
-                        why,
-                    },
-                };
-                out.timestamps.push(r);
+                            gen_time: field("gen_time").to_owned(),
+                            tsa: field("tsa").to_owned(),
+                            verdict: "bad",
+                            why,
+                        },
+                    };
+                    out.timestamps.push(r);
+                }
+                _ => {}
             }
-            _ => {}
         }
     }
     out
@@ -362,7 +426,7 @@ pub fn timestamp(
             "the head `{head}` is not a sha256"
         )));
     };
-    let fail = |e: tsa::TsaError| LedgerError::Refused(format!("time-stamping at `{url}`: {e}"));
+    let fail = |e: tsa::TsaError| LedgerError::Refused(format!("{e}; nothing was appended"));
     let (request, nonce) = tsa::request(&imprint).map_err(fail)?;
     let reply = tsa::post(url, &request).map_err(fail)?;
     let (token, info) = tsa::accept_reply(&reply, &imprint, nonce).map_err(fail)?;

@@ -214,13 +214,13 @@ pub enum Trust {
 #[derive(Debug, thiserror::Error)]
 pub enum TsaError {
     /// The random nonce could not be drawn.
-    #[error("Could not draw a random nonce for the time-stamp request: {0}.")]
+    #[error("could not draw a random nonce for the time-stamp request: {0}")]
     Random(String),
     /// A request could not be encoded (should not happen).
-    #[error("Could not encode the time-stamp request: {0}.")]
+    #[error("could not encode the time-stamp request: {0}")]
     Encode(String),
     /// The HTTP exchange failed.
-    #[error("Could not reach the time-stamping authority at {url}: {reason}.")]
+    #[error("could not reach the time-stamping authority at {url}: {reason}")]
     Http {
         /// The TSA's URL.
         url: String,
@@ -228,7 +228,7 @@ pub enum TsaError {
         reason: String,
     },
     /// The server answered with an HTTP error status.
-    #[error("The time-stamping authority at {url} answered HTTP {status}{detail}.")]
+    #[error("the time-stamping authority at {url} answered HTTP {status}{detail}")]
     HttpStatus {
         /// The TSA's URL.
         url: String,
@@ -239,7 +239,7 @@ pub enum TsaError {
     },
     /// The server answered with another content type than `application/timestamp-reply`.
     #[error(
-        "The server at {url} answered with content type '{content_type}', not \
+        "the server at {url} answered with content type '{content_type}', not \
          application/timestamp-reply: is it a time-stamping authority (RFC 3161)?"
     )]
     ContentType {
@@ -249,7 +249,7 @@ pub enum TsaError {
         content_type: String,
     },
     /// The reply or token is not the DER structure it must be.
-    #[error("The {what} is malformed: {reason}.")]
+    #[error("the {what} is malformed: {reason}")]
     Malformed {
         /// What was being read ("time-stamp reply", "time-stamp token", ...).
         what: &'static str,
@@ -258,7 +258,7 @@ pub enum TsaError {
     },
     /// The TSA did not grant the request.
     #[error(
-        "The time-stamping authority refused the request: status {status} ({status_name}){fail_info}{text}."
+        "the time-stamping authority refused the request: status {status} ({status_name}){fail_info}{text}"
     )]
     Rejected {
         /// The PKIStatus number (2 rejection, 3 waiting, 4 revocationWarning, 5 revocationNotification).
@@ -271,7 +271,7 @@ pub enum TsaError {
         text: String,
     },
     /// The token covers another hash than the one it should.
-    #[error("The time-stamp token covers another hash: it time-stamps {found}, not {expected}.")]
+    #[error("the time-stamp token covers another hash: it time-stamps {found}, not {expected}")]
     CoversAnotherHash {
         /// The hash that was expected (hex).
         expected: String,
@@ -280,20 +280,20 @@ pub enum TsaError {
     },
     /// The token's imprint is not a SHA-256 hash.
     #[error(
-        "The time-stamp token's message imprint uses hash algorithm {oid}, not SHA-256 (2.16.840.1.101.3.4.2.1)."
+        "the time-stamp token's message imprint uses hash algorithm {oid}, not SHA-256 (2.16.840.1.101.3.4.2.1)"
     )]
     ImprintAlgorithm {
         /// The algorithm it uses.
         oid: String,
     },
     /// The nonce of the reply is not the one of the request.
-    #[error("The time-stamp reply does not answer this request: {0}.")]
+    #[error("the time-stamp reply does not answer this request: {0}")]
     Nonce(String),
     /// The signature of the token does not verify.
-    #[error("The time-stamp token's signature is not valid: {0}.")]
+    #[error("the time-stamp token's signature is not valid: {0}")]
     BadSignature(String),
     /// The token's signer certificate is not usable.
-    #[error("The time-stamp token's signer certificate ({subject}) {reason}.")]
+    #[error("the time-stamp token's signer certificate ({subject}) {reason}")]
     SignerCertificate {
         /// The certificate's subject (RFC 4514).
         subject: String,
@@ -301,10 +301,10 @@ pub enum TsaError {
         reason: String,
     },
     /// The CA file could not be read as PEM certificates.
-    #[error("The CA certificates could not be read: {0}.")]
+    #[error("the CA certificates could not be read: {0}")]
     CaPem(String),
     /// The TSA certificate does not chain to any of the given CAs.
-    #[error("The TSA certificate ({subject}) is not trusted: {reason}.")]
+    #[error("the TSA certificate ({subject}) is not trusted: {reason}")]
     Untrusted {
         /// The TSA certificate's subject.
         subject: String,
@@ -408,8 +408,11 @@ pub fn post(url: &str, request_der: &[u8]) -> Result<Vec<u8>> {
     if !(200..300).contains(&status) {
         let detail = match std::str::from_utf8(&body) {
             Ok(text) if !text.trim().is_empty() => {
-                let text: String = text.trim().chars().take(200).collect();
-                format!(": {text}")
+                // The first line, shortened: an HTML error page says nothing more.
+                let line = text.trim().lines().next().unwrap_or("").trim();
+                let short: String = line.chars().take(120).collect();
+                let cut = if short.len() < line.len() { "…" } else { "" };
+                format!(": {}{cut}", short.escape_debug())
             }
             _ => String::new(),
         };
@@ -553,6 +556,20 @@ pub fn accept_reply(
     Ok((token, checked.info))
 }
 
+/// The CA certificates of a PEM file (`--tsa-ca`): `Err` when it is not PEM certificates or
+/// holds none.
+pub fn ca_certificates(pem: &[u8]) -> Result<Vec<Certificate>> {
+    let certs = Certificate::load_pem_chain(pem).map_err(|e| {
+        TsaError::CaPem(format!(
+            "it is not a list of PEM certificates ({e}); a DER certificate converts with `openssl x509 -inform DER -in FILE -out FILE.pem`"
+        ))
+    })?;
+    if certs.is_empty() {
+        return Err(TsaError::CaPem("it holds no certificate".into()));
+    }
+    Ok(certs)
+}
+
 /// Verifies a stored token (DER `ContentInfo`) over `imprint` (the head hash). See the module
 /// documentation for what is checked. `ca_pem`: the PEM of the trusted CA certificates (and
 /// any intermediates); `None` checks the signature against the certificate the token carries
@@ -565,15 +582,7 @@ pub fn verify_token(
 ) -> Result<(TokenInfo, Trust)> {
     let anchors = match ca_pem {
         None => None,
-        Some(pem) => {
-            let certs = Certificate::load_pem_chain(pem).map_err(|e| {
-                TsaError::CaPem(format!("it is not a list of PEM certificates ({e})"))
-            })?;
-            if certs.is_empty() {
-                return Err(TsaError::CaPem("it holds no certificate".into()));
-            }
-            Some(certs)
-        }
+        Some(pem) => Some(ca_certificates(pem)?),
     };
     let checked = check_token(token_der, imprint, anchors.as_deref().unwrap_or(&[]))?;
     match anchors {

@@ -86,6 +86,8 @@ pub struct Verdict {
     pub allowed: Option<String>,
     /// Who signed which head and which times are proven, as `verify` prints it.
     pub attestations: Vec<String>,
+    /// How far what the reviewer trusts fixes the ledger, as `verify` prints it.
+    pub fixed: Option<String>,
     /// `provably after their freeze: N of M`, when the campaign draws seeds from its freezes.
     pub after_freeze: Option<(usize, usize)>,
 }
@@ -291,6 +293,7 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
         refusals,
         allowed: a.bag_info_field(crate::archive::bagit::ALLOWED),
         attestations: report.attestations.lines(),
+        fixed: report.fixed_line(),
         after_freeze: report.after_freeze.iter().any(|f| f.uses_seed).then(|| {
             (
                 report.after_freeze.iter().filter(|f| f.provable).count(),

@@ -1413,7 +1413,7 @@ fn a_deleted_ended_line_or_record_file_is_an_r7_error_in_rules_and_verify() {
     assert_eq!(rules.code, 1, "{}{}", rules.stdout, rules.stderr);
     assert_eq!(
         rules.stdout,
-        "R7  the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing\n"
+        "R7  the lock records `train@seed=2`, but its record `records/train@seed=2.jsonl` is missing\nR7  `records/train@seed=2.jsonl` differs from what checkpoint ledger entry 2 committed to: it is missing; the executions disclosed below may be incomplete (restore the file from version control or a backup)\n"
     );
     let archive = pack_despite_findings(&p);
     let (out, report) = verify(&archive, &[]);

@@ -165,9 +165,9 @@ fn a_head_signed_by_dossier_verifies_with_ssh_keygen_and_an_unknown_key_is_a_fin
     assert_eq!(out.code, 1, "{}", out.stderr);
     assert!(
         out.stderr.contains(&format!(
-            "entry {n}: its signature of entry {}'s hash does not hold",
+            "entry {n}: its signature of entry {}'s hash is valid, but not by a signer you allow",
             n - 1
-        )),
+        )) && out.stderr.contains("NOT ALLOWED signer: entry"),
         "{}",
         out.stderr
     );
@@ -189,6 +189,50 @@ fn a_head_signed_by_dossier_verifies_with_ssh_keygen_and_an_unknown_key_is_a_fin
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(
         out.stderr.contains("not checked against allowed signers"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn a_key_s_validity_is_judged_now_not_at_the_entry_s_own_claimed_time() {
+    let p = project();
+    let keys = tempfile::tempdir().unwrap();
+    let dana = keygen(keys.path(), "dana", &["-t", "ed25519"]);
+    ok(&p, &["ledger", "sign", "--key", dana.to_str().unwrap()]);
+    let pubkey = std::fs::read_to_string(dana.with_extension("pub")).unwrap();
+    let expired = keys.path().join("expired");
+    std::fs::write(
+        &expired,
+        format!("dana@example.org valid-before=\"20200101\" {pubkey}"),
+    )
+    .unwrap();
+    let verify = |p: &Project| {
+        dossier(
+            p,
+            &[
+                "ledger",
+                "verify",
+                "--allowed-signers",
+                expired.to_str().unwrap(),
+            ],
+        )
+    };
+    let out = verify(&p);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(out.stderr.contains("NOT ALLOWED signer"), "{}", out.stderr);
+    // Back-dating the entry (its digest recomputed) changes nothing: its `at` is the author's.
+    forge_last(&p, |e| {
+        e["at"] = serde_json::json!("2019-06-01T00:00:00.000000Z")
+    });
+    let out = verify(&p);
+    assert!(out.stderr.contains("NOT ALLOWED signer"), "{}", out.stderr);
+    // A `namespace` field that is not dossier's is a bad signature entry.
+    forge_last(&p, |e| e["namespace"] = serde_json::json!("git"));
+    let out = dossier(&p, &["ledger", "verify"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("its `namespace` is `git`"),
         "{}",
         out.stderr
     );
@@ -261,6 +305,16 @@ fn a_timestamp_from_a_real_tsa_is_trusted_by_dossier_and_openssl_and_forgeries_a
         out.stderr
     );
     assert!(out.stderr.contains("trusted)"), "{}", out.stderr);
+    // A CA file that is not PEM is the reviewer's mistake, said as such (exit 2), not the
+    // release's.
+    let out = dossier(&p, &["ledger", "verify", "--tsa-ca", "dossier.yaml"]);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("`--tsa-ca` `dossier.yaml`: the CA certificates could not be read"),
+        "{}",
+        out.stderr
+    );
     // Without the CA the token's time is said, and said not trusted.
     let out = ok(&p, &["ledger", "verify"]);
     assert!(out.stderr.contains("not trusted"), "{}", out.stderr);

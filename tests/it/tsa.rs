@@ -551,11 +551,11 @@ fn a_rejection_is_reported_with_status_and_failure() {
     }
     assert!(
         message.starts_with(
-            "The time-stamping authority refused the request: status 2 (rejection); failure: badAlg"
+            "the time-stamping authority refused the request: status 2 (rejection); failure: badAlg"
         ),
         "{message}"
     );
-    assert!(message.ends_with('.'), "{message}");
+    assert!(message.ends_with('"'), "{message}");
 }
 
 #[test]

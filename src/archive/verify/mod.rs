@@ -64,6 +64,9 @@ pub struct Options {
     pub allowed_signers: Option<crate::ledger::sshsig::AllowedSigners>,
     /// The CA certificates (PEM) time-stamping authorities must chain to (`--tsa-ca`).
     pub tsa_ca: Option<Vec<u8>>,
+    /// The verifier's clock (seconds since the epoch), at which signing keys are judged valid
+    /// when no trusted time-stamp covers a signature.
+    pub now: Option<i64>,
     /// The release will be extracted after the checks (`--reexecute`,
     /// [`crate::archive::reexecute`]): an archive that cannot be read twice (a pipe) then has
     /// every file held by the one pass.
@@ -84,6 +87,7 @@ impl Default for Options {
             identity: false,
             allowed_signers: None,
             tsa_ca: None,
+            now: None,
             reexecute: false,
         }
     }
@@ -130,6 +134,13 @@ pub struct Report {
     /// The ledger's signatures and time-stamp tokens, checked against what the reviewer
     /// trusts.
     pub attestations: crate::ledger::attest::Attestations,
+    /// The last ledger entry that something the reviewer trusts fixes: the head they expect
+    /// (`--expect-head`), an `--anchor` found, or a signature or time-stamp checked against
+    /// `--allowed-signers` / `--tsa-ca`. Everything after it, checkpoints included, is the
+    /// author's claim. `None`: nothing is fixed.
+    pub fixed_until: Option<u64>,
+    /// How many entries the archived ledger has.
+    pub ledger_entries: Option<u64>,
     /// `--reexecute`: the seed the run stages were drawn with (`0x` and 16 hex digits), once
     /// they were drawn.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -142,6 +153,26 @@ pub struct Report {
     /// order (a mismatch is also in `findings`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reexecuted: Option<Vec<super::reexecute::Reexecuted>>,
+}
+
+impl Report {
+    /// `fixed by what you trust: …`: how far the reviewer's trust fixes the ledger (`None` for
+    /// an empty ledger).
+    pub fn fixed_line(&self) -> Option<String> {
+        let entries = self.ledger_entries.filter(|&n| n > 0)?;
+        Some(match self.fixed_until {
+            Some(n) if n >= entries => format!(
+                "fixed by what you trust: the whole ledger (entries 1–{entries}), the records its checkpoints cover included"
+            ),
+            Some(n) => format!(
+                "fixed by what you trust: entries 1–{n}; entries {}–{entries} (checkpoints included) could have been rewritten by the author",
+                n + 1
+            ),
+            None => format!(
+                "fixed by what you trust: nothing (no signature checked against `--allowed-signers`, no time-stamp against `--tsa-ca`, no published head): all {entries} entries, checkpoints and the records they cover included, could have been rewritten by the author"
+            ),
+        })
+    }
 }
 
 /// What a verify recomputed and compared.

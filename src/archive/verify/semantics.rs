@@ -425,7 +425,7 @@ pub(super) fn semantics(
     }
     report.checked.expect_head = opts.expect_head.is_some();
     report.checked.anchors = opts.anchors.len();
-    report.ledger_head = Some(head);
+    report.ledger_head = Some(head.clone());
     out.extend(frozen_mismatches(&ledger, &sums));
     out.extend(artifact_mismatches(&ledger, &sums));
     out.extend(checkpoint_checks(&ledger, a, report));
@@ -434,8 +434,29 @@ pub(super) fn semantics(
         &crate::ledger::attest::Trusted {
             allowed_signers: opts.allowed_signers.as_ref(),
             tsa_ca: opts.tsa_ca.as_deref(),
+            now: opts.now,
         },
     );
+    {
+        let mut fixed = report.attestations.fixed_until();
+        let mut raise = |seq: u64| fixed = Some(fixed.map_or(seq, |f| f.max(seq)));
+        if let Some(want) = &opts.expect_head
+            && want.eq_ignore_ascii_case(&head)
+        {
+            raise(ledger.entries.len() as u64);
+        }
+        for anchor in &opts.anchors {
+            if let Some(e) = ledger
+                .entries
+                .iter()
+                .find(|e| e.hash().eq_ignore_ascii_case(anchor))
+            {
+                raise(e.seq);
+            }
+        }
+        report.fixed_until = fixed;
+        report.ledger_entries = Some(ledger.entries.len() as u64);
+    }
     for (entry, why) in report.attestations.problems() {
         out.push(Finding::new(
             "attestation",
