@@ -55,7 +55,7 @@ report-png: build
 	$(DOSSIER) run --strict
 	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
 	  $(DOSSIER) pack --out "$$tmp/release.tar" && \
-	  $(DOSSIER) verify "$$tmp/release.tar" --recompute --report "$$tmp/report.html" && \
+	  $(DOSSIER) verify "$$tmp/release.tar" --recompute --tsa-ca examples/toybc/demo-tsa-ca.pem --report "$$tmp/report.html" && \
 	  $(CHROMIUM) --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking \
 	    --disable-component-update --disable-sync --hide-scrollbars --user-data-dir="$$tmp/profile" \
 	    --window-size=1280,2960 --screenshot="$$tmp/report.png" "file://$$tmp/report.html" 2>/dev/null && \

@@ -501,7 +501,11 @@ fn attest(printer: &Printer, root: Option<&Path>, what: Attest) -> i32 {
     let said = match what {
         Attest::Sign(key) => {
             let key = match key.map_or_else(default_key, Ok) {
-                Ok(k) => k,
+                Ok(k) if k.exists() => k,
+                Ok(k) => {
+                    printer.error(&format!("`--key` `{}`: no such file", k.display()));
+                    return exit_code::USAGE;
+                }
                 Err(why) => {
                     printer.error(&why);
                     return exit_code::USAGE;

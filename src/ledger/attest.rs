@@ -86,6 +86,9 @@ pub struct Attestations {
     /// entry that proves it).
     pub proven_before: BTreeMap<u64, (String, u64)>,
     pub conflicts: Vec<TimeConflict>,
+    /// The same against tokens whose authority was not checked (no `--tsa-ca`): not findings,
+    /// but said.
+    pub unchecked_conflicts: Vec<TimeConflict>,
 }
 
 impl Attestations {
@@ -147,6 +150,12 @@ impl Attestations {
     /// Lines for a human: who signed which head, which times are proven.
     pub fn lines(&self) -> Vec<String> {
         let mut out = Vec::new();
+        for c in &self.unchecked_conflicts {
+            out.push(format!(
+                "entry {} claims `at` {}, later than {}, the time of the (not trusted) token of entry {}: pass `--tsa-ca` to judge it",
+                c.entry, c.at, c.gen_time, c.timestamp_entry
+            ));
+        }
         for s in &self.signatures {
             out.push(match s.verdict {
                 "signed" => format!(
@@ -312,11 +321,13 @@ pub fn check(ledger: &Ledger, trusted: &Trusted<'_>) -> Attestations {
                         }
                         Ok((info, trust)) => {
                             let trusted_now = trust == tsa::Trust::Trusted;
-                            if trusted_now {
+                            {
                                 for earlier in ledger.entries.iter().take(covers as usize) {
-                                    out.proven_before
-                                        .entry(earlier.seq)
-                                        .or_insert_with(|| (info.gen_time.clone(), e.seq));
+                                    if trusted_now {
+                                        out.proven_before
+                                            .entry(earlier.seq)
+                                            .or_insert_with(|| (info.gen_time.clone(), e.seq));
+                                    }
                                     // `genTime` is given to the second (the fraction, if
                                     // any, is kept): a claimed time within a second of it is
                                     // not contradicted.
@@ -325,12 +336,17 @@ pub fn check(ledger: &Ledger, trusted: &Trusted<'_>) -> Attestations {
                                         humantime::parse_rfc3339(&info.gen_time).ok(),
                                     ) && at >= proven + std::time::Duration::from_secs(1)
                                     {
-                                        out.conflicts.push(TimeConflict {
+                                        let conflict = TimeConflict {
                                             entry: earlier.seq,
                                             at: earlier.at.clone(),
                                             timestamp_entry: e.seq,
                                             gen_time: info.gen_time.clone(),
-                                        });
+                                        };
+                                        if trusted_now {
+                                            out.conflicts.push(conflict);
+                                        } else {
+                                            out.unchecked_conflicts.push(conflict);
+                                        }
                                     }
                                 }
                             }

@@ -294,7 +294,7 @@ impl Ledger {
                 (Some(FORM), Some(_)) => {
                     if e.whole_digest() != e.digest {
                         return bad(format!(
-                            "its `digest` does not cover its bytes: {} `{}` was altered after it was written",
+                            "its bytes no longer hash to its `digest`: {} `{}` was edited after it was written",
                             e.kind.as_str(),
                             e.id
                         ));
@@ -665,7 +665,7 @@ mod tests {
             Ledger::parse(&edited).verify(),
             Err(LedgerError::Bad {
                 entry: 5,
-                why: "its `digest` does not cover its bytes: freeze `b` was altered after it was written".to_owned()
+                why: "its bytes no longer hash to its `digest`: freeze `b` was edited after it was written".to_owned()
             })
         );
     }

@@ -525,6 +525,11 @@ fn read_private_key(path: &Path) -> Result<PrivateKey, SigError> {
     if PublicKey::from_openssh(start.lines().next().unwrap_or_default()).is_ok() {
         return Err(not_private("it holds a public key, not a private one"));
     }
+    if !start.starts_with("-----BEGIN OPENSSH PRIVATE KEY-----") {
+        return Err(not_private(
+            "it has no `-----BEGIN OPENSSH PRIVATE KEY-----` line",
+        ));
+    }
     PrivateKey::from_openssh(start).map_err(|e| not_private(&e.to_string()))
 }
 

@@ -88,6 +88,8 @@ pub struct Verdict {
     pub attestations: Vec<String>,
     /// How far what the reviewer trusts fixes the ledger, as `verify` prints it.
     pub fixed: Option<String>,
+    /// The last entry it fixes.
+    pub fixed_until: Option<u64>,
     /// `provably after their freeze: N of M`, when the campaign draws seeds from its freezes.
     pub after_freeze: Option<(usize, usize)>,
 }
@@ -294,6 +296,7 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
         allowed: a.bag_info_field(crate::archive::bagit::ALLOWED),
         attestations: report.attestations.lines(),
         fixed: report.fixed_line(),
+        fixed_until: report.fixed_until,
         after_freeze: report.after_freeze.iter().any(|f| f.uses_seed).then(|| {
             (
                 report.after_freeze.iter().filter(|f| f.provable).count(),

@@ -439,6 +439,16 @@ fn a_claimed_time_later_than_a_trusted_time_covering_it_is_a_finding() {
     )
     .unwrap()
     .0;
+    // Without the CA it is said, not a finding.
+    let out = dossier(&p, &["ledger", "verify"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains(&format!("entry {} claims `at`", e.seq - 1))
+            && out.stderr.contains("pass `--tsa-ca` to judge it"),
+        "{}",
+        out.stderr
+    );
     let ca = tsa.ca_pem.to_str().unwrap();
     let out = dossier(&p, &["ledger", "verify", "--tsa-ca", ca]);
     assert_eq!(out.code, 1, "{}", out.stderr);

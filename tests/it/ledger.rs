@@ -542,7 +542,7 @@ fn verify_names_an_entry_with_one_byte_changed() {
     let err = fails(&p, &["ledger", "verify"], 1);
     assert_eq!(
         err,
-        "error: `dossier.ledger` entry 2: its `digest` does not cover its bytes: amend `late` was altered after it was written\n"
+        "error: `dossier.ledger` entry 2: its bytes no longer hash to its `digest`: amend `late` was edited after it was written\n"
     );
     // One byte of entry 1's time: its whole-entry digest covers it.
     let p = four();
@@ -561,12 +561,14 @@ fn verify_names_an_entry_with_one_byte_changed() {
     let err = fails(&p, &["ledger", "verify"], 1);
     assert_eq!(
         err,
-        "error: `dossier.ledger` entry 1: its `digest` does not cover its bytes: freeze `plan` was altered after it was written\n"
+        "error: `dossier.ledger` entry 1: its bytes no longer hash to its `digest`: freeze `plan` was edited after it was written\n"
     );
     // Nothing is appended to a broken ledger: the project does not even validate.
     let err = fails(&p, &["freeze", "plan", "--yes"], 1);
     assert!(
-        err.starts_with("error: `dossier.ledger` entry 1: its `digest` does not cover its bytes"),
+        err.starts_with(
+            "error: `dossier.ledger` entry 1: its bytes no longer hash to its `digest`"
+        ),
         "{err}"
     );
     assert_eq!(lines(&p).len(), 3);

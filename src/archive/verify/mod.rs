@@ -164,6 +164,9 @@ impl Report {
             Some(n) if n >= entries => format!(
                 "fixed by what you trust: the whole ledger (entries 1–{entries}), the records its checkpoints cover included"
             ),
+            Some(n) if n + 1 == entries => format!(
+                "fixed by what you trust: entries 1–{n}; entry {entries} could have been rewritten by the author"
+            ),
             Some(n) => format!(
                 "fixed by what you trust: entries 1–{n}; entries {}–{entries} (checkpoints included) could have been rewritten by the author",
                 n + 1
