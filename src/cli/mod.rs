@@ -66,7 +66,7 @@ pub enum Command {
     Seal(ledger::IdArgs),
     /// Publish a seal's nonce, once everything blind to it has finished.
     Unseal(ledger::IdArgs),
-    /// Read the ledger: list its entries, verify the chain, or print its head hash.
+    /// The ledger: list its entries, verify the chain, sign or time-stamp its head, print its head hash, judge the rules.
     Ledger(ledger::LedgerArgs),
     /// Show one stage (with its effective status), or `prediction ID`.
     Show(project::ShowArgs),
