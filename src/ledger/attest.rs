@@ -321,32 +321,30 @@ pub fn check(ledger: &Ledger, trusted: &Trusted<'_>) -> Attestations {
                         }
                         Ok((info, trust)) => {
                             let trusted_now = trust == tsa::Trust::Trusted;
-                            {
-                                for earlier in ledger.entries.iter().take(covers as usize) {
+                            // `genTime` is given to the second (the fraction, if any, is
+                            // kept): a claimed time within a second of it is not contradicted.
+                            let limit = humantime::parse_rfc3339(&info.gen_time)
+                                .ok()
+                                .map(|t| t + std::time::Duration::from_secs(1));
+                            for earlier in ledger.entries.iter().take(covers as usize) {
+                                if trusted_now {
+                                    out.proven_before
+                                        .entry(earlier.seq)
+                                        .or_insert_with(|| (info.gen_time.clone(), e.seq));
+                                }
+                                if let (Some(at), Some(limit)) = (earlier.at_time(), limit)
+                                    && at >= limit
+                                {
+                                    let conflict = TimeConflict {
+                                        entry: earlier.seq,
+                                        at: earlier.at.clone(),
+                                        timestamp_entry: e.seq,
+                                        gen_time: info.gen_time.clone(),
+                                    };
                                     if trusted_now {
-                                        out.proven_before
-                                            .entry(earlier.seq)
-                                            .or_insert_with(|| (info.gen_time.clone(), e.seq));
-                                    }
-                                    // `genTime` is given to the second (the fraction, if
-                                    // any, is kept): a claimed time within a second of it is
-                                    // not contradicted.
-                                    if let (Some(at), Some(proven)) = (
-                                        earlier.at_time(),
-                                        humantime::parse_rfc3339(&info.gen_time).ok(),
-                                    ) && at >= proven + std::time::Duration::from_secs(1)
-                                    {
-                                        let conflict = TimeConflict {
-                                            entry: earlier.seq,
-                                            at: earlier.at.clone(),
-                                            timestamp_entry: e.seq,
-                                            gen_time: info.gen_time.clone(),
-                                        };
-                                        if trusted_now {
-                                            out.conflicts.push(conflict);
-                                        } else {
-                                            out.unchecked_conflicts.push(conflict);
-                                        }
+                                        out.conflicts.push(conflict);
+                                    } else {
+                                        out.unchecked_conflicts.push(conflict);
                                     }
                                 }
                             }
@@ -389,12 +387,12 @@ pub fn sign(
     git: &dyn Git,
     key: &Path,
 ) -> Result<(Entry, sshsig::Signed), LedgerError> {
-    let head = ledger.head();
     if ledger.entries.is_empty() {
         return Err(LedgerError::Refused(
             "the ledger is empty: there is no head to sign".to_owned(),
         ));
     }
+    let head = ledger.head();
     let signed =
         sshsig::sign(key, head.as_bytes()).map_err(|e| LedgerError::Refused(e.to_string()))?;
     let body = BTreeMap::from([

@@ -464,6 +464,11 @@ impl Ledger {
         body: BTreeMap<String, serde_json::Value>,
     ) -> Result<Entry, LedgerError> {
         let entry = self.next(clock, git, kind, id, content, body)?;
+        self.push(root, entry)
+    }
+
+    /// Writes `entry`, made by [`Ledger::next`] of this ledger, as its new last line (fsynced).
+    pub fn push(&mut self, root: &Path, entry: Entry) -> Result<Entry, LedgerError> {
         let line = String::from_utf8_lossy(&canonical::bytes(&entry)).into_owned();
         crate::base::atomic::append_line(&root.join(LEDGER_FILE), &line)
             .map_err(|e| LedgerError::Io(format!("cannot append to `{LEDGER_FILE}`: {e}")))?;

@@ -231,12 +231,10 @@ pub fn append_if_changed(
     clock: &dyn Clock,
     git: &dyn Git,
 ) -> Result<Option<Entry>, LedgerError> {
-    let Some((content, body)) = due(root, ledger) else {
-        return Ok(None);
-    };
-    ledger
-        .append(root, clock, git, Kind::Checkpoint, ID, content, body)
-        .map(Some)
+    match next_if_changed(root, ledger, clock, git)? {
+        Some(entry) => ledger.push(root, entry).map(Some),
+        None => Ok(None),
+    }
 }
 
 /// The checkpoint [`append_if_changed`] would append, without writing it.
