@@ -48,6 +48,7 @@ const BUILTINS: &[Builtin] = &[
         include_str!("../../templates/predictions.tex.j2"),
     ),
     table("values", include_str!("../../templates/values.tex.j2")),
+    table("grid", include_str!("../../templates/grid.tex.j2")),
     figure("profile", include_str!("../../templates/profile.tex.j2")),
     figure("ladder", include_str!("../../templates/ladder.tex.j2")),
     figure(

@@ -35,6 +35,7 @@
 pub mod cell;
 pub mod filters;
 pub mod format;
+pub mod pick;
 pub mod plot;
 pub mod sidecar;
 
@@ -357,6 +358,8 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
         plot::hole(v, |s| hole_policy.refuses(s))
     });
     env.add_function("fail", plot::fail);
+    env.add_function("best", pick::best);
+    env.add_function("span", pick::span);
     env.add_test("missing", plot::missing);
     env.set_formatter(move |out, _state, value| {
         let e = if let Some(cell) = value.downcast_object_ref::<Cell>() {

@@ -1,0 +1,124 @@
+//! What the `grid` template decides from the values themselves: `best` (which rows hold a
+//! column's best value, so the template sets it in bold) and `span` (the least and the
+//! greatest of a list of values, for a range such as "−36 to +49").
+//!
+//! Both take cells (audit values, unformatted) and decide from the numbers, never from
+//! anything typed. Both refuse to guess: a column with a value that does not exist yet, or is
+//! null, has no best value (nothing is bold), and a range with such a value shows it, so its
+//! placeholder prints.
+
+use minijinja::value::Value;
+use minijinja::{Error, ErrorKind};
+
+use super::cell::{Cell, Read};
+
+fn invalid(msg: String) -> Error {
+    Error::new(ErrorKind::InvalidOperation, msg)
+}
+
+/// What one value of a column is, for deciding.
+enum Number {
+    Value(f64),
+    /// Missing, null or not a number: nothing can be decided from the column.
+    Unknown,
+}
+
+fn number(value: &Value, name: &str) -> Result<Number, Error> {
+    let Some(c) = value.downcast_object_ref::<Cell>() else {
+        if value.is_undefined() || value.is_none() {
+            return Ok(Number::Unknown);
+        }
+        return Err(invalid(format!(
+            "`{name}` decides from audit values, and {value} is plain data: a value compared \
+             must come from an audit result"
+        )));
+    };
+    if c.shown.is_some() {
+        return Err(invalid(format!(
+            "`{name}` takes values before they are formatted"
+        )));
+    }
+    Ok(match c.read_at(&c.path) {
+        Read::Value(serde_json::Value::Number(n)) => match n.as_f64() {
+            Some(x) if x.is_finite() => Number::Value(x),
+            _ => Number::Unknown,
+        },
+        _ => Number::Unknown,
+    })
+}
+
+/// The cells of one row's entry: one cell, or the cells of a list (a range, values joined).
+fn entries(value: &Value) -> Vec<Value> {
+    if value.downcast_object_ref::<Cell>().is_some() {
+        return vec![value.clone()];
+    }
+    match value.try_iter() {
+        Ok(it) if !value.is_undefined() && !value.is_none() => it.collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// `best(values, "max"|"min")`: one boolean per entry of `values`, true where the entry is a
+/// single value equal to the column's greatest (or least). An entry may be a cell, a list of
+/// cells (a range or joined values: they count towards the extreme, but a list is never set in
+/// bold) or nothing (an empty cell, which does not count). If any value is missing or null,
+/// every entry is false: the best of a column cannot be known before all of it is measured.
+pub fn best(values: Vec<Value>, how: String) -> Result<Value, Error> {
+    let max = match how.as_str() {
+        "max" => true,
+        "min" => false,
+        other => {
+            return Err(invalid(format!(
+                "`best` takes \"max\" or \"min\", not {other:?}"
+            )));
+        }
+    };
+    let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
+    for v in &values {
+        let cells = entries(v);
+        let mut xs = Vec::new();
+        for c in &cells {
+            match number(c, "best")? {
+                Number::Value(x) => xs.push(x),
+                Number::Unknown => return Ok(Value::from(vec![false; values.len()])),
+            }
+        }
+        rows.push((cells.len(), xs));
+    }
+    let all = rows.iter().flat_map(|(_, xs)| xs.iter().copied());
+    let extreme = if max {
+        all.fold(f64::NEG_INFINITY, f64::max)
+    } else {
+        all.fold(f64::INFINITY, f64::min)
+    };
+    Ok(Value::from(
+        rows.iter()
+            .map(|(n, xs)| *n == 1 && xs[0] == extreme)
+            .collect::<Vec<bool>>(),
+    ))
+}
+
+/// `span(values)`: `[least, greatest]` of a list of cells, each still a cell (so formatting
+/// it keeps its provenance). If one is missing or null, both are that one, so the range prints
+/// its placeholder rather than a partial range; an empty list is an error.
+pub fn span(values: Vec<Value>) -> Result<Value, Error> {
+    let mut lo: Option<(f64, &Value)> = None;
+    let mut hi: Option<(f64, &Value)> = None;
+    for v in &values {
+        match number(v, "span")? {
+            Number::Unknown => return Ok(Value::from(vec![v.clone(), v.clone()])),
+            Number::Value(x) => {
+                if lo.is_none_or(|(l, _)| x < l) {
+                    lo = Some((x, v));
+                }
+                if hi.is_none_or(|(h, _)| x > h) {
+                    hi = Some((x, v));
+                }
+            }
+        }
+    }
+    match (lo, hi) {
+        (Some((_, l)), Some((_, h))) => Ok(Value::from(vec![l.clone(), h.clone()])),
+        _ => Err(invalid("`span` needs at least one value".to_owned())),
+    }
+}
