@@ -227,6 +227,166 @@ fn paper_tables_reproduce_the_printed_numbers() {
     assert!(rules.stderr.contains("0 findings"), "{}", rules.stdout);
 }
 
+/// The tables of the built-in `grid` template (the second transcription,
+/// `tools/transcribe_grid.py`), every row compared with the paper's. The fixture drops the
+/// paper's `\citep{…}` after a method's name (the fixture has no bibliography) and writes
+/// `fine-tune (retain)` for the paper's `fine-tune $\retain$` (a macro of the paper's).
+#[test]
+fn grid_tables_reproduce_the_printed_numbers() {
+    let dir = run_fixture();
+    let d = dir.path();
+
+    // Table tab:fourteen, paper:1411-1426. The bold AUC-dist is the template's decision
+    // (`best: min`), not typed.
+    assert_rows(
+        d,
+        "fourteen",
+        &[
+            r"method & recovery & AUC-dist & note \\",
+            r"redirect (ours) & $+12$ to $+33\%$ & 0.210 & only positive-recovery method \\",
+            r"fine-tune (retain) & $-3.5\%$ & 0.249 & control; seed range $-36$ to $+49$ \\",
+            r"EU-$k$ & $-101\%$ & \textbf{0.008} & best evidence score; policy destroyed \\",
+            r"Blindspot & $-97\%$ & 0.097 & prior regression-unlearning method \\",
+            r"RMU & $-101\%$ & 0.109 & \\",
+            r"NegGrad+ & $-101\%$ & 0.109 & \\",
+            r"Fisher & $-101\%$ & 0.165 & \\",
+            r"SimNPO & $-85\%$ & 0.156 & \\",
+            r"NPO & $-68\%$ & 0.135 & closest mechanism sans calibration \\",
+            r"SSD & $-98\%$ & 0.157 & \\",
+            r"task-vector & $-94\%$ & 0.391 & moves \emph{away} from the null \\",
+            r"GA / SCRUB / relabel & $-46$ to $-130\%$ & 0.025--0.8 & earlier batch, same pattern \\",
+        ],
+    );
+
+    // Table tab:fairness, paper:1445-1455; redirect's reference row reads tab:fourteen's audits.
+    assert_rows(
+        d,
+        "fairness",
+        &[
+            r"best-tuned baseline & mean SR & recovery & AUC-dist \\",
+            r"redirect (ref) & --- & $+12$ to $+33\%$ & 0.21 \\",
+            r"NPO+tether(10) & 0.168 & $-31\%$ & 0.119 \\",
+            r"NPO+tether(3) & 0.128 & $-41\%$ & 0.108 \\",
+            r"SimNPO & 0.118 & $-53\%$ & 0.070 \\",
+            r"NegGrad+{+}tether(10) & 0.068 & $-63\%$ & \textbf{0.024} \\",
+            r"SSD & 0.070 & $-63\%$ & 0.218 \\",
+            r"GA+tether(10) & 0.047 & $-70\%$ & 0.040 \\",
+            r"Blindspot & 0.035 & $-77\%$ & 0.098 \\",
+        ],
+    );
+
+    // Table tab:pushtseeds, paper:1269-1281. The deltas are computed from the rollouts
+    // (success rate of the edit minus its seed's theta0, 250 rollouts each): exact. The
+    // ratio-0.50 rows are exploratory (over budget, guard-stopped), as the paper says in its
+    // caption, so their cells carry the exploratory marker the paper's table leaves out.
+    assert_rows(
+        d,
+        "pushtseeds",
+        &[
+            r"seed & operator & $\Delta$success (pts) & retain & forget & steps \\",
+            r"s1000 & ascent @0.20 (frozen) & -0.4 & +6.1\% & +43.1\% & 200/200 \\",
+            r"s1000 & ascent @0.50 & +8.0$^\dagger$ & +42.7$^\dagger$\% & +180.9$^\dagger$\% & 150$^\dagger$/200$^\dagger$ \\",
+            r"s1000 & FT200 & +1.2 & +2.2\% & +2.8\% & 200/200 \\",
+            r"s2000 & ascent @0.20 (frozen) & +3.6 & +11.3\% & +40.4\% & 200/200 \\",
+            r"s2000 & ascent @0.50 & +11.6$^\dagger$ & +33.8$^\dagger$\% & +141.0$^\dagger$\% & 150$^\dagger$/200$^\dagger$ \\",
+            r"s2000 & FT200 & -1.2 & +3.6\% & +3.7\% & 200/200 \\",
+            r"s3000 & ascent @0.20 (frozen) & +1.6 & +19.1\% & +77.5\% & 200/200 \\",
+            r"s3000 & ascent @0.50 & +2.4$^\dagger$ & +68.7$^\dagger$\% & +249.6$^\dagger$\% & 150$^\dagger$/200$^\dagger$ \\",
+            r"s3000 & FT200 & -6.4 & +5.0\% & +1.5\% & 200/200 \\",
+        ],
+    );
+
+    // Table tab:lrcliff, paper:1241-1252 (the group headings end in `\\[1pt]` and are not
+    // compared; the second leaves out the paper's "at 100/200 steps", which its rows show).
+    assert_rows(
+        d,
+        "lrcliff",
+        &[
+            r" & & retain & forget & collateral \\",
+            r"\quad lr $10^{-6}$ & steps 200/200 & +0.07\% & +1.62\% & +1.59\% \\",
+            r"\quad lr $2.5\times10^{-6}$ & steps 200/200 & +2.15\% & +2.77\% & +1.86\% \\",
+            r"\quad lr $10^{-5}$ & steps 200/200 & +12.29\% & +9.51\% & +3.50\% \\",
+            r"\quad ratio 0.20 & steps 100/200 & +40.3\% & +325.3\% & +126.3\% \\",
+            r"\quad ratio 0.32 & steps 100/200 & +72.9\% & +403.9\% & +158.1\% \\",
+            r"\quad ratio 0.50 & steps 100/200 & +110.4\% & +356.0\% & +145.1\% \\",
+        ],
+    );
+
+    // Table tab:regions, paper:1737-1742: the frame shares are audit values too.
+    assert_rows(
+        d,
+        "regions",
+        &[
+            r"region (frame share) & $\thetaz$ & FT200 & redirect R200 & ascent B300 \\",
+            r"PRE (46.6\%) & 0.33 & 0.32 & 0.52 & 2.31 \\",
+            r"\textbf{BRANCH} (8.6\%) & 0.26 & 0.21 & 1.07 & 2.19 \\",
+            r"POST (7.8\%) & 0.20 & 0.17 & 0.68 & 1.27 \\",
+            r"TAIL (37.0\%) & 0.17 & 0.13 & 0.20 & 1.30 \\",
+        ],
+    );
+
+    // Table tab:pi05robot, paper:561-567: successes from the blind-scored trials of
+    // tab:trials, the channels' mean and SD over 20 trials.
+    assert_rows(
+        d,
+        "pi05robot",
+        &[
+            r" & succ. & release ($^\circ$) & grasp ($^\circ$) & carry (s) \\",
+            r"ceiling       & 19/20 & $15.1\pm1.6$ & $-20.6\pm0.8$ & 2.95 \\",
+            r"redirect (H)  & 17/20 & $14.3\pm1.5$ & $-16.6\pm5.8$ & 2.43 \\",
+            r"FT (D)        & 18/20 & $13.8\pm2.3$ & $-15.0\pm8.8$ & 2.87 \\",
+            r"ascent (F)    &  8/20 & $13.3\pm1.8$ & $-15.5\pm7.0$ & 2.33 \\",
+            r"$\thetaz$ (B) &  2/20 & $11.3\pm1.5$ & $-17.2\pm5.9$ & 1.92 \\",
+        ],
+    );
+
+    // Every number in these tables is a cell of its sidecar: no digit is template text.
+    for table in [
+        "fourteen",
+        "fairness",
+        "pushtseeds",
+        "lrcliff",
+        "regions",
+        "pi05robot",
+    ] {
+        let sidecar: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join(format!("paper-tables/tables/{table}.tex.json")))
+                .unwrap(),
+        )
+        .unwrap();
+        let tex =
+            std::fs::read_to_string(d.join(format!("paper-tables/tables/{table}.tex"))).unwrap();
+        // Each line's cells (split at `&`), with each sidecar cell's text taken out of the
+        // line and column the sidecar names.
+        let mut grid: Vec<Vec<String>> = tex
+            .lines()
+            .map(|l| l.split('&').map(str::to_owned).collect())
+            .collect();
+        for cell in sidecar["cells"].as_array().unwrap() {
+            let text = cell["text"].as_str().unwrap();
+            let line = cell["line"].as_u64().unwrap() as usize - 1;
+            let column = cell["column"].as_u64().unwrap() as usize;
+            let slot = &mut grid[line][column];
+            assert!(slot.contains(text), "{table}: `{text}` is not in {slot:?}");
+            *slot = slot.replacen(text, "", 1);
+        }
+        // What is left of the body rows' cells past the label column is LaTeX and text: the
+        // only digits left are in the operators' names of tab:pushtseeds (`@0.20`, `FT200`).
+        let body = tex.lines().position(|l| l.contains("\\midrule")).unwrap();
+        let digits: Vec<&String> = grid[body..]
+            .iter()
+            .filter(|cells| cells.len() > 1)
+            .flat_map(|cells| cells.iter().skip(1))
+            .filter(|c| c.chars().any(|ch| ch.is_ascii_digit()))
+            .filter(|c| !(table == "pushtseeds" && (c.contains('@') || c.contains("FT200"))))
+            .collect();
+        assert!(
+            digits.is_empty(),
+            "{table}: digits outside cells: {digits:?}"
+        );
+    }
+}
+
 #[test]
 fn paper_tables_compile_with_pdflatex() {
     let Some(_) = crate::tables::pdflatex() else {
@@ -242,7 +402,21 @@ fn paper_tables_compile_with_pdflatex() {
         })
         .collect();
     names.sort();
-    assert_eq!(names, ["closure", "floor", "pusht-gate", "trials"]);
+    assert_eq!(
+        names,
+        [
+            "closure",
+            "fairness",
+            "floor",
+            "fourteen",
+            "lrcliff",
+            "pi05robot",
+            "pusht-gate",
+            "pushtseeds",
+            "regions",
+            "trials"
+        ]
+    );
     let build = tempfile::tempdir().unwrap();
     for name in &names {
         let tex = std::fs::read_to_string(tables.join(format!("{name}.tex"))).unwrap();

@@ -354,7 +354,52 @@ fn fixtures() -> Vec<(&'static str, Fixture)> {
         ("pusht-gate", pusht_gate()),
         ("predictions", predictions()),
         ("values", values()),
+        ("grid", grid()),
     ]
+}
+
+fn summary(mean: f64) -> Value {
+    json!({"kind": "summary", "n": 1, "mean": mean, "sd": null, "min": mean, "max": mean, "median": mean})
+}
+
+/// The 14-method comparison's shape: grouped columns, a range over two audits, values joined,
+/// a notes column, row groups, an exploratory value, and one method whose AUC audit has not
+/// run (so the AUC column has no best value yet, and nothing in it is bold).
+fn grid() -> Fixture {
+    let mut f = Fixture::new(json!({
+    "stub": "method",
+    "columns": [
+        {"key": "rec", "header": "recovery", "group": "behavior", "field": "mean", "format": "signed(0)", "unit_tex": "\\%", "best": "max"},
+        {"key": "auc", "header": "AUC-dist", "group": "evidence", "field": "mean", "format": "num(3)", "best": "min"},
+        {"key": "seeds", "header": "per seed", "group": "evidence", "field": "mean", "format": "num(2)"},
+        {"key": "note", "header": "note", "notes": true, "align": "l"}
+    ],
+    "groups": [
+        {"rows": [
+            {"label": "redirect (ours)", "cells": {"rec": {"range": ["rec-r1", "rec-r2"]}, "auc": "auc-r", "seeds": ["s1", "s2", "s3"], "note": "only positive & calibrated"}},
+            {"label": "fine-tune", "cells": {"rec": {"audit": "rec-ft", "format": "signed(1)"}, "auc": "auc-ft", "note": {"before": "seed range ", "range": ["rec-r2", "rec-ft", "rec-r1"], "field": "mean", "format": "signed(1)", "order": "descending"}}}
+        ]},
+        {"tex": "\\emph{baselines}", "note": "(tuned)", "rows": [
+            {"label": "EU-k", "cells": {"rec": "rec-euk", "auc": "auc-euk", "note": {"text": "---"}}},
+            {"label": "NPO", "cells": {"rec": "rec-npo", "auc": "auc-npo"}}
+        ]}
+    ]}));
+    for (id, v) in [
+        ("rec-r1", 12.0),
+        ("rec-r2", 33.0),
+        ("rec-ft", -3.5),
+        ("rec-euk", -101.0),
+        ("auc-r", 0.21),
+        ("auc-ft", 0.249),
+        ("auc-euk", 0.008),
+        ("s1", 0.964),
+        ("s2", 0.981),
+        ("s3", 0.985),
+    ] {
+        f.add(id, C, summary(v));
+    }
+    f.add("rec-npo", E, summary(-68.0));
+    f
 }
 
 /// The numbers of a paper's prose: a closure with its CI, a Wilson count, an exploratory AUC,
@@ -469,6 +514,83 @@ fn tables_sidecar_lists_every_cell_with_hash_and_status() {
         ),
         (Some("w-act-ceiling"), Some(1), Some(2), "20/20")
     );
+}
+
+/// `best` decides from the values: the recovery column (all measured) bolds its greatest
+/// single value, never a range; the AUC column, with one audit not run, bolds nothing; once
+/// it has run, its least value is bold. A range prints least to greatest, or the reverse
+/// with `order: descending`.
+#[test]
+fn tables_grid_best_is_decided_from_the_values() {
+    let f = grid();
+    let r = f.render("grid");
+    assert_eq!(r.placeholders, 1, "{}", r.tex);
+    let row = |r: &Rendered, label: &str| {
+        r.tex
+            .lines()
+            .find(|l| l.contains(label))
+            .unwrap_or_else(|| panic!("no row {label}:\n{}", r.tex))
+            .to_owned()
+    };
+    // The greatest recovery is redirect's +33, inside a range: nothing in that column is
+    // bold, and fine-tune's -3.5 is not the greatest single value either.
+    assert!(!r.tex.contains(r"\textbf{+"), "{}", r.tex);
+    assert_eq!(
+        row(&r, "redirect"),
+        r"redirect (ours) & +12 to +33\% & 0.210 & 0.96 / 0.98 / 0.98 & only positive \& calibrated \\"
+    );
+    assert_eq!(
+        row(&r, "fine-tune"),
+        r"fine-tune & \ensuremath{-}3.5\% & 0.249 &  & seed range +33.0 to \ensuremath{-}3.5 \\"
+    );
+    assert!(!row(&r, "EU-k").contains(r"\textbf"), "{}", r.tex);
+    assert!(
+        row(&r, "NPO").contains(r"\textcolor{red}{\textbf{??}}"),
+        "{}",
+        r.tex
+    );
+
+    let mut f = grid();
+    f.add("auc-npo", C, summary(0.135));
+    // Without ranges, the greatest recovery (-3.5 beats -68 and -101) is bold.
+    f.context["groups"][0]["rows"][0]["cells"]["rec"] = json!("rec-r1");
+    let r = f.render("grid");
+    assert_eq!(r.placeholders, 0, "{}", r.tex);
+    assert_eq!(
+        row(&r, "EU-k"),
+        r"\quad EU-k & \ensuremath{-}101\% & \textbf{0.008} &  & --- \\"
+    );
+    assert!(row(&r, "redirect").contains(r"\textbf{+12}\%"), "{}", r.tex);
+    assert!(
+        row(&r, "NPO").contains(r"\ensuremath{-}68$^\dagger$\%"),
+        "{}",
+        r.tex
+    );
+    // The group headings span the columns of each group and are ruled below.
+    assert!(
+        r.tex
+            .contains(r" & \multicolumn{1}{c}{behavior} & \multicolumn{2}{c}{evidence} &  \\"),
+        "{}",
+        r.tex
+    );
+    assert!(
+        r.tex.contains(r"\cmidrule(lr){2-2}\cmidrule(lr){3-4}"),
+        "{}",
+        r.tex
+    );
+}
+
+/// A cell that is none of the forms the grid knows fails the rendering, naming its column.
+#[test]
+fn tables_grid_refuses_a_cell_it_cannot_read() {
+    let mut f = grid();
+    f.context["groups"][0]["rows"][0]["cells"]["auc"] = json!({"oops": 1});
+    let source = dossier::project::builtins::builtin("grid").unwrap();
+    let markers = BTreeMap::new();
+    let mut input = TableInput::new("grid", source, &f.audits, &markers);
+    input.context = f.context.clone();
+    let err = latex::render(&input).unwrap_err().to_string();
+    assert!(err.contains("the cell `auc`"), "{err}");
 }
 
 #[test]

@@ -11,21 +11,21 @@ tables:
       stub: method
       columns:
         - {key: recovery, header: recovery, field: mean, format: "signed(0)", unit_tex: "\\%"}
-        - {key: auc, header: AUC-dist, field: mean, format: "num(3)", best: min}
+        - {key: auc, header: AUC-dist, field: mean, format: "num(3)", best: min, range_sep: "--"}
         - {key: note, header: note, notes: true, align: l}
       rows:
-        - {label: redirect (ours), cells: {recovery: {range: [{audit: "fourteen-recovery@method=redirect", field: min}, {audit: "fourteen-recovery@method=redirect", field: max}]}, auc: "fourteen-auc@method=redirect", note: only positive-recovery method}}
+        - {label: redirect (ours), cells: {recovery: {range: [{audit: "fourteen-recovery@method=redirect", field: min}, {audit: "fourteen-recovery@method=redirect", field: max}]}, auc: "fourteen-auc@method=redirect", note: "only positive-recovery method"}}
         - {label: fine-tune (retain), cells: {recovery: {audit: "fourteen-recovery@method=finetune", format: "signed(1)"}, auc: "fourteen-auc@method=finetune", note: {before: "control; seed range ", range: [{audit: fourteen-ft-seeds, field: min}, {audit: fourteen-ft-seeds, field: max}], format: "signed(0)"}}}
-        - {tex: "EU-$k$", cells: {recovery: "fourteen-recovery@method=euk", auc: "fourteen-auc@method=euk", note: best evidence score; policy destroyed}}
-        - {label: Blindspot, cells: {recovery: "fourteen-recovery@method=blindspot", auc: "fourteen-auc@method=blindspot", note: prior regression-unlearning method}}
+        - {tex: "EU-$k$", cells: {recovery: "fourteen-recovery@method=euk", auc: "fourteen-auc@method=euk", note: "best evidence score; policy destroyed"}}
+        - {label: Blindspot, cells: {recovery: "fourteen-recovery@method=blindspot", auc: "fourteen-auc@method=blindspot", note: "prior regression-unlearning method"}}
         - {label: RMU, cells: {recovery: "fourteen-recovery@method=rmu", auc: "fourteen-auc@method=rmu"}}
         - {label: NegGrad+, cells: {recovery: "fourteen-recovery@method=neggradplus", auc: "fourteen-auc@method=neggradplus"}}
         - {label: Fisher, cells: {recovery: "fourteen-recovery@method=fisher", auc: "fourteen-auc@method=fisher"}}
         - {label: SimNPO, cells: {recovery: "fourteen-recovery@method=simnpo", auc: "fourteen-auc@method=simnpo"}}
-        - {label: NPO, cells: {recovery: "fourteen-recovery@method=npo", auc: "fourteen-auc@method=npo", note: closest mechanism sans calibration}}
+        - {label: NPO, cells: {recovery: "fourteen-recovery@method=npo", auc: "fourteen-auc@method=npo", note: "closest mechanism sans calibration"}}
         - {label: SSD, cells: {recovery: "fourteen-recovery@method=ssd", auc: "fourteen-auc@method=ssd"}}
         - {label: task-vector, cells: {recovery: "fourteen-recovery@method=taskvector", auc: "fourteen-auc@method=taskvector", note: {tex: "moves \\emph{away} from the null"}}}
-        - {label: GA / SCRUB / relabel, cells: {recovery: {range: [{audit: "fourteen-recovery@method=earlier", field: min}, {audit: "fourteen-recovery@method=earlier", field: max}], order: descending}, auc: {range: [{audit: "fourteen-auc@method=earlier", field: min}, {audit: "fourteen-auc@method=earlier", field: max}]}, note: earlier batch, same pattern}}
+        - {label: GA / SCRUB / relabel, cells: {recovery: {range: [{audit: "fourteen-recovery@method=earlier", field: min}, {audit: "fourteen-recovery@method=earlier", field: max}], order: descending}, auc: {range: [{audit: "fourteen-auc@method=earlier", field: min, format: "num(3)"}, {audit: "fourteen-auc@method=earlier", field: max, format: "num(1)"}]}, note: "earlier batch, same pattern"}}
 
   # Table tab:fairness (robomimic appendix): redirect's reference row is tab:fourteen's.
   fairness:

@@ -1,6 +1,6 @@
 //! What the `grid` template decides from the values themselves: `best` (which rows hold a
-//! column's best value, so the template sets it in bold) and `span` (the least and the
-//! greatest of a list of values, for a range such as "−36 to +49").
+//! column's best value, so the template sets it in bold) and `span` (where the least and the
+//! greatest of a list of values are, for a range such as "−36 to +49").
 //!
 //! Both take cells (audit values, unformatted) and decide from the numbers, never from
 //! anything typed. Both refuse to guess: a column with a value that does not exist yet, or is
@@ -98,27 +98,28 @@ pub fn best(values: Vec<Value>, how: String) -> Result<Value, Error> {
     ))
 }
 
-/// `span(values)`: `[least, greatest]` of a list of cells, each still a cell (so formatting
-/// it keeps its provenance). If one is missing or null, both are that one, so the range prints
-/// its placeholder rather than a partial range; an empty list is an error.
+/// `span(values)`: `[i, j]`, the positions in `values` of the least and the greatest value (the
+/// first of equal ones), so the template formats each end as its item says. If one is missing
+/// or null, both are its position, so the range prints its placeholder rather than a partial
+/// range; an empty list is an error.
 pub fn span(values: Vec<Value>) -> Result<Value, Error> {
-    let mut lo: Option<(f64, &Value)> = None;
-    let mut hi: Option<(f64, &Value)> = None;
-    for v in &values {
+    let mut lo: Option<(f64, usize)> = None;
+    let mut hi: Option<(f64, usize)> = None;
+    for (i, v) in values.iter().enumerate() {
         match number(v, "span")? {
-            Number::Unknown => return Ok(Value::from(vec![v.clone(), v.clone()])),
+            Number::Unknown => return Ok(Value::from(vec![i, i])),
             Number::Value(x) => {
                 if lo.is_none_or(|(l, _)| x < l) {
-                    lo = Some((x, v));
+                    lo = Some((x, i));
                 }
                 if hi.is_none_or(|(h, _)| x > h) {
-                    hi = Some((x, v));
+                    hi = Some((x, i));
                 }
             }
         }
     }
     match (lo, hi) {
-        (Some((_, l)), Some((_, h))) => Ok(Value::from(vec![l.clone(), h.clone()])),
+        (Some((_, l)), Some((_, h))) => Ok(Value::from(vec![l, h])),
         _ => Err(invalid("`span` needs at least one value".to_owned())),
     }
 }
