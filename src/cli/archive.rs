@@ -405,11 +405,17 @@ fn human(path: &Path, r: &verifier::Report) -> String {
                 if i.satisfied {
                     s.push_str(&format!("  ok    {}: {}\n", i.id, i.text.trim()));
                 } else {
+                    // What is missing by name, then the bound the count breaks.
+                    let mut why = Vec::new();
+                    if !i.missing.is_empty() {
+                        why.push(format!("missing: {}", i.missing.join(", ")));
+                    }
+                    why.extend(i.out_of_bounds.clone());
                     s.push_str(&format!(
-                        "  FAIL  {}: {} (missing: {})\n",
+                        "  FAIL  {}: {} ({})\n",
                         i.id,
                         i.text.trim(),
-                        i.missing.join(", ")
+                        why.join("; ")
                     ));
                 }
             }

@@ -101,6 +101,14 @@ pub struct ChecklistItem {
     pub text: String,
     pub ok: bool,
     pub evidence: Vec<crate::archive::checklist::Evidence>,
+    /// What each `every:` entry expected and found missing.
+    pub every: Vec<crate::archive::checklist::EveryEvidence>,
+    /// With `min` or `max`: the count they bound, and the bounds.
+    pub count: Option<usize>,
+    pub min: Option<u64>,
+    pub max: Option<u64>,
+    /// Whether the count is within its bounds.
+    pub in_bounds: bool,
 }
 
 /// One ledger entry.
@@ -312,6 +320,11 @@ pub fn build(origin: &Origin, report: &verify::Report, a: &Archived) -> Page {
                 text: i.text.clone(),
                 ok: i.satisfied,
                 evidence: i.evidence.clone(),
+                every: i.every.clone(),
+                count: i.count,
+                min: i.min,
+                max: i.max,
+                in_bounds: i.out_of_bounds.is_none(),
             })
             .collect()
     });

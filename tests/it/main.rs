@@ -12,6 +12,7 @@ mod attest;
 mod audits;
 mod campaign;
 mod check_tex;
+mod checklist;
 mod cli;
 mod docs;
 mod figures;

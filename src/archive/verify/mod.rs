@@ -102,6 +102,22 @@ pub struct ItemReport {
     pub missing: Vec<String>,
     /// What each requirement matched: how many, and the first few files.
     pub evidence: Vec<super::checklist::Evidence>,
+    /// What each `every:` entry expected (`count`) and found missing, by name (absent when
+    /// the item has none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub every: Vec<super::checklist::EveryEvidence>,
+    /// With `min` or `max`: the count they bound (the archived files matching any of the
+    /// item's globs, each once, plus the things of each kind it requires).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub count: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<u64>,
+    /// The bound the count breaks, in words (`2 counted, fewer than min 3`), for the text
+    /// summary (the JSON has `count`, `min` and `max`).
+    #[serde(skip)]
+    pub out_of_bounds: Option<String>,
 }
 
 /// Everything `verify` says.

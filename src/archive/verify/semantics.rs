@@ -592,22 +592,14 @@ pub(super) fn semantics(
     match a.text(checklist::CHECKLIST) {
         Ok(Some(t)) => match checklist::parse(&t) {
             Ok(list) => {
-                let present = present(a, &ledger, campaign.as_ref());
+                let present = present(a, &ledger, campaign.as_ref(), lock.as_ref());
                 let verdicts = checklist::evaluate(&list, &present);
                 for v in &verdicts {
-                    if !v.missing.is_empty() {
+                    if !v.satisfied() {
                         out.push(Finding::new(
                             "checklist-unsatisfied",
                             format!("data/{}#{}", checklist::CHECKLIST, v.id),
-                            format!(
-                                "item `{}` is not satisfied: nothing archived for {}",
-                                v.id,
-                                v.missing
-                                    .iter()
-                                    .map(|m| format!("`{m}`"))
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
+                            format!("item `{}` is not satisfied: {}", v.id, v.why()),
                         ));
                     }
                 }
@@ -615,11 +607,16 @@ pub(super) fn semantics(
                     verdicts
                         .into_iter()
                         .map(|v| ItemReport {
-                            satisfied: v.missing.is_empty(),
+                            satisfied: v.satisfied(),
+                            out_of_bounds: v.out_of_bounds(),
                             id: v.id,
                             text: v.text,
                             missing: v.missing,
                             evidence: v.evidence,
+                            every: v.every,
+                            count: v.count,
+                            min: v.min,
+                            max: v.max,
                         })
                         .collect(),
                 );
@@ -1035,8 +1032,14 @@ fn audit_refs(v: &serde_json::Value, out: &mut Vec<(String, Option<String>)>) {
     }
 }
 
-/// What the archive holds, for the checklist.
-fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Present {
+/// What the archive holds, for the checklist: its files, how many of each kind, and what each
+/// `every:` family expects and finds missing ([`every`]).
+fn present(
+    a: &Archived,
+    ledger: &Ledger,
+    c: Option<&Campaign>,
+    lock: Option<&Lock>,
+) -> checklist::Present {
     let files: Vec<String> = a
         .files
         .keys()
@@ -1080,7 +1083,174 @@ fn present(a: &Archived, ledger: &Ledger, c: Option<&Campaign>) -> checklist::Pr
     ]
     .into_iter()
     .collect();
-    checklist::Present { files, kinds }
+    checklist::Present {
+        files,
+        kinds,
+        every: every(a, ledger, c, lock),
+    }
+}
+
+/// Whether `rel` is archived: as a file, or as a directory with a file under it.
+fn archived_path(a: &Archived, rel: &str) -> bool {
+    let rel = crate::project::validator::normalize(rel);
+    if a.payload(&rel).is_some() {
+        return true;
+    }
+    let prefix = format!("data/{rel}/");
+    a.files
+        .range(prefix.clone()..)
+        .next()
+        .is_some_and(|(p, _)| p.starts_with(&prefix))
+}
+
+/// What each `every:` family of the checklist expects of the release, and what of it is not
+/// archived (`docs/release.md` says the same in words):
+///
+/// - `splits`: every split some stage uses (its templates or fields) has its list
+///   (`.dossier/splits/NAME.txt`); missing `split NAME`.
+/// - `confirmatory-runs`: every run stage whose effective status is confirmatory is in the
+///   lock, every output the lock records for it is archived, and its records file holds a
+///   successful execution of the lock's key; missing `run ID (not in the lock)`,
+///   `run ID (output NAME)`, `run ID (records)`.
+/// - `artifacts`: every artifact the ledger records has its file; missing `artifact ID`.
+/// - `tables`: every table and figure stage has its `.tex` and `.tex.json`; missing
+///   `table ID (PATH)` or `figure ID (PATH)`.
+/// - `frozen`: every file a freeze, amend or invalidate entry commits is archived; missing
+///   `frozen PATH`.
+/// - `preregistrations`: every declared preregistration is frozen and its texts archived;
+///   missing `prereg ID (not frozen)`, `prereg ID (PATH)`.
+///
+/// Families that need the campaign expect nothing countable when the archived project does not
+/// validate: they report one missing thing saying so (the project's own findings say why).
+fn every(
+    a: &Archived,
+    ledger: &Ledger,
+    c: Option<&Campaign>,
+    lock: Option<&Lock>,
+) -> BTreeMap<&'static str, checklist::Expected> {
+    use checklist::Expected;
+    let mut out = BTreeMap::new();
+    let unvalidated = || Expected {
+        count: 0,
+        missing: vec!["(nothing countable: the archived project does not validate)".to_owned()],
+    };
+    // Ledger families: the files frozen and the artifacts recorded.
+    let frozen: BTreeSet<String> = ledger
+        .entries
+        .iter()
+        .filter(|e| {
+            matches!(
+                e.kind,
+                LedgerKind::Freeze | LedgerKind::Amend | LedgerKind::Invalidate
+            )
+        })
+        .flat_map(|e| e.files().into_keys())
+        .map(|p| crate::project::validator::normalize(&p))
+        .collect();
+    out.insert(
+        "frozen",
+        Expected {
+            count: frozen.len(),
+            missing: frozen
+                .iter()
+                .filter(|p| !archived_path(a, p))
+                .map(|p| format!("frozen {p}"))
+                .collect(),
+        },
+    );
+    let mut recorded: BTreeMap<&str, Option<&str>> = BTreeMap::new();
+    for e in ledger.entries.iter().filter(|e| e.kind == LedgerKind::Record) {
+        recorded.insert(&e.id, e.body.get("path").and_then(|p| p.as_str()));
+    }
+    out.insert(
+        "artifacts",
+        Expected {
+            count: recorded.len(),
+            missing: recorded
+                .iter()
+                .filter(|(_, p)| !p.is_some_and(|p| archived_path(a, p)))
+                .map(|(id, _)| format!("artifact {id}"))
+                .collect(),
+        },
+    );
+    let Some(c) = c else {
+        for family in ["splits", "confirmatory-runs", "tables", "preregistrations"] {
+            out.insert(family, unvalidated());
+        }
+        return out;
+    };
+    let used: BTreeSet<&str> = c
+        .stages
+        .iter()
+        .flat_map(|s| s.splits.iter().map(String::as_str))
+        .collect();
+    out.insert(
+        "splits",
+        Expected {
+            count: used.len(),
+            missing: used
+                .iter()
+                .filter(|n| a.payload(&crate::project::template::split_path(n)).is_none())
+                .map(|n| format!("split {n}"))
+                .collect(),
+        },
+    );
+    let statuses = crate::ledger::rules::effective(c, ledger);
+    let empty = Lock::default();
+    let lock = lock.unwrap_or(&empty);
+    let mut runs = Expected::default();
+    for (i, s) in c.stages.iter().enumerate() {
+        if s.kind() != StageKind::Run
+            || statuses.stages.get(i) != Some(&crate::project::manifest::Status::Confirmatory)
+        {
+            continue;
+        }
+        runs.count += 1;
+        let Some(entry) = lock.stages.get(&s.id) else {
+            runs.missing.push(format!("run {} (not in the lock)", s.id));
+            continue;
+        };
+        for (name, o) in &entry.outs {
+            if !archived_path(a, &o.path) {
+                runs.missing.push(format!("run {} (output {name})", s.id));
+            }
+        }
+        if !successes(a, &s.id).any(|e| e.key == entry.key) {
+            runs.missing.push(format!("run {} (records)", s.id));
+        }
+    }
+    out.insert("confirmatory-runs", runs);
+    let mut tables = Expected::default();
+    for s in c.stages.iter().filter(|s| s.kind().is_rendered()) {
+        tables.count += 1;
+        let what = if s.kind() == StageKind::Figure {
+            "figure"
+        } else {
+            "table"
+        };
+        for key in ["tex", "sidecar"] {
+            match s.outs.get(key) {
+                Some(p) if archived_path(a, p) => {}
+                Some(p) => tables.missing.push(format!("{what} {} ({p})", s.id)),
+                None => tables.missing.push(format!("{what} {} ({key})", s.id)),
+            }
+        }
+    }
+    out.insert("tables", tables);
+    let mut preregs = Expected::default();
+    for (id, d) in &c.decisions.preregs {
+        preregs.count += 1;
+        if ledger.find(LedgerKind::Freeze, id).is_none() {
+            preregs.missing.push(format!("prereg {id} (not frozen)"));
+        }
+        for f in &d.files {
+            if !archived_path(a, f) {
+                preregs.missing.push(format!("prereg {id} ({f})"));
+            }
+        }
+    }
+    out.insert("preregistrations", preregs);
+    out
 }
 
 /// Every generated split list must be the split recomputed from the archived manifests and
