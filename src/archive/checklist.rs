@@ -419,13 +419,16 @@ mod tests {
             e,
             "archive/checklist.yaml:4:21: item `a`: `every:` lists `tables` twice"
         );
-        let e = parse("items:\n  - id: a\n    text: t\n    require: [\"*.csv\"]\n    min: 3\n    max: 2\n")
-            .unwrap_err();
+        let e = parse(
+            "items:\n  - id: a\n    text: t\n    require: [\"*.csv\"]\n    min: 3\n    max: 2\n",
+        )
+        .unwrap_err();
         assert_eq!(
             e,
             "archive/checklist.yaml:5:10: item `a`: `min: 3` is more than `max: 2`: no count satisfies both"
         );
-        let e = parse("items:\n  - id: a\n    text: t\n    every: [splits]\n    max: 2\n").unwrap_err();
+        let e =
+            parse("items:\n  - id: a\n    text: t\n    every: [splits]\n    max: 2\n").unwrap_err();
         assert_eq!(
             e,
             "archive/checklist.yaml:5:10: item `a`: `max` bounds the count of what `require:` matches, and the item requires nothing"

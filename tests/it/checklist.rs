@@ -14,6 +14,7 @@ preregistrations:
   plan:
     title: The plan
     text: prereg/plan.md
+    files: [scripts/train.sh]
 artifacts:
   trials:
     path: data/trials.csv
@@ -30,6 +31,7 @@ runs:
   explore:
     cmd: echo x > {{ outs.o }}
     outs: {o: out/explore.txt}
+    status: exploratory
 audits:
   summary:
     kind: summary
@@ -190,7 +192,7 @@ fn every_family_passes_with_what_it_counted() {
         every(&json, "texts"),
         vec![
             ("preregistrations".to_owned(), 1, vec![]),
-            ("frozen".to_owned(), 1, vec![])
+            ("frozen".to_owned(), 2, vec![])
         ]
     );
     // Three files match the globs (`out/train1.txt` matches both, counted once).
@@ -229,9 +231,8 @@ fn a_split_list_removed_from_the_release_fails_the_splits_item_naming_it() {
         serde_json::json!(["split dev"])
     );
     assert!(
-        out.stderr.contains(
-            "  FAIL  splits: Every split used is released. (missing: split dev)\n"
-        ),
+        out.stderr
+            .contains("  FAIL  splits: Every split used is released. (missing: split dev)\n"),
         "{}",
         out.stderr
     );
@@ -299,11 +300,14 @@ fn a_recorded_artifact_a_table_sidecar_and_a_frozen_text_missing_are_named() {
     let (out, json) = verify(&without(&bytes, "data/trials.csv"), &[]);
     assert_eq!(
         every(&json, "artifacts"),
-        vec![("artifacts".to_owned(), 1, vec!["artifact trials".to_owned()])]
+        vec![(
+            "artifacts".to_owned(),
+            1,
+            vec!["artifact trials".to_owned()]
+        )]
     );
     assert!(
-        out.stderr
-            .contains("(missing: artifact trials)\n"),
+        out.stderr.contains("(missing: artifact trials)\n"),
         "{}",
         out.stderr
     );
@@ -316,18 +320,20 @@ fn a_recorded_artifact_a_table_sidecar_and_a_frozen_text_missing_are_named() {
             vec!["table main (tables/main.tex.json)".to_owned()]
         )]
     );
+    // A frozen text removed: the archived project no longer validates (its preregistration
+    // names the text), so `preregistrations` cannot count, and `frozen` names the file.
     let (out, json) = verify(&without(&bytes, "prereg/plan.md"), &[]);
     assert_eq!(
         every(&json, "texts"),
         vec![
             (
                 "preregistrations".to_owned(),
-                1,
-                vec!["prereg plan (prereg/plan.md)".to_owned()]
+                0,
+                vec!["(nothing countable: the archived project does not validate)".to_owned()]
             ),
             (
                 "frozen".to_owned(),
-                1,
+                2,
                 vec!["frozen prereg/plan.md".to_owned()]
             )
         ]
@@ -338,13 +344,17 @@ fn a_recorded_artifact_a_table_sidecar_and_a_frozen_text_missing_are_named() {
             "checklist-unsatisfied",
             "data/archive/checklist.yaml#texts"
         ),
-        "item `texts` is not satisfied: missing prereg plan (prereg/plan.md), frozen prereg/plan.md"
+        "item `texts` is not satisfied: missing (nothing countable: the archived project does not validate), frozen prereg/plan.md"
     );
     assert!(
-        out.stderr
-            .contains("(missing: prereg plan (prereg/plan.md), frozen prereg/plan.md)\n"),
+        out.stderr.contains("frozen prereg/plan.md)\n"),
         "{}",
         out.stderr
+    );
+    assert!(
+        has(&json, "frozen-missing", "data/prereg/plan.md"),
+        "{:?}",
+        findings(&json)
     );
 }
 
@@ -424,15 +434,13 @@ fn min_and_max_pass_and_fail_with_the_count_reported() {
     assert_eq!(many["count"], 4);
     assert_eq!(many["satisfied"], false);
     assert!(
-        out.stderr.contains(
-            "  FAIL  too-few: At least five outputs. (3 counted, fewer than min 5)\n"
-        ),
+        out.stderr
+            .contains("  FAIL  too-few: At least five outputs. (3 counted, fewer than min 5)\n"),
         "{}",
         out.stderr
     );
     assert!(
-        out.stderr
-            .contains("(4 counted, more than max 1)\n"),
+        out.stderr.contains("(4 counted, more than max 1)\n"),
         "{}",
         out.stderr
     );

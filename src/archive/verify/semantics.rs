@@ -1159,7 +1159,11 @@ fn every(
         },
     );
     let mut recorded: BTreeMap<&str, Option<&str>> = BTreeMap::new();
-    for e in ledger.entries.iter().filter(|e| e.kind == LedgerKind::Record) {
+    for e in ledger
+        .entries
+        .iter()
+        .filter(|e| e.kind == LedgerKind::Record)
+    {
         recorded.insert(&e.id, e.body.get("path").and_then(|p| p.as_str()));
     }
     out.insert(
@@ -1190,7 +1194,10 @@ fn every(
             count: used.len(),
             missing: used
                 .iter()
-                .filter(|n| a.payload(&crate::project::template::split_path(n)).is_none())
+                .filter(|n| {
+                    a.payload(&crate::project::template::split_path(n))
+                        .is_none()
+                })
                 .map(|n| format!("split {n}"))
                 .collect(),
         },
