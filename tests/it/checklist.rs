@@ -515,4 +515,39 @@ fn the_report_page_shows_what_every_counted_and_the_bound() {
         html.contains("<div data-count=\"3\">count 3, min 2, max 3</div>"),
         "{html}"
     );
+    // A release missing a split list and two outputs: `verify --report` names them.
+    let (bytes, _, _) = pack(&p, EPOCH, None);
+    let forged = without(
+        &without(
+            &without(&bytes, ".dossier/splits/dev.txt"),
+            "out/explore.txt",
+        ),
+        "out/train2.txt",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let tar = dir.path().join("f.tar");
+    std::fs::write(&tar, forged).unwrap();
+    let page = dir.path().join("f.html");
+    let out = dossier(
+        dir.path(),
+        "0",
+        &[
+            "verify",
+            tar.to_str().unwrap(),
+            "--report",
+            page.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        html.contains("<div data-every=\"splits\">every <code>splits</code>: <span class=\"fail\">1 of 2 missing</span>: <code>split dev</code></div>"),
+        "{html}"
+    );
+    assert!(
+        html.contains(
+            "<div data-count=\"1\">count <span class=\"fail\">1</span>, min 2, max 3</div>"
+        ),
+        "{html}"
+    );
 }

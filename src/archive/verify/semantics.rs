@@ -592,7 +592,9 @@ pub(super) fn semantics(
     match a.text(checklist::CHECKLIST) {
         Ok(Some(t)) => match checklist::parse(&t) {
             Ok(list) => {
-                let present = present(a, &ledger, campaign.as_ref(), lock.as_ref());
+                // What `every:` expects is computed only when some item asks (it judges statuses).
+                let counts = list.items.iter().any(|i| !i.every.is_empty());
+                let present = present(a, &ledger, campaign.as_ref(), lock.as_ref(), counts);
                 let verdicts = checklist::evaluate(&list, &present);
                 for v in &verdicts {
                     if !v.satisfied() {
@@ -1032,13 +1034,14 @@ fn audit_refs(v: &serde_json::Value, out: &mut Vec<(String, Option<String>)>) {
     }
 }
 
-/// What the archive holds, for the checklist: its files, how many of each kind, and what each
-/// `every:` family expects and finds missing ([`every`]).
+/// What the archive holds, for the checklist: its files, how many of each kind, and (with
+/// `every`) what each `every:` family expects and finds missing ([`expected`]).
 fn present(
     a: &Archived,
     ledger: &Ledger,
     c: Option<&Campaign>,
     lock: Option<&Lock>,
+    every: bool,
 ) -> checklist::Present {
     let files: Vec<String> = a
         .files
@@ -1086,7 +1089,11 @@ fn present(
     checklist::Present {
         files,
         kinds,
-        every: every(a, ledger, c, lock),
+        every: if every {
+            expected(a, ledger, c, lock)
+        } else {
+            BTreeMap::new()
+        },
     }
 }
 
@@ -1122,7 +1129,7 @@ fn archived_path(a: &Archived, rel: &str) -> bool {
 ///
 /// Families that need the campaign expect nothing countable when the archived project does not
 /// validate: they report one missing thing saying so (the project's own findings say why).
-fn every(
+fn expected(
     a: &Archived,
     ledger: &Ledger,
     c: Option<&Campaign>,
