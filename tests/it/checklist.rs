@@ -541,7 +541,7 @@ fn the_report_page_shows_what_every_counted_and_the_bound() {
     assert_eq!(out.code, 1, "{}", out.stderr);
     let html = std::fs::read_to_string(&page).unwrap();
     assert!(
-        html.contains("<div data-every=\"splits\">every <code>splits</code>: <span class=\"fail\">1 of 2 missing</span>: <code>split dev</code></div>"),
+        html.contains("<div data-every=\"splits\">every <code>splits</code>: 2 expected, <span class=\"fail\">missing</span> <code>split dev</code></div>"),
         "{html}"
     );
     assert!(
