@@ -12,12 +12,15 @@
 //! One file per statistic family: [`proportion`] (Wilson, McNemar), [`location`] (Welch,
 //! summary), [`combine`] (Stouffer), [`rank`] (AUC, its bootstrap, the permutation test),
 //! [`conformal`] (the joint retrain-consistency test), [`membership`] (MIA, LiRA), [`bank`]
-//! (action-bank divergence, the retrain floor, gap closure). The files they are computed from
+//! (action-bank divergence, the retrain floor, gap closure), [`agreement`] (label agreement
+//! and Cohen's κ), [`correlation`] (Spearman's ρ). The files they are computed from
 //! are read by `audit::inputs`; nothing here touches a file.
 
+pub mod agreement;
 pub mod bank;
 pub mod combine;
 pub mod conformal;
+pub mod correlation;
 pub mod location;
 pub mod membership;
 pub mod proportion;
@@ -41,9 +44,11 @@ pub struct Array {
     pub data: Vec<f64>,
 }
 
+pub use agreement::{Agreement, agreement};
 pub use bank::{Bank, Closure, Divergence, Floor, closure, divergence, floor};
 pub use combine::{Stouffer, stouffer};
 pub use conformal::{Calibration, Conformal, conformal};
+pub use correlation::{Spearman, spearman};
 pub use location::{Quantile, Quantiles, Summary, Welch, quantiles, summary, welch};
 pub use membership::{Lira, Mia, lira, mia};
 pub use proportion::{McNemar, Wilson, mcnemar, mcnemar_counts, wilson};
