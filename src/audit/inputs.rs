@@ -7,6 +7,8 @@
 //! - Action banks as NumPy `.npy`: float32 or float64, C order, any shape.
 //! - Lists of numbers (the `dossier stats` arguments): comma- or whitespace-separated, or a JSON
 //!   array; and lists of coordinate vectors (conformal replicas) as a JSON array of arrays.
+//! - Lists of labels (`agreement`): the same separators, a JSON array of strings and
+//!   integers, a CSV column, or an integer `.npy` array.
 //!
 //! Every error names the file, the position (`line:col` for JSON and number lists, the row and
 //! line for CSV, the header or the byte offset for `.npy`) and what was expected. Duplicate
@@ -520,6 +522,151 @@ pub fn parse_vectors(file: &str, text: &str) -> Result<Vec<Vec<f64>>, ArtifactEr
     serde_json::from_str(text).map_err(|e| ArtifactError::json(file, &e))
 }
 
+/// One label of a JSON list: a string, or an integer read as its decimal text.
+struct Label(String);
+
+impl<'de> Deserialize<'de> for Label {
+    fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct LabelVisitor;
+        impl Visitor<'_> for LabelVisitor {
+            type Value = Label;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a label (a string or an integer)")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Label, E> {
+                Ok(Label(v.to_owned()))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Label, E> {
+                Ok(Label(v.to_string()))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Label, E> {
+                Ok(Label(v.to_string()))
+            }
+        }
+        d.deserialize_any(LabelVisitor)
+    }
+}
+
+/// Parses a list of labels (the `agreement` inputs): a JSON array of strings and integers
+/// (an integer is the label of its decimal text), or labels separated by commas and/or
+/// whitespace, as [`parse_numbers`] separates numbers. Labels are compared as text, so `1`
+/// and `"1"` are one label and `01` another.
+pub fn parse_labels(file: &str, text: &str) -> Result<Vec<String>, ArtifactError> {
+    if text.trim_start().starts_with('[') {
+        let xs: Vec<Label> = serde_json::from_str(text).map_err(|e| ArtifactError::json(file, &e))?;
+        return Ok(xs.into_iter().map(|l| l.0).collect());
+    }
+    let mut out = Vec::new();
+    let mut after_label = false;
+    for (l, line) in text.lines().enumerate() {
+        let mut rest = line;
+        while let Some(start) = rest.find(|c: char| !c.is_whitespace()) {
+            let col = line[..line.len() - rest.len() + start].chars().count() + 1;
+            rest = &rest[start..];
+            if let Some(after) = rest.strip_prefix(',') {
+                if !after_label {
+                    return Err(ArtifactError::new(
+                        file,
+                        Position::LineCol { line: l + 1, col },
+                        "expected a label before this comma, found none",
+                    ));
+                }
+                after_label = false;
+                rest = after;
+                continue;
+            }
+            let end = rest
+                .find(|c: char| c == ',' || c.is_whitespace())
+                .unwrap_or(rest.len());
+            out.push(rest[..end].to_owned());
+            after_label = true;
+            rest = &rest[end..];
+        }
+    }
+    Ok(out)
+}
+
+/// The labels of a CSV column (`column`, else the last), one per data row; an empty cell is
+/// an error naming its row and line.
+pub fn parse_label_column(
+    file: &str,
+    bytes: &[u8],
+    column: Option<&str>,
+) -> Result<Vec<String>, ArtifactError> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
+    let csv_error = |e: csv::Error| {
+        let position = match e.position() {
+            Some(p) if p.record() > 0 => Position::Row {
+                row: p.record(),
+                line: p.line(),
+            },
+            Some(_) => Position::CsvHeader,
+            None => Position::File,
+        };
+        ArtifactError::new(file, position, e.to_string())
+    };
+    let headers = reader.headers().map_err(csv_error)?.clone();
+    let col = match column {
+        Some(name) => headers.iter().position(|h| h == name).ok_or_else(|| {
+            ArtifactError::new(
+                file,
+                Position::CsvHeader,
+                format!(
+                    "expected a column `{name}`, found `{}`",
+                    headers.iter().collect::<Vec<_>>().join(",")
+                ),
+            )
+        })?,
+        None => headers.len().checked_sub(1).ok_or_else(|| {
+            ArtifactError::new(file, Position::CsvHeader, "expected a header, found none")
+        })?,
+    };
+    let mut out = Vec::new();
+    for rec in reader.records() {
+        let rec = rec.map_err(csv_error)?;
+        let at = || Position::Row {
+            row: rec.position().map_or(0, |p| p.record()),
+            line: rec.position().map_or(0, |p| p.line()),
+        };
+        match rec.get(col) {
+            Some(cell) if !cell.is_empty() => out.push(cell.to_owned()),
+            _ => {
+                return Err(ArtifactError::new(
+                    file,
+                    at(),
+                    format!("expected a label in column `{}`, found none", &headers[col]),
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The labels of a `.npy` array: each element must be an integer, and is the label of its
+/// decimal text.
+pub fn parse_label_npy(file: &str, bytes: &[u8]) -> Result<Vec<String>, ArtifactError> {
+    let array = parse_npy(file, bytes)?;
+    array
+        .data
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            if x.fract() == 0.0 && x.abs() < 9.007_199_254_740_992e15 {
+                Ok(format!("{}", x as i64))
+            } else {
+                Err(ArtifactError::new(
+                    file,
+                    Position::File,
+                    format!("expected integer labels, found {x} (element {i} in C order)"),
+                ))
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -719,6 +866,44 @@ mod tests {
         huge[9] = 0xff;
         assert!(err(huge).contains("the header claims"));
         assert!(err(npy("<f8", false, "(4294967296, 4294967296)", &eight)).contains("too large"));
+    }
+
+    #[test]
+    fn label_lists() {
+        assert_eq!(
+            parse_labels("-", "a, 1,b\n c\t2,\n").unwrap(),
+            vec!["a", "1", "b", "c", "2"]
+        );
+        assert_eq!(
+            parse_labels("-", r#"[1, "slip", "a b", -3]"#).unwrap(),
+            vec!["1", "slip", "a b", "-3"]
+        );
+        assert_eq!(parse_labels("-", "").unwrap(), Vec::<String>::new());
+        assert_eq!(
+            parse_labels("--a", "x,,y").unwrap_err().to_string(),
+            "`--a`:1:3: expected a label before this comma, found none"
+        );
+        let e = parse_labels("l.json", "[1,\n 2.5]").unwrap_err().to_string();
+        assert!(
+            e.starts_with("`l.json`:2:4: ") && e.contains("expected a label"),
+            "{e}"
+        );
+        assert_eq!(
+            parse_label_column("l.csv", b"id,mode\n1,slip\n2,grasp\n", None).unwrap(),
+            vec!["slip", "grasp"]
+        );
+        assert_eq!(
+            parse_label_column("l.csv", b"id,mode\n1,slip\n2,\n", Some("mode"))
+                .unwrap_err()
+                .to_string(),
+            "`l.csv`: row 2 (line 3): expected a label in column `mode`, found none"
+        );
+        assert_eq!(
+            parse_label_column("l.csv", b"id,mode\n1,slip\n", Some("key"))
+                .unwrap_err()
+                .to_string(),
+            "`l.csv`: header (line 1): expected a column `key`, found `id,mode`"
+        );
     }
 
     #[test]

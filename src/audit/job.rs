@@ -8,12 +8,14 @@
 //! beside the kind's own fields, which are
 //! those of `crate::stats` (and so of `dossier stats`).
 //!
-//! Reading inputs. A file of numbers (`wilson`, `mcnemar`, `welch`, `stouffer`, `summary`) is
+//! Reading inputs. A file of numbers (`wilson`, `mcnemar`, `welch`, `stouffer`, `summary`,
+//! `spearman`) is
 //! a `.npy` array, a JSON number or array (or, with `field`, the value of that key of a JSON
 //! object), a CSV with a header (the `field` column, else the last one), or numbers separated by
 //! commas and whitespace. Scores and losses (`auc`, `permutation`, `mia`, `lira`) are the JSON
 //! or CSV score files; banks are `.npy`; region labels a JSON array or one label
-//! per line. An audit id field reads that audit's result.
+//! per line; `agreement` labels are read like numbers, as text (see `parse_labels` in
+//! `audit::inputs`). An audit id field reads that audit's result.
 //!
 //! Every failure is an [`AuditError`], whose message names the file, field, split or
 //! expression at fault.
@@ -224,6 +226,49 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
             out.extend(self.numbers(r, field)?);
         }
         Ok(out)
+    }
+
+    /// Labels from one file (`agreement`): an integer `.npy` array, a JSON array of strings
+    /// and integers (with `field`, the array under that key of a JSON object), the `field`
+    /// column (else the last) of a CSV with a header, or labels separated by commas and
+    /// whitespace.
+    fn label_list(&mut self, rel: &str, field: Option<&str>) -> Result<Vec<String>, AuditError> {
+        let bytes = self.bytes(rel)?;
+        if rel.ends_with(".npy") {
+            return Ok(inputs::parse_label_npy(rel, &bytes)?);
+        }
+        if rel.ends_with(".csv") {
+            return Ok(inputs::parse_label_column(rel, &bytes, field)?);
+        }
+        let text = String::from_utf8(bytes).map_err(|_| AuditError::NotUtf8 {
+            path: rel.to_owned(),
+        })?;
+        match field {
+            Some(f) if rel.ends_with(".json") => {
+                let v: Value = serde_json::from_str(&text)
+                    .map_err(|e| malformed_at(rel, &e, format!("not JSON: {e}")))?;
+                let items = v.get(f).ok_or_else(|| AuditError::NoField {
+                    path: rel.to_owned(),
+                    field: f.to_owned(),
+                })?;
+                let items = items.as_array().ok_or_else(|| {
+                    malformed(rel, format!("`{f}` is {items}, expected an array of labels"))
+                })?;
+                items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| match x {
+                        Value::String(s) => Ok(s.clone()),
+                        Value::Number(n) if n.is_i64() || n.is_u64() => Ok(n.to_string()),
+                        _ => Err(malformed(
+                            rel,
+                            format!("`{f}` item {i} is {x}, expected a string or integer label"),
+                        )),
+                    })
+                    .collect()
+            }
+            _ => Ok(inputs::parse_labels(rel, &text)?),
+        }
     }
 
     fn losses(&mut self, rel: &str) -> Result<Losses, AuditError> {
@@ -603,6 +648,12 @@ impl Job {
                 let reference = inp.numbers(str_field(f, "reference")?, field)?;
                 to_value(stats::proportion::mcnemar(&cond, &reference))?
             }
+            AuditKind::Agreement => {
+                let a = inp.label_list(str_field(f, "a")?, field)?;
+                let b = inp.label_list(str_field(f, "b")?, field)?;
+                let level = f64_field(f, "level").unwrap_or(0.95);
+                to_value(stats::agreement::agreement(&a, &b, level))?
+            }
             AuditKind::Welch => {
                 let a = inp.numbers_all(&list_field(f, "a")?, field)?;
                 let b = inp.numbers_all(&list_field(f, "b")?, field)?;
@@ -619,6 +670,17 @@ impl Job {
             AuditKind::Quantiles => {
                 let values = inp.numbers_all(&list_field(f, "values")?, field)?;
                 to_value(stats::location::quantiles(&values, &[]))?
+            }
+            AuditKind::Spearman => {
+                let x = inp.numbers(str_field(f, "x")?, field)?;
+                let y = inp.numbers(str_field(f, "y")?, field)?;
+                let permutations = u64_field(f, "permutations").map(|n| n as usize);
+                to_value(stats::correlation::spearman(
+                    &x,
+                    &y,
+                    permutations,
+                    u64_field(f, "seed"),
+                ))?
             }
             AuditKind::Auc | AuditKind::Permutation => {
                 let scores = inp.losses(str_field(f, "scores")?)?.per_episode();
@@ -1080,6 +1142,12 @@ mod declared {
                 "mcnemar",
                 json!({"condition": "o.txt", "reference": "r.txt"}),
             ),
+            job(
+                "agreement",
+                "agreement",
+                json!({"a": "o.txt", "b": "r.txt"}),
+            ),
+            job("spearman", "spearman", json!({"x": "a.txt", "y": "b.txt"})),
             job("welch", "welch", json!({"a": ["a.txt"], "b": ["b.txt"]})),
             job("stouffer", "stouffer", json!({"p": ["p.txt"]})),
             job("summary", "summary", json!({"values": ["a.txt"]})),

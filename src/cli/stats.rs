@@ -72,6 +72,30 @@ pub enum StatsKind {
         #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         p: String,
     },
+    /// The agreement of two label vectors: the rate with its Wilson CI, and Cohen's kappa.
+    Agreement {
+        /// One label per item (strings or integers).
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        a: String,
+        /// One label per item, paired with `--a` by position.
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        b: String,
+        #[arg(long, value_name = "L", default_value_t = 0.95)]
+        level: f64,
+    },
+    /// Spearman's rank correlation, two-sided p by the t approximation or a permutation test.
+    Spearman {
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        x: String,
+        /// Paired with `--x` by position.
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        y: String,
+        /// A permutation test of N permutations: exact when n! <= N, else drawn (needs --seed).
+        #[arg(long, value_name = "N")]
+        permutations: Option<usize>,
+        #[arg(long, value_name = "S", requires = "permutations")]
+        seed: Option<u64>,
+    },
     /// The rank AUC of members against non-members, with a stratified bootstrap CI.
     Auc {
         #[command(flatten)]
@@ -192,6 +216,26 @@ impl Inputs {
         }
     }
 
+    /// A list of labels: inline, or `@PATH` to a text file of labels or a JSON array of
+    /// strings and integers; a CSV with a header (its last column); or an integer `.npy` array.
+    fn labels(&self, option: &str, raw: &str) -> Result<Vec<String>, Failure> {
+        let Some(path) = raw.strip_prefix('@') else {
+            return artifact::parse_labels(&format!("--{option}"), raw)
+                .map_err(|e| Failure::Usage(e.to_string()));
+        };
+        let bytes = self.file(option, path)?;
+        let problem = |e: artifact::ArtifactError| Failure::Problem(e.to_string());
+        let extension = Path::new(path)
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match extension.as_deref() {
+            Some("npy") => artifact::parse_label_npy(path, &bytes).map_err(problem),
+            Some("csv") => artifact::parse_label_column(path, &bytes, None).map_err(problem),
+            _ => artifact::parse_labels(path, &Inputs::utf8(path, bytes)?).map_err(problem),
+        }
+    }
+
     /// A JSON array of vectors, inline or `@PATH`.
     fn vectors(&self, option: &str, raw: &str) -> Result<Vec<Vec<f64>>, Failure> {
         match raw.strip_prefix('@') {
@@ -239,6 +283,8 @@ enum Output {
     Stouffer(stats::Stouffer),
     Auc(stats::Auc),
     Permutation(stats::Permutation),
+    Agreement(stats::Agreement),
+    Spearman(stats::Spearman),
     Conformal(stats::Conformal),
     Summary(stats::Summary),
     Quantiles(stats::Quantiles),
@@ -306,6 +352,21 @@ fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
                 seed,
             )?)
         }
+        StatsKind::Agreement { a, b, level } => {
+            let a = inputs.labels("a", &a)?;
+            let b = inputs.labels("b", &b)?;
+            Output::Agreement(stats::agreement(&a, &b, level)?)
+        }
+        StatsKind::Spearman {
+            x,
+            y,
+            permutations,
+            seed,
+        } => {
+            let x = inputs.numbers("x", &x)?;
+            let y = inputs.numbers("y", &y)?;
+            Output::Spearman(stats::spearman(&x, &y, permutations, seed)?)
+        }
         StatsKind::Conformal {
             replicas,
             candidate,
@@ -366,6 +427,8 @@ impl Output {
             Output::Stouffer(r) => to_json(r),
             Output::Auc(r) => to_json(r),
             Output::Permutation(r) => to_json(r),
+            Output::Agreement(r) => to_json(r),
+            Output::Spearman(r) => to_json(r),
             Output::Conformal(r) => to_json(r),
             Output::Summary(r) => to_json(r),
             Output::Quantiles(r) => to_json(r),
@@ -433,6 +496,44 @@ impl Output {
                 g(r.band_lo),
                 g(r.band_hi)
             ),
+            Output::Agreement(r) => {
+                let kappa = match (r.kappa, r.kappa_se) {
+                    (Some(k), Some(se)) => format!("Cohen's kappa = {} (SE {})", g(k), g(se)),
+                    _ => format!(
+                        "Cohen's kappa undefined: {}",
+                        r.kappa_reason.as_deref().unwrap_or("no reason recorded")
+                    ),
+                };
+                format!(
+                    "{}/{} agree = {}, {}% Wilson CI [{}, {}]; {kappa}; {} categories",
+                    r.agree,
+                    r.n,
+                    g(r.rate),
+                    pct(r.level),
+                    g(r.lo),
+                    g(r.hi),
+                    r.categories
+                )
+            }
+            Output::Spearman(r) => match (r.rho, r.p) {
+                (Some(rho), Some(p)) => {
+                    let how = match (r.exact, r.permutations, r.seed) {
+                        (Some(true), Some(n), _) => {
+                            format!("exact permutation p = {} ({n} permutations)", g(p))
+                        }
+                        (Some(false), Some(n), Some(seed)) => {
+                            format!("permutation p = {} ({n} permutations, seed {seed})", g(p))
+                        }
+                        _ => format!("t-approximation p = {}", g(p)),
+                    };
+                    format!("Spearman rho = {} (n = {}), two-sided {how}", g(rho), r.n)
+                }
+                _ => format!(
+                    "Spearman rho undefined (n = {}): {}",
+                    r.n,
+                    r.reason.as_deref().unwrap_or("no reason recorded")
+                ),
+            },
             Output::Conformal(r) => match (r.score, r.p, r.reject, &r.replica_scores) {
                 (Some(score), Some(p), Some(reject), Some(scores)) => {
                     let lo = scores.iter().copied().fold(f64::INFINITY, f64::min);

@@ -278,6 +278,29 @@ kinds! {
             opt("field", Name, "the CSV column or JSON key of the outcomes"),
         ],
     },
+    Agreement => KindSpec {
+        name: "agreement",
+        revision: 1,
+        doc: "agreement of two label vectors: rate with its Wilson interval, and Cohen's kappa",
+        result: &[
+            "agree",
+            "n",
+            "rate",
+            "lo",
+            "hi",
+            "level",
+            "kappa",
+            "kappa_se",
+            "kappa_reason",
+            "categories",
+        ],
+        fields: &[
+            req("a", Source, "the first label per item (strings or integers)"),
+            req("b", Source, "the second label per item, matched by position"),
+            opt("level", Level, "interval level (default 0.95)"),
+            opt("field", Name, "the CSV column or JSON key of the labels"),
+        ],
+    },
     Welch => KindSpec {
         name: "welch",
         revision: 1,
@@ -537,6 +560,32 @@ kinds! {
         fields: &[
             req("values", Sources, "the numbers"),
             opt("field", Name, "the value to read from each file"),
+        ],
+    },
+    Spearman => KindSpec {
+        name: "spearman",
+        revision: 1,
+        doc: "Spearman's rank correlation with a two-sided p (t approximation or permutation test)",
+        result: &[
+            "rho",
+            "p",
+            "n",
+            "method",
+            "permutations",
+            "exact",
+            "seed",
+            "reason",
+        ],
+        fields: &[
+            req("x", Source, "the first numbers"),
+            req("y", Source, "the second numbers, matched by position"),
+            opt(
+                "permutations",
+                Count,
+                "permutation test of this many permutations (exact when n! is at most it)",
+            ),
+            opt("seed", Count, "seed of the random permutations"),
+            opt("field", Name, "the CSV column or JSON key of the numbers"),
         ],
     },
     Derive => KindSpec {

@@ -127,7 +127,7 @@ pub fn spearman(
                 None => {
                     let seed = seed.ok_or_else(|| {
                         StatsError::Shape(format!(
-                            "a seed is needed: {n}! permutations are more than the {count} asked for, so they are drawn at random"
+                            "a seed is needed (`seed` in an audit, `--seed` on the command line): {n}! permutations are more than the {count} asked for, so they are drawn at random"
                         ))
                     })?;
                     Some((count, false, Some(seed)))
