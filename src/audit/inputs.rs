@@ -553,7 +553,8 @@ impl<'de> Deserialize<'de> for Label {
 /// and `"1"` are one label and `01` another.
 pub fn parse_labels(file: &str, text: &str) -> Result<Vec<String>, ArtifactError> {
     if text.trim_start().starts_with('[') {
-        let xs: Vec<Label> = serde_json::from_str(text).map_err(|e| ArtifactError::json(file, &e))?;
+        let xs: Vec<Label> =
+            serde_json::from_str(text).map_err(|e| ArtifactError::json(file, &e))?;
         return Ok(xs.into_iter().map(|l| l.0).collect());
     }
     let mut out = Vec::new();
@@ -883,7 +884,9 @@ mod tests {
             parse_labels("--a", "x,,y").unwrap_err().to_string(),
             "`--a`:1:3: expected a label before this comma, found none"
         );
-        let e = parse_labels("l.json", "[1,\n 2.5]").unwrap_err().to_string();
+        let e = parse_labels("l.json", "[1,\n 2.5]")
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("`l.json`:2:4: ") && e.contains("expected a label"),
             "{e}"

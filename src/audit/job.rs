@@ -252,7 +252,10 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
                     field: f.to_owned(),
                 })?;
                 let items = items.as_array().ok_or_else(|| {
-                    malformed(rel, format!("`{f}` is {items}, expected an array of labels"))
+                    malformed(
+                        rel,
+                        format!("`{f}` is {items}, expected an array of labels"),
+                    )
                 })?;
                 items
                     .iter()

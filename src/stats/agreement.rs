@@ -167,8 +167,12 @@ mod tests {
         let cases = all["agreement"].as_array().unwrap();
         assert!(cases.len() >= 50);
         for (i, c) in cases.iter().enumerate() {
-            let r = agreement(&labels(&c["a"]), &labels(&c["b"]), c["level"].as_f64().unwrap())
-                .unwrap();
+            let r = agreement(
+                &labels(&c["a"]),
+                &labels(&c["b"]),
+                c["level"].as_f64().unwrap(),
+            )
+            .unwrap();
             assert_eq!(r.agree, c["agree"].as_u64().unwrap(), "case {i}");
             assert_eq!(r.n, c["n"].as_u64().unwrap(), "case {i}");
             assert_eq!(r.rate, c["rate"].as_f64().unwrap(), "case {i}");

@@ -294,7 +294,11 @@ mod tests {
             let want = c["rho"].as_f64().unwrap();
             assert!(close(r.rho.unwrap(), want, 1e-12), "case {i}");
             let want = c["p"].as_f64().unwrap();
-            assert!(close(r.p.unwrap(), want, 1e-12), "case {i}: {:?} vs {want}", r.p);
+            assert!(
+                close(r.p.unwrap(), want, 1e-12),
+                "case {i}: {:?} vs {want}",
+                r.p
+            );
         }
     }
 
@@ -310,7 +314,11 @@ mod tests {
             let want = c["rho"].as_f64().unwrap();
             assert!(close(r.rho.unwrap(), want, 1e-12), "case {i}");
             let want = c["p"].as_f64().unwrap();
-            assert!(close(r.p.unwrap(), want, 1e-12), "case {i}: {:?} vs {want}", r.p);
+            assert!(
+                close(r.p.unwrap(), want, 1e-12),
+                "case {i}: {:?} vs {want}",
+                r.p
+            );
         }
     }
 

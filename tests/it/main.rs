@@ -7,6 +7,7 @@
 
 mod harness;
 
+mod agreement;
 mod archive;
 mod attest;
 mod audits;
