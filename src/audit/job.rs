@@ -678,12 +678,15 @@ impl Job {
                 let x = inp.numbers(str_field(f, "x")?, field)?;
                 let y = inp.numbers(str_field(f, "y")?, field)?;
                 let permutations = u64_field(f, "permutations").map(|n| n as usize);
-                to_value(stats::correlation::spearman(
-                    &x,
-                    &y,
-                    permutations,
-                    u64_field(f, "seed"),
-                ))?
+                let seed = u64_field(f, "seed");
+                if seed.is_some() && permutations.is_none() {
+                    return Err(AuditError::Field {
+                        name: "seed".to_owned(),
+                        why: "is given without `permutations` (a seed only draws permutations)"
+                            .to_owned(),
+                    });
+                }
+                to_value(stats::correlation::spearman(&x, &y, permutations, seed))?
             }
             AuditKind::Auc | AuditKind::Permutation => {
                 let scores = inp.losses(str_field(f, "scores")?)?.per_episode();
@@ -1274,6 +1277,9 @@ mod messages {
             ("o.csv", "trial,ok\n1,1\n2,x\n"),
             ("o.json", "{\"ok\": [1, 2]}"),
             ("bad.json", "{\"ok\": "),
+            ("l.json", "{\"ok\": [\"a\", 2.5]}"),
+            ("l.txt", "1 2 3\n"),
+            ("o2.csv", "trial,ok\n1,a\n2,\n"),
         ]));
         let job = Job {
             id: "a".to_owned(),
@@ -1286,6 +1292,44 @@ mod messages {
             reads_only_audits: false,
         };
         job.compute(&files).unwrap_err().to_string()
+    }
+
+    /// `agreement` and `spearman`: labels under a JSON key, unpaired inputs, a lone seed.
+    #[test]
+    fn agreement_and_spearman_errors_say_what_was_wrong() {
+        assert_eq!(
+            error(
+                "agreement",
+                json!({"a": "o.json", "b": "o.json", "field": "n"})
+            ),
+            "`o.json` has no field `n` (expected an object with a number or an array of numbers under `n`)"
+        );
+        assert_eq!(
+            error(
+                "agreement",
+                json!({"a": "l.json", "b": "o.json", "field": "ok"})
+            ),
+            "`l.json`: `ok` item 1 is 2.5, expected a string or integer label"
+        );
+        assert_eq!(
+            error(
+                "agreement",
+                json!({"a": "l.txt", "b": "o.json", "field": "ok"})
+            ),
+            "`a` has 3 values but `b` has 2; they must be paired one to one"
+        );
+        assert_eq!(
+            error("agreement", json!({"a": "o2.csv", "b": "o.json"})),
+            "`o2.csv`: row 2 (line 3): expected a label in column `ok`, found none"
+        );
+        assert_eq!(
+            error("spearman", json!({"x": "l.txt"})),
+            "field `y` is missing"
+        );
+        assert_eq!(
+            error("spearman", json!({"x": "l.txt", "y": "l.txt", "seed": 3})),
+            "`seed` is given without `permutations` (a seed only draws permutations)"
+        );
     }
 
     #[test]
