@@ -80,11 +80,13 @@ pub enum StatsKind {
         /// One label per item, paired with `--a` by position.
         #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         b: String,
+        /// The Wilson interval's level.
         #[arg(long, value_name = "L", default_value_t = 0.95)]
         level: f64,
     },
     /// Spearman's rank correlation, two-sided p by the t approximation or a permutation test.
     Spearman {
+        /// The first numbers.
         #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         x: String,
         /// Paired with `--x` by position.
@@ -93,6 +95,7 @@ pub enum StatsKind {
         /// A permutation test of N permutations: exact when n! <= N, else drawn (needs --seed).
         #[arg(long, value_name = "N")]
         permutations: Option<usize>,
+        /// The seed of the drawn permutations (needs --permutations).
         #[arg(long, value_name = "S", requires = "permutations")]
         seed: Option<u64>,
     },
