@@ -910,6 +910,25 @@ mod tests {
     }
 
     #[test]
+    fn npy_labels_are_integers() {
+        let data: Vec<u8> = [1.0f64, 2.0, -3.0]
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        assert_eq!(
+            parse_label_npy("l.npy", &npy("<f8", false, "(3,)", &data)).unwrap(),
+            vec!["1", "2", "-3"]
+        );
+        let data: Vec<u8> = [1.0f64, 1.5].iter().flat_map(|x| x.to_le_bytes()).collect();
+        assert_eq!(
+            parse_label_npy("l.npy", &npy("<f8", false, "(2,)", &data))
+                .unwrap_err()
+                .to_string(),
+            "`l.npy`: expected integer labels, found 1.5 (element 1 in C order)"
+        );
+    }
+
+    #[test]
     fn number_lists() {
         assert_eq!(
             parse_numbers("-", "1, 2.5,3\n4 5\t6,\n").unwrap(),
