@@ -176,9 +176,18 @@ def main():
         "spearman_random": spearman_random_cases(rng),
     }
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "agreement_cases.json")
+    # One case per line, so that a regenerated file diffs case by case.
     with open(path, "w") as f:
-        json.dump(out, f, indent=1, ensure_ascii=False)
-        f.write("\n")
+        f.write("{\n")
+        items = list(out.items())
+        for i, (k, v) in enumerate(items):
+            f.write(f" {json.dumps(k)}: ")
+            if isinstance(v, list):
+                f.write("[\n" + ",\n".join("  " + json.dumps(c, ensure_ascii=False) for c in v) + "\n ]")
+            else:
+                f.write(json.dumps(v, ensure_ascii=False))
+            f.write(",\n" if i < len(items) - 1 else "\n")
+        f.write("}\n")
     for k, v in out.items():
         if isinstance(v, list):
             print(k, len(v))
