@@ -8,12 +8,14 @@
 //! beside the kind's own fields, which are
 //! those of `crate::stats` (and so of `dossier stats`).
 //!
-//! Reading inputs. A file of numbers (`wilson`, `mcnemar`, `welch`, `stouffer`, `summary`) is
+//! Reading inputs. A file of numbers (`wilson`, `mcnemar`, `welch`, `stouffer`, `summary`,
+//! `spearman`) is
 //! a `.npy` array, a JSON number or array (or, with `field`, the value of that key of a JSON
 //! object), a CSV with a header (the `field` column, else the last one), or numbers separated by
 //! commas and whitespace. Scores and losses (`auc`, `permutation`, `mia`, `lira`) are the JSON
 //! or CSV score files; banks are `.npy`; region labels a JSON array or one label
-//! per line. An audit id field reads that audit's result.
+//! per line; `agreement` labels are read like numbers, as text (see `parse_labels` in
+//! `audit::inputs`). An audit id field reads that audit's result.
 //!
 //! Every failure is an [`AuditError`], whose message names the file, field, split or
 //! expression at fault.
@@ -224,6 +226,52 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
             out.extend(self.numbers(r, field)?);
         }
         Ok(out)
+    }
+
+    /// Labels from one file (`agreement`): an integer `.npy` array, a JSON array of strings
+    /// and integers (with `field`, the array under that key of a JSON object), the `field`
+    /// column (else the last) of a CSV with a header, or labels separated by commas and
+    /// whitespace.
+    fn label_list(&mut self, rel: &str, field: Option<&str>) -> Result<Vec<String>, AuditError> {
+        let bytes = self.bytes(rel)?;
+        if rel.ends_with(".npy") {
+            return Ok(inputs::parse_label_npy(rel, &bytes)?);
+        }
+        if rel.ends_with(".csv") {
+            return Ok(inputs::parse_label_column(rel, &bytes, field)?);
+        }
+        let text = String::from_utf8(bytes).map_err(|_| AuditError::NotUtf8 {
+            path: rel.to_owned(),
+        })?;
+        match field {
+            Some(f) if rel.ends_with(".json") => {
+                let v: Value = serde_json::from_str(&text)
+                    .map_err(|e| malformed_at(rel, &e, format!("not JSON: {e}")))?;
+                let items = v.get(f).ok_or_else(|| AuditError::NoField {
+                    path: rel.to_owned(),
+                    field: f.to_owned(),
+                })?;
+                let items = items.as_array().ok_or_else(|| {
+                    malformed(
+                        rel,
+                        format!("`{f}` is {items}, expected an array of labels"),
+                    )
+                })?;
+                items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| match x {
+                        Value::String(s) => Ok(s.clone()),
+                        Value::Number(n) if n.is_i64() || n.is_u64() => Ok(n.to_string()),
+                        _ => Err(malformed(
+                            rel,
+                            format!("`{f}` item {i} is {x}, expected a string or integer label"),
+                        )),
+                    })
+                    .collect()
+            }
+            _ => Ok(inputs::parse_labels(rel, &text)?),
+        }
     }
 
     fn losses(&mut self, rel: &str) -> Result<Losses, AuditError> {
@@ -603,6 +651,12 @@ impl Job {
                 let reference = inp.numbers(str_field(f, "reference")?, field)?;
                 to_value(stats::proportion::mcnemar(&cond, &reference))?
             }
+            AuditKind::Agreement => {
+                let a = inp.label_list(str_field(f, "a")?, field)?;
+                let b = inp.label_list(str_field(f, "b")?, field)?;
+                let level = f64_field(f, "level").unwrap_or(0.95);
+                to_value(stats::agreement::agreement(&a, &b, level))?
+            }
             AuditKind::Welch => {
                 let a = inp.numbers_all(&list_field(f, "a")?, field)?;
                 let b = inp.numbers_all(&list_field(f, "b")?, field)?;
@@ -619,6 +673,20 @@ impl Job {
             AuditKind::Quantiles => {
                 let values = inp.numbers_all(&list_field(f, "values")?, field)?;
                 to_value(stats::location::quantiles(&values, &[]))?
+            }
+            AuditKind::Spearman => {
+                let x = inp.numbers(str_field(f, "x")?, field)?;
+                let y = inp.numbers(str_field(f, "y")?, field)?;
+                let permutations = u64_field(f, "permutations").map(|n| n as usize);
+                let seed = u64_field(f, "seed");
+                if seed.is_some() && permutations.is_none() {
+                    return Err(AuditError::Field {
+                        name: "seed".to_owned(),
+                        why: "is given without `permutations` (a seed only draws permutations)"
+                            .to_owned(),
+                    });
+                }
+                to_value(stats::correlation::spearman(&x, &y, permutations, seed))?
             }
             AuditKind::Auc | AuditKind::Permutation => {
                 let scores = inp.losses(str_field(f, "scores")?)?.per_episode();
@@ -1080,6 +1148,12 @@ mod declared {
                 "mcnemar",
                 json!({"condition": "o.txt", "reference": "r.txt"}),
             ),
+            job(
+                "agreement",
+                "agreement",
+                json!({"a": "o.txt", "b": "r.txt"}),
+            ),
+            job("spearman", "spearman", json!({"x": "a.txt", "y": "b.txt"})),
             job("welch", "welch", json!({"a": ["a.txt"], "b": ["b.txt"]})),
             job("stouffer", "stouffer", json!({"p": ["p.txt"]})),
             job("summary", "summary", json!({"values": ["a.txt"]})),
@@ -1203,6 +1277,9 @@ mod messages {
             ("o.csv", "trial,ok\n1,1\n2,x\n"),
             ("o.json", "{\"ok\": [1, 2]}"),
             ("bad.json", "{\"ok\": "),
+            ("l.json", "{\"ok\": [\"a\", 2.5]}"),
+            ("l.txt", "1 2 3\n"),
+            ("o2.csv", "trial,ok\n1,a\n2,\n"),
         ]));
         let job = Job {
             id: "a".to_owned(),
@@ -1215,6 +1292,44 @@ mod messages {
             reads_only_audits: false,
         };
         job.compute(&files).unwrap_err().to_string()
+    }
+
+    /// `agreement` and `spearman`: labels under a JSON key, unpaired inputs, a lone seed.
+    #[test]
+    fn agreement_and_spearman_errors_say_what_was_wrong() {
+        assert_eq!(
+            error(
+                "agreement",
+                json!({"a": "o.json", "b": "o.json", "field": "n"})
+            ),
+            "`o.json` has no field `n` (expected an object with a number or an array of numbers under `n`)"
+        );
+        assert_eq!(
+            error(
+                "agreement",
+                json!({"a": "l.json", "b": "o.json", "field": "ok"})
+            ),
+            "`l.json`: `ok` item 1 is 2.5, expected a string or integer label"
+        );
+        assert_eq!(
+            error(
+                "agreement",
+                json!({"a": "l.txt", "b": "o.json", "field": "ok"})
+            ),
+            "`a` has 3 values but `b` has 2; they must be paired one to one"
+        );
+        assert_eq!(
+            error("agreement", json!({"a": "o2.csv", "b": "o.json"})),
+            "`o2.csv`: row 2 (line 3): expected a label in column `ok`, found none"
+        );
+        assert_eq!(
+            error("spearman", json!({"x": "l.txt"})),
+            "field `y` is missing"
+        );
+        assert_eq!(
+            error("spearman", json!({"x": "l.txt", "y": "l.txt", "seed": 3})),
+            "`seed` is given without `permutations` (a seed only draws permutations)"
+        );
     }
 
     #[test]
