@@ -12,14 +12,18 @@
 //! One file per statistic family: [`proportion`] (Wilson, McNemar), [`location`] (Welch,
 //! summary), [`combine`] (Stouffer), [`rank`] (AUC, its bootstrap, the permutation test),
 //! [`conformal`] (the joint retrain-consistency test), [`membership`] (MIA, LiRA), [`bank`]
-//! (action-bank divergence, the retrain floor, gap closure). The files they are computed from
+//! (action-bank divergence, the retrain floor, gap closure), [`precision`] (precision at k,
+//! with the ambiguity of ties at the cut), [`crossing`] (where a mean paired difference curve
+//! crosses a threshold, with a paired bootstrap). The files they are computed from
 //! are read by `audit::inputs`; nothing here touches a file.
 
 pub mod bank;
 pub mod combine;
 pub mod conformal;
+pub mod crossing;
 pub mod location;
 pub mod membership;
+pub mod precision;
 pub mod proportion;
 pub mod rank;
 
@@ -44,8 +48,10 @@ pub struct Array {
 pub use bank::{Bank, Closure, Divergence, Floor, closure, divergence, floor};
 pub use combine::{Stouffer, stouffer};
 pub use conformal::{Calibration, Conformal, conformal};
+pub use crossing::{Crossing, crossing};
 pub use location::{Quantile, Quantiles, Summary, Welch, quantiles, summary, welch};
 pub use membership::{Lira, Mia, lira, mia};
+pub use precision::{Precision, precision};
 pub use proportion::{McNemar, Wilson, mcnemar, mcnemar_counts, wilson};
 pub use rank::{Auc, Bootstrap, Permutation, auc, permutation};
 

@@ -11,6 +11,7 @@ is recomputed here with sklearn's roc_auc_score on each resample and numpy's per
     python3 tests/reference/stats_reference.py welch    # one section
 
 The tests never run this script; they hold its output as constants."""
+import itertools
 import json
 import math
 import os
@@ -149,7 +150,135 @@ def conformal():
     print("replica scores:", json.dumps([float(x) for x in loo]))
 
 
-SECTIONS = {f.__name__: f for f in [quantiles, quantile_summary, wilson, mcnemar, welch, stouffer, auc, conformal]}
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def write_cases(name, cases):
+    """Stores random cases with their reference results as tests/reference/NAME.json, which the
+    Rust tests read (inputs are rounded to 4 decimals so that they parse exactly)."""
+    path = os.path.join(HERE, f"{name}.json")
+    with open(path, "w") as f:
+        json.dump(cases, f, indent=None, separators=(",", ":"))
+        f.write("\n")
+    print(f"wrote {len(cases)} cases to {os.path.relpath(path)}")
+
+
+def precision_at_k(scores, positives, k, lower_is_positive):
+    """Precision at k by numpy: a stable argsort (most positive-like first, ties in index
+    order); the tie range by enumerating every choice of flagged items in the tie group."""
+    s = np.array(scores, dtype=float)
+    order = np.argsort(s if lower_is_positive else -s, kind="stable")
+    flagged = order[:k]
+    is_pos = np.isin(np.arange(len(s)), np.array(positives, dtype=int))
+    hits = int(is_pos[flagged].sum())
+    cut = s[order[k - 1]]
+    if k < len(s) and s[order[k]] == cut:
+        group = np.flatnonzero(s == cut)
+        above = [i for i in flagged if s[i] != cut]
+        base = int(is_pos[above].sum())
+        inside = k - len(above)
+        counts = [base + int(is_pos[list(c)].sum()) for c in itertools.combinations(group, inside)]
+        tied, lo, hi = len(group), min(counts), max(counts)
+    else:
+        tied, lo, hi = 0, hits, hits
+    return {"precision": hits / k, "hits": hits, "flagged": [int(i) for i in flagged], "tied": tied,
+            "precision_min": lo / k, "precision_max": hi / k}
+
+
+def precision_cases():
+    # By hand (src/stats/precision.rs): 0.9 0.8 0.8 0.8 0.1, positives {1, 4}, k = 2.
+    print("precision by hand:", precision_at_k([0.9, 0.8, 0.8, 0.8, 0.1], [1, 4], 2, False))
+    gen = np.random.default_rng(20261216)
+    cases = []
+    for c in range(60):
+        n = int(gen.integers(3, 40))
+        if c % 3 == 2:  # continuous scores: ties are rare
+            scores = [round(float(x), 4) for x in gen.normal(size=n)]
+        else:  # few levels: many ties, kept small enough to enumerate
+            levels = max(2, n // 3)
+            scores = [float(x) / 4 for x in gen.integers(0, levels, size=n)]
+        positives = [int(i) for i in gen.permutation(n)[: int(gen.integers(0, n + 1))]]
+        k = int(gen.integers(1, n + 1))
+        lower = bool(gen.integers(0, 2))
+        cases.append({"scores": scores, "positives": positives, "k": k, "lower_is_positive": lower,
+                      "want": precision_at_k(scores, positives, k, lower)})
+    write_cases("precision_cases", cases)
+
+
+def first_crossing(curve, steps):
+    d0 = curve[0]
+    if d0 == 0:
+        return None, "starts at the threshold"
+    for j in range(1, len(curve)):
+        prev, here = curve[j - 1], curve[j]
+        if here == 0 or (here > 0) != (d0 > 0):
+            x0, x1 = steps[j - 1], steps[j]
+            return x0 + (x1 - x0) * prev / (prev - here), None
+    return None, "never crosses"
+
+
+def mean_curve(d, rows, threshold):
+    """mean over `rows` of d at each step minus the threshold, summed in row order as dossier
+    does (numpy's pairwise sum could differ in the last bit and flip a sign at 0)."""
+    out = []
+    for j in range(d.shape[1]):
+        total = 0.0
+        for i in rows:
+            total += float(d[i, j])
+        out.append(total / len(rows) - threshold)
+    return out
+
+
+def crossing_of(a, b, steps, threshold, resamples, seed, level):
+    """The crossing and its paired bootstrap: resample r uses ChaCha20 stream r of the seed and
+    draws n row indices with below(n), the same rows of a and b."""
+    d = np.array(a, dtype=float) - np.array(b, dtype=float)
+    n = d.shape[0]
+    step, reason = first_crossing(mean_curve(d, range(n), threshold), steps)
+    found = []
+    for rep in range(resamples):
+        rng = Rng(seed, rep)
+        rows = [rng.below(n) for _ in range(n)]
+        x, _ = first_crossing(mean_curve(d, rows, threshold), steps)
+        if x is not None:
+            found.append(x)
+    tail = (1 - level) / 2
+    lo, hi = (None, None) if not found else (float(v) for v in np.quantile(found, [tail, 1 - tail]))
+    return {"step": step, "reason": reason, "lo": lo, "hi": hi, "crossed": len(found),
+            "never": (resamples - len(found)) / resamples}
+
+
+def crossing_cases():
+    # The hand-worked case of src/stats/crossing.rs: crosses at 233.33 between 200 and 300.
+    print("crossing by hand:", crossing_of([[0, 1, 3], [0, 2, 5]], [[2, 2, 2], [4, 3, 2]],
+                                          [100, 200, 300], 0.0, 1, 0, 0.95)["step"])
+    gen = np.random.default_rng(1216)
+    cases = []
+    for c in range(60):
+        n = int(gen.integers(1, 25))
+        m = int(gen.integers(2, 7))
+        steps = [float(x) for x in np.cumsum(gen.integers(1, 200, size=m))]
+        kind = c % 5
+        # The mean gap b − a shrinks along the steps and changes sign for most cases.
+        start = {0: 1.0, 1: 1.0, 2: 0.3, 3: 5.0, 4: 1.0}[kind]
+        slope = {0: 2.0 / m, 1: 0.5 / m, 2: 3.0, 3: 0.1, 4: 2.0 / m}[kind]
+        noise = float(gen.choice([0.1, 0.5, 1.5]))
+        b = gen.normal(size=(n, m)).round(4)
+        a = (b - start + slope * np.arange(m) + noise * gen.normal(size=(n, m))).round(4)
+        if kind == 4 and c % 2 == 0:
+            a[:, 0] = b[:, 0]  # starts at the threshold
+        threshold = 0.0 if kind in (0, 4) else round(float(gen.normal(scale=0.2)), 4)
+        resamples = int(gen.integers(50, 250))
+        seed = int(gen.integers(0, 2**32))
+        level = float(gen.choice([0.95, 0.9, 0.8]))
+        cases.append({"a": a.tolist(), "b": b.tolist(), "steps": steps, "threshold": threshold,
+                      "bootstrap": resamples, "seed": seed, "level": level,
+                      "want": crossing_of(a, b, steps, threshold, resamples, seed, level)})
+    write_cases("crossing_cases", cases)
+
+
+SECTIONS = {f.__name__: f for f in [quantiles, quantile_summary, wilson, mcnemar, welch, stouffer, auc, conformal,
+                                     precision_cases, crossing_cases]}
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or SECTIONS:
