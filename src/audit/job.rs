@@ -13,7 +13,8 @@
 //! object), a CSV with a header (the `field` column, else the last one), or numbers separated by
 //! commas and whitespace. Scores and losses (`auc`, `permutation`, `mia`, `lira`) are the JSON
 //! or CSV score files; banks are `.npy`; region labels a JSON array or one label
-//! per line. An audit id field reads that audit's result.
+//! per line. `precision` reads its scores and positives as files of numbers; `crossing` its
+//! matrices as a 2-D `.npy` or a JSON array of arrays. An audit id field reads that audit's result.
 //!
 //! Every failure is an [`AuditError`], whose message names the file, field, split or
 //! expression at fault.
@@ -710,6 +711,8 @@ impl Job {
                 to_value(stats::bank::closure(&model, &base, &floor, bootstrap(f)))?
             }
             AuditKind::Conformal => self.conformal(inp, parts)?,
+            AuditKind::Precision => self.precision(inp)?,
+            AuditKind::Crossing => self.crossing(inp)?,
             AuditKind::Derive => {
                 let expr = str_field(f, "expr")?;
                 let mut audits = BTreeMap::new();
@@ -926,6 +929,91 @@ impl Job {
     }
 }
 
+/// `precision` and `crossing`.
+impl Job {
+    /// Precision at k: `scores` and `positives` are files of numbers (the positives 0-based
+    /// indices into the scores).
+    fn precision<T: Tree + ?Sized>(&self, inp: &mut Inputs<'_, T>) -> Result<Value, AuditError> {
+        let f = &self.fields;
+        let scores = inp.numbers(str_field(f, "scores")?, None)?;
+        let positives = inp.numbers(str_field(f, "positives")?, None)?;
+        let positives = stats::precision::indices("positives", &positives)?;
+        let k = u64_field(f, "k").ok_or_else(|| missing("k"))?;
+        let k = usize::try_from(k).unwrap_or(usize::MAX);
+        let lower = f
+            .get("lower_is_positive")
+            .and_then(Value::as_bool)
+            .unwrap_or(false);
+        to_value(stats::precision::precision(&scores, &positives, k, lower))
+    }
+
+    /// The crossing of mean(a − b) − threshold, with a paired bootstrap when `bootstrap` (and
+    /// `seed`) are given.
+    fn crossing<T: Tree + ?Sized>(&self, inp: &mut Inputs<'_, T>) -> Result<Value, AuditError> {
+        let f = &self.fields;
+        let a = inp.matrix(str_field(f, "a")?)?;
+        let b = inp.matrix(str_field(f, "b")?)?;
+        let steps: Option<Vec<f64>> = f
+            .get("steps")
+            .and_then(Value::as_array)
+            .map(|xs| xs.iter().filter_map(Value::as_f64).collect());
+        let threshold = f64_field(f, "threshold").unwrap_or(0.0);
+        let field = |name: &str, why: &str| AuditError::Field {
+            name: name.to_owned(),
+            why: why.to_owned(),
+        };
+        let boot = match (u64_field(f, "bootstrap"), u64_field(f, "seed")) {
+            (Some(resamples), Some(seed)) => Some(Bootstrap {
+                resamples: usize::try_from(resamples).unwrap_or(usize::MAX),
+                seed,
+                level: f64_field(f, "level").unwrap_or(0.95),
+            }),
+            (Some(_), None) => return Err(field("bootstrap", "needs `seed`")),
+            (None, Some(_)) => return Err(field("seed", "is given without `bootstrap`")),
+            (None, None) if f.contains_key("level") => {
+                return Err(field("level", "is given without `bootstrap`"));
+            }
+            (None, None) => None,
+        };
+        to_value(stats::crossing::crossing(
+            &a,
+            &b,
+            steps.as_deref(),
+            threshold,
+            boot,
+        ))
+    }
+}
+
+impl<T: Tree + ?Sized> Inputs<'_, T> {
+    /// A matrix [observations × steps]: a 2-D `.npy` array, or a JSON array of arrays.
+    fn matrix(&mut self, rel: &str) -> Result<Vec<Vec<f64>>, AuditError> {
+        if rel.ends_with(".npy") {
+            let bytes = self.bytes(rel)?;
+            let array = inputs::parse_npy(rel, &bytes)?;
+            return match array.shape[..] {
+                [_, cols] if cols > 0 => Ok(array.data.chunks(cols).map(<[f64]>::to_vec).collect()),
+                [rows, 0] => Ok(vec![Vec::new(); rows]),
+                _ => Err(malformed(
+                    rel,
+                    format!(
+                        "expected a 2-D array [observations, steps], found shape {:?}",
+                        array.shape
+                    ),
+                )),
+            };
+        }
+        if rel.ends_with(".json") {
+            let text = self.text(rel)?;
+            return Ok(inputs::parse_vectors(rel, &text)?);
+        }
+        Err(malformed(
+            rel,
+            "expected a 2-D `.npy` array or a `.json` array of arrays (observations × steps)",
+        ))
+    }
+}
+
 #[cfg(test)]
 mod declared {
     //! Every kind computed on small data: the result's fields are exactly the ones the table of
@@ -1059,6 +1147,10 @@ mod declared {
             b"[\"PRE\", \"BRANCH\", \"PRE\", \"BRANCH\"]",
         );
         w("t.csv", b"trial,mode\n0,slip\n1,\n2,grasp\n3,grasp\n");
+        w("sc.txt", b"0.9 0.8 0.8 0.8 0.1\n");
+        w("pos.txt", b"1 4\n");
+        w("ca.json", b"[[0, 1, 3], [0, 2, 5]]");
+        w("cb.npy", &npy(&[2, 3], &[2.0, 2.0, 2.0, 4.0, 3.0, 2.0]));
     }
 
     #[test]
@@ -1137,6 +1229,17 @@ mod declared {
                 json!({"expr": "audits[\"summary\"].mean + 1"}),
             ),
             job("tally", "tally", json!({"source": "t.csv", "by": "mode"})),
+            job(
+                "precision",
+                "precision",
+                json!({"scores": "sc.txt", "positives": "pos.txt", "k": 2}),
+            ),
+            job(
+                "crossing",
+                "crossing",
+                json!({"a": "ca.json", "b": "cb.npy", "steps": [100, 200, 300],
+                       "bootstrap": 20, "seed": 3}),
+            ),
         ];
         let mut seen = std::collections::BTreeSet::new();
         for j in &jobs {

@@ -117,6 +117,47 @@ pub enum StatsKind {
         #[arg(long, value_name = "LIST", value_delimiter = ',')]
         levels: Vec<f64>,
     },
+    /// Precision at k of a ranking of scores against known positives, with the range that
+    /// ties at the cut allow.
+    Precision {
+        /// One score per item.
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        scores: String,
+        /// The 0-based indices of the true positives.
+        #[arg(long, value_name = "LIST")]
+        positives: String,
+        /// How many items are flagged.
+        #[arg(long, value_name = "K")]
+        k: usize,
+        /// Lower scores are flagged first; by default higher ones are.
+        #[arg(long)]
+        lower_is_positive: bool,
+    },
+    /// The step at which the mean paired difference a − b crosses a threshold, with a paired
+    /// bootstrap CI.
+    Crossing {
+        /// `@FILE`: a JSON array of per-observation arrays, one value per step (or the array
+        /// inline, or a 2-D `.npy`).
+        #[arg(long, value_name = "@FILE")]
+        a: String,
+        /// The same observations at the same steps, paired with `--a`.
+        #[arg(long, value_name = "@FILE")]
+        b: String,
+        /// The x-coordinate of each step, increasing (default 0, 1, 2, ...).
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+        steps: Option<String>,
+        /// The level crossed.
+        #[arg(long, value_name = "X", default_value_t = 0.0, allow_hyphen_values = true)]
+        threshold: f64,
+        /// Paired bootstrap resamples of the observations (needs --seed).
+        #[arg(long, value_name = "R", requires = "seed")]
+        bootstrap: Option<usize>,
+        #[arg(long, value_name = "S", requires = "bootstrap")]
+        seed: Option<u64>,
+        /// The interval's level (default 0.95).
+        #[arg(long, value_name = "L", requires = "bootstrap")]
+        level: Option<f64>,
+    },
 }
 
 /// Member and non-member scores and their orientation.
@@ -192,6 +233,28 @@ impl Inputs {
         }
     }
 
+    /// A matrix: a JSON array of arrays, inline or `@PATH`, or `@PATH` to a 2-D `.npy`.
+    fn matrix(&self, option: &str, raw: &str) -> Result<Vec<Vec<f64>>, Failure> {
+        if let Some(path) = raw.strip_prefix('@')
+            && path.to_ascii_lowercase().ends_with(".npy")
+        {
+            let bytes = self.file(option, path)?;
+            let array = artifact::parse_npy(path, &bytes)
+                .map_err(|e| Failure::Problem(e.to_string()))?;
+            return match array.shape[..] {
+                [_, cols] if cols > 0 => {
+                    Ok(array.data.chunks(cols).map(<[f64]>::to_vec).collect())
+                }
+                [rows, 0] => Ok(vec![Vec::new(); rows]),
+                _ => Err(Failure::Problem(format!(
+                    "`{path}`: expected a 2-D array [observations, steps], found shape {:?}",
+                    array.shape
+                ))),
+            };
+        }
+        self.vectors(option, raw)
+    }
+
     /// A JSON array of vectors, inline or `@PATH`.
     fn vectors(&self, option: &str, raw: &str) -> Result<Vec<Vec<f64>>, Failure> {
         match raw.strip_prefix('@') {
@@ -242,6 +305,8 @@ enum Output {
     Conformal(stats::Conformal),
     Summary(stats::Summary),
     Quantiles(stats::Quantiles),
+    Precision(stats::Precision),
+    Crossing(stats::Crossing),
 }
 
 fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
@@ -322,6 +387,50 @@ fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
             &inputs.numbers("values", &values)?,
             &levels,
         )?),
+        StatsKind::Precision {
+            scores,
+            positives,
+            k,
+            lower_is_positive,
+        } => {
+            let scores = inputs.numbers("scores", &scores)?;
+            let positives =
+                stats::precision::indices("positives", &inputs.numbers("positives", &positives)?)?;
+            Output::Precision(stats::precision(
+                &scores,
+                &positives,
+                k,
+                lower_is_positive,
+            )?)
+        }
+        StatsKind::Crossing {
+            a,
+            b,
+            steps,
+            threshold,
+            bootstrap,
+            seed,
+            level,
+        } => {
+            let a = inputs.matrix("a", &a)?;
+            let b = inputs.matrix("b", &b)?;
+            let steps = steps.map(|s| inputs.numbers("steps", &s)).transpose()?;
+            let boot = match (bootstrap, seed) {
+                (Some(resamples), Some(seed)) => Some(stats::Bootstrap {
+                    resamples,
+                    seed,
+                    level: level.unwrap_or(0.95),
+                }),
+                _ => None,
+            };
+            Output::Crossing(stats::crossing(
+                &a,
+                &b,
+                steps.as_deref(),
+                threshold,
+                boot,
+            )?)
+        }
     })
 }
 
@@ -369,6 +478,8 @@ impl Output {
             Output::Conformal(r) => to_json(r),
             Output::Summary(r) => to_json(r),
             Output::Quantiles(r) => to_json(r),
+            Output::Precision(r) => to_json(r),
+            Output::Crossing(r) => to_json(r),
         }
     }
 
@@ -478,8 +589,69 @@ impl Output {
                 }
                 text
             }
+            Output::Precision(r) => human_precision(r),
+            Output::Crossing(r) => human_crossing(r),
         }
     }
+}
+
+/// `P@k = …`, and the range over tie-breaks when ties straddle the cut.
+fn human_precision(r: &stats::Precision) -> String {
+    let mut s = format!(
+        "P@{} = {} ({} of {} flagged are positives; {} scores, {} positives)",
+        r.k,
+        g(r.precision),
+        r.hits,
+        r.k,
+        r.n,
+        r.n_positives
+    );
+    if r.tied > 0 {
+        s.push_str(&format!(
+            "; {} scores tie at the cut: {} to {} over tie-breaks",
+            r.tied,
+            g(r.precision_min),
+            g(r.precision_max)
+        ));
+    }
+    s
+}
+
+/// The crossing step (or why there is none), and the bootstrap's interval and counts.
+fn human_crossing(r: &stats::Crossing) -> String {
+    let mut s = match (r.step, r.between) {
+        (Some(step), Some([x0, x1])) => format!(
+            "mean a − b crosses {} at step {} (between {} and {}; {} observations)",
+            g(r.threshold),
+            g(step),
+            g(x0),
+            g(x1),
+            r.n
+        ),
+        _ => format!(
+            "mean a − b: no crossing of {}, it {} ({} observations)",
+            g(r.threshold),
+            r.reason.as_deref().unwrap_or("does not cross"),
+            r.n
+        ),
+    };
+    if let (Some(resamples), Some(seed), Some(crossed), Some(never), Some(level)) =
+        (r.bootstrap, r.seed, r.crossed, r.never, r.level)
+    {
+        match (r.lo, r.hi) {
+            (Some(lo), Some(hi)) => s.push_str(&format!(
+                ", {}% paired bootstrap CI [{}, {}] over the {crossed} of {resamples} resamples that cross ({}% never do; seed {seed})",
+                pct(level),
+                g(lo),
+                g(hi),
+                pct(never)
+            )),
+            _ => s.push_str(&format!(
+                ", no resample of {resamples} crosses (seed {seed})"
+            )),
+        }
+    }
+    s
 }
 
 #[cfg(test)]

@@ -37,6 +37,8 @@ pub enum FieldType {
     Exprs,
     /// A plain name (a column, an orientation).
     Name,
+    /// A list of numbers, inline.
+    Numbers,
 }
 
 impl FieldType {
@@ -56,6 +58,7 @@ impl FieldType {
             FieldType::Expr => "an expression (a string)",
             FieldType::Exprs => "a list of expressions",
             FieldType::Name => "a name (a string)",
+            FieldType::Numbers => "a list of numbers",
         }
     }
 
@@ -92,6 +95,9 @@ impl FieldType {
             }),
             FieldType::Exprs => {
                 json!({ "type": "array", "items": { "type": "string" }, "minItems": 1 })
+            }
+            FieldType::Numbers => {
+                json!({ "type": "array", "items": { "type": "number" }, "minItems": 1 })
             }
         }
     }
@@ -559,6 +565,79 @@ kinds! {
         fields: &[
             req("source", Source, "a CSV or JSON of labelled rows"),
             req("by", Name, "the label column"),
+        ],
+    },
+    Precision => KindSpec {
+        name: "precision",
+        revision: 1,
+        doc: "precision at k of a ranking of scores against known positives, with the range ties at the cut allow",
+        result: &[
+            "precision",
+            "hits",
+            "k",
+            "flagged",
+            "tied",
+            "precision_min",
+            "precision_max",
+            "n",
+            "n_positives",
+            "lower_is_positive",
+        ],
+        fields: &[
+            req("scores", Source, "one score per item (a file of numbers)"),
+            req(
+                "positives",
+                Source,
+                "the 0-based indices of the true positives (a file of numbers)",
+            ),
+            req("k", Count, "how many items are flagged"),
+            opt(
+                "lower_is_positive",
+                Bool,
+                "lower scores are flagged first (default false)",
+            ),
+        ],
+    },
+    Crossing => KindSpec {
+        name: "crossing",
+        revision: 1,
+        doc: "the step at which a mean paired difference curve crosses a threshold, with a paired bootstrap interval",
+        result: &[
+            "step",
+            "reason",
+            "between",
+            "lo",
+            "hi",
+            "level",
+            "bootstrap",
+            "seed",
+            "crossed",
+            "never",
+            "n",
+            "threshold",
+            "steps",
+            "diff",
+        ],
+        fields: &[
+            req(
+                "a",
+                Source,
+                "observations × steps (a 2-D `.npy` or a JSON array of arrays)",
+            ),
+            req("b", Source, "the same observations at the same steps, paired with `a`"),
+            opt(
+                "steps",
+                Numbers,
+                "the x-coordinate of each step, increasing (default 0, 1, 2, ...)",
+            ),
+            opt("threshold", Number, "the level crossed (default 0)"),
+            opt(
+                "bootstrap",
+                Count,
+                "paired bootstrap resamples of the observations (needs `seed`)",
+            ),
+            opt("seed", Count, "seed of the bootstrap"),
+            opt("level", Level, "interval level (default 0.95)"),
         ],
     },
 }

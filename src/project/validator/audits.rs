@@ -520,6 +520,33 @@ impl Validator<'_> {
                 Node::Str(s) if !s.is_empty() => Some(J::String(s.clone())),
                 _ => mismatch(self),
             },
+            FieldType::Numbers => {
+                let Node::Seq(items) = &node.value else {
+                    return mismatch(self);
+                };
+                if items.is_empty() {
+                    return mismatch(self);
+                }
+                let mut out = Vec::new();
+                for (i, item) in items.iter().enumerate() {
+                    match item.value {
+                        Node::Int(n) => out.push(J::from(n)),
+                        Node::Float(x) if x.is_finite() => out.push(J::from(x)),
+                        _ => {
+                            self.push(Diagnostic::at(
+                                format!(
+                                    "item {i} of `{field}` of {what} must be a finite number, found {}",
+                                    item.value.describe()
+                                ),
+                                file,
+                                item.loc,
+                            ));
+                            return None;
+                        }
+                    }
+                }
+                Some(J::Array(out))
+            }
         }
     }
 
