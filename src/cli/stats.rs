@@ -147,7 +147,12 @@ pub enum StatsKind {
         #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         steps: Option<String>,
         /// The level crossed.
-        #[arg(long, value_name = "X", default_value_t = 0.0, allow_hyphen_values = true)]
+        #[arg(
+            long,
+            value_name = "X",
+            default_value_t = 0.0,
+            allow_hyphen_values = true
+        )]
         threshold: f64,
         /// Paired bootstrap resamples of the observations (needs --seed).
         #[arg(long, value_name = "R", requires = "seed")]
@@ -239,12 +244,10 @@ impl Inputs {
             && path.to_ascii_lowercase().ends_with(".npy")
         {
             let bytes = self.file(option, path)?;
-            let array = artifact::parse_npy(path, &bytes)
-                .map_err(|e| Failure::Problem(e.to_string()))?;
+            let array =
+                artifact::parse_npy(path, &bytes).map_err(|e| Failure::Problem(e.to_string()))?;
             return match array.shape[..] {
-                [_, cols] if cols > 0 => {
-                    Ok(array.data.chunks(cols).map(<[f64]>::to_vec).collect())
-                }
+                [_, cols] if cols > 0 => Ok(array.data.chunks(cols).map(<[f64]>::to_vec).collect()),
                 [rows, 0] => Ok(vec![Vec::new(); rows]),
                 _ => Err(Failure::Problem(format!(
                     "`{path}`: expected a 2-D array [observations, steps], found shape {:?}",
@@ -396,12 +399,7 @@ fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
             let scores = inputs.numbers("scores", &scores)?;
             let positives =
                 stats::precision::indices("positives", &inputs.numbers("positives", &positives)?)?;
-            Output::Precision(stats::precision(
-                &scores,
-                &positives,
-                k,
-                lower_is_positive,
-            )?)
+            Output::Precision(stats::precision(&scores, &positives, k, lower_is_positive)?)
         }
         StatsKind::Crossing {
             a,
@@ -423,13 +421,7 @@ fn compute(kind: StatsKind, inputs: &Inputs) -> Result<Output, Failure> {
                 }),
                 _ => None,
             };
-            Output::Crossing(stats::crossing(
-                &a,
-                &b,
-                steps.as_deref(),
-                threshold,
-                boot,
-            )?)
+            Output::Crossing(stats::crossing(&a, &b, steps.as_deref(), threshold, boot)?)
         }
     })
 }
