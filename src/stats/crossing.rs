@@ -245,11 +245,11 @@ mod tests {
         let steps = [100.0, 200.0, 300.0];
         let r = crossing(&a, &b, Some(&steps), 0.0, None).unwrap();
         assert_eq!(r.diff, vec![-3.0, -1.0, 2.0]);
-        assert_eq!(r.step, Some(200.0 + 100.0 * -1.0 / (-1.0 - 2.0)));
+        assert_eq!(r.step, Some(200.0 + 100.0 / 3.0));
         assert_eq!(r.between, Some([200.0, 300.0]));
         assert_eq!(r.reason, None);
         let t = crossing(&a, &b, Some(&steps), 1.0, None).unwrap();
-        assert_eq!(t.step, Some(200.0 + 100.0 * -2.0 / (-2.0 - 1.0)));
+        assert_eq!(t.step, Some(200.0 + 200.0 / 3.0));
         assert_eq!(
             (t.lo, t.bootstrap, t.crossed, t.never),
             (None, None, None, None)

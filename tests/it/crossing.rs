@@ -42,10 +42,7 @@ fn the_crossing_is_interpolated_between_rungs() {
     let p = project();
     let args = ["--a", "@a.json", "--b", "@b.json", "--steps", "100,200,300"];
     let v = stats_json(&p, &args);
-    assert_eq!(
-        v["step"].as_f64(),
-        Some(200.0 + 100.0 * -1.0 / (-1.0 - 2.0))
-    );
+    assert_eq!(v["step"].as_f64(), Some(200.0 + 100.0 / 3.0));
     assert_eq!(v["between"], json!([200.0, 300.0]));
     assert_eq!(v["diff"], json!([-3.0, -1.0, 2.0]));
     assert_eq!(v["reason"], Value::Null);
@@ -60,7 +57,7 @@ fn the_crossing_is_interpolated_between_rungs() {
     // Default steps 0, 1, 2 and a threshold of 1: the curve −4, −2, 1 crosses at
     // 1 + (−2)/(−2 − 1) = 1.667; inline matrices work too.
     let v = stats_json(&p, &["--a", A, "--b", B, "--threshold", "1"]);
-    assert_eq!(v["step"].as_f64(), Some(1.0 + 1.0 * -2.0 / (-2.0 - 1.0)));
+    assert_eq!(v["step"].as_f64(), Some(1.0 + 2.0 / 3.0));
     assert_eq!(v["threshold"].as_f64(), Some(1.0));
     // A negative threshold below the whole curve: it never crosses.
     let out = ok(
@@ -286,7 +283,7 @@ fn the_audit_kind_matches_the_command() {
         assert_eq!(&r[k], v, "`{k}`");
     }
     let r = result("plain");
-    assert_eq!(r["step"].as_f64(), Some(1.0 + 1.0 * -2.0 / (-2.0 - 1.0)));
+    assert_eq!(r["step"].as_f64(), Some(1.0 + 2.0 / 3.0));
     assert_eq!(r["bootstrap"], Value::Null);
 }
 
