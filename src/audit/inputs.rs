@@ -520,6 +520,53 @@ pub fn parse_vectors(file: &str, text: &str) -> Result<Vec<Vec<f64>>, ArtifactEr
     serde_json::from_str(text).map_err(|e| ArtifactError::json(file, &e))
 }
 
+/// Parses a matrix [observations × steps] as a JSON array of arrays of numbers (the rows may
+/// differ in length here: the statistic says which row is ragged).
+pub fn parse_matrix(file: &str, text: &str) -> Result<Vec<Vec<f64>>, ArtifactError> {
+    let v: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| ArtifactError::json(file, &e))?;
+    let bad = |m: String| ArtifactError::new(file, Position::File, m);
+    let serde_json::Value::Array(rows) = v else {
+        return Err(bad(format!(
+            "expected a JSON array of arrays (one per observation), found {}",
+            json_kind(&v)
+        )));
+    };
+    rows.iter()
+        .enumerate()
+        .map(|(r, row)| {
+            let serde_json::Value::Array(items) = row else {
+                return Err(bad(format!(
+                    "row {r} is {}, expected an array of numbers (rows count from 0)",
+                    json_kind(row)
+                )));
+            };
+            items
+                .iter()
+                .enumerate()
+                .map(|(c, x)| {
+                    x.as_f64().ok_or_else(|| {
+                        bad(format!(
+                            "row {r}, column {c} is {x}, expected a number (counting from 0)"
+                        ))
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn json_kind(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

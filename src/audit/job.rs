@@ -1005,7 +1005,7 @@ impl<T: Tree + ?Sized> Inputs<'_, T> {
         }
         if rel.ends_with(".json") {
             let text = self.text(rel)?;
-            return Ok(inputs::parse_vectors(rel, &text)?);
+            return Ok(inputs::parse_matrix(rel, &text)?);
         }
         Err(malformed(
             rel,
@@ -1351,6 +1351,29 @@ mod messages {
             error("derive", json!({"expr": "1 +"})).starts_with("`1 +` does not parse: "),
             "{}",
             error("derive", json!({"expr": "1 +"}))
+        );
+    }
+
+    #[test]
+    fn precision_and_crossing_errors_name_the_field_or_file() {
+        assert_eq!(
+            error("crossing", json!({"a": "o.csv", "b": "o.csv"})),
+            "`o.csv`: expected a 2-D `.npy` array or a `.json` array of arrays (observations × steps)"
+        );
+        assert_eq!(
+            error("crossing", json!({"a": "bad.json", "b": "o.json"})),
+            "`bad.json`:1:7: EOF while parsing a value"
+        );
+        assert_eq!(
+            error("crossing", json!({"a": "o.json", "b": "o.json"})),
+            "`o.json`: expected a JSON array of arrays (one per observation), found an object"
+        );
+        assert_eq!(
+            error(
+                "precision",
+                json!({"scores": "o.json", "positives": "o.json"})
+            ),
+            "`o.json`: expected a number or an array of numbers (or give `field`)"
         );
     }
 }

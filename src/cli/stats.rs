@@ -124,7 +124,7 @@ pub enum StatsKind {
         #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         scores: String,
         /// The 0-based indices of the true positives.
-        #[arg(long, value_name = "LIST")]
+        #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
         positives: String,
         /// How many items are flagged.
         #[arg(long, value_name = "K")]
@@ -255,7 +255,14 @@ impl Inputs {
                 ))),
             };
         }
-        self.vectors(option, raw)
+        match raw.strip_prefix('@') {
+            Some(path) => {
+                let text = Inputs::utf8(path, self.file(option, path)?)?;
+                artifact::parse_matrix(path, &text).map_err(|e| Failure::Problem(e.to_string()))
+            }
+            None => artifact::parse_matrix(&format!("--{option}"), raw)
+                .map_err(|e| Failure::Usage(e.to_string())),
+        }
     }
 
     /// A JSON array of vectors, inline or `@PATH`.

@@ -356,8 +356,8 @@ mod tests {
     /// tests/reference/crossing_cases.json: 60 random cases computed by the numpy
     /// re-implementation in tests/reference/stats_reference.py (`crossing_cases`), which
     /// replays the draw order above with the independent ChaCha20 of rng_reference.py and
-    /// takes `numpy.quantile` of the crossing steps. Some never cross, some start past the
-    /// threshold's other side, some cross between the first two steps. Counts must agree
+    /// takes `numpy.quantile` of the crossing steps. Some never cross, some start at the
+    /// threshold, some cross between the first two steps. Counts must agree
     /// exactly; steps and bounds to 1e-9 relative (the sums are taken in the same order, so
     /// in practice they agree to the last bit).
     #[test]
@@ -376,7 +376,7 @@ mod tests {
                 ),
                 (g, _) => panic!("{what}: {g:?} vs {want}"),
             };
-        let (mut never, mut first_gap) = (0, 0);
+        let (mut never, mut starts, mut first_gap) = (0, 0, 0);
         for (c, case) in cases.iter().enumerate() {
             let m = |k: &str| -> Vec<Vec<f64>> { serde_json::from_value(case[k].clone()).unwrap() };
             let steps: Vec<f64> = serde_json::from_value(case["steps"].clone()).unwrap();
@@ -403,11 +403,12 @@ mod tests {
             );
             assert_eq!(want["never"].as_f64(), r.never, "case {c} never");
             never += usize::from(r.reason.as_deref() == Some(NEVER_CROSSES));
+            starts += usize::from(r.reason.as_deref() == Some(STARTS_AT_THRESHOLD));
             first_gap += usize::from(r.between.is_some_and(|[x0, _]| x0 == steps[0]));
         }
         assert!(
-            never >= 5 && first_gap >= 5,
-            "never {never}, first gap {first_gap}"
+            never >= 5 && starts >= 3 && first_gap >= 5,
+            "never {never}, starts {starts}, first gap {first_gap}"
         );
     }
 }

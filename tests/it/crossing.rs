@@ -185,6 +185,14 @@ fn bad_input_names_the_row_column_and_option() {
         ]),
         "error: `level` must lie strictly between 0 and 1, got 1.5\n"
     );
+    assert_eq!(
+        e(&["--a", r#"[[1, 2], [3, "x"]]"#, "--b", "@b.json"]),
+        "error: `--a`: row 1, column 1 is \"x\", expected a number (counting from 0)\n"
+    );
+    assert_eq!(
+        e(&["--a", "[1, 2]", "--b", "@b.json"]),
+        "error: `--a`: row 0 is a number, expected an array of numbers (rows count from 0)\n"
+    );
     // A malformed file: exit 1, with its line and column.
     let m = fails(&p, &["--a", "@bad.json", "--b", "@b.json"], 1);
     assert!(m.starts_with("error: `bad.json`:1:14: "), "{m}");
