@@ -168,7 +168,7 @@ pub fn crossing(
     };
     if let Some(b) = bootstrap {
         open_unit("level", b.level)?;
-        check_count("resamples", b.resamples)?;
+        check_count("bootstrap", b.resamples)?;
     }
     let n = a.len();
     let d: Vec<f64> = a
@@ -349,7 +349,12 @@ mod tests {
             "`a` and `b` have 1 step(s) (columns); a crossing needs at least 2"
         );
         assert_eq!(e(&[], &[], None), "`a` is empty");
-        assert!(crossing(&ok, &ok, None, 0.0, boot(0, 1, 0.95)).is_err());
+        assert_eq!(
+            crossing(&ok, &ok, None, 0.0, boot(0, 1, 0.95))
+                .unwrap_err()
+                .to_string(),
+            "`bootstrap` must be at least 1"
+        );
         assert!(crossing(&ok, &ok, None, 0.0, boot(10, 1, 1.0)).is_err());
     }
 
