@@ -10,7 +10,8 @@ is recomputed here with sklearn's roc_auc_score on each resample and numpy's per
     python3 tests/reference/stats_reference.py          # all sections
     python3 tests/reference/stats_reference.py welch    # one section
 
-The tests never run this script; they hold its output as constants."""
+The tests never run this script; they hold its output as constants, or (`precision_cases`,
+`crossing_cases`: random cases with their results) read the JSON files it writes beside it."""
 import itertools
 import json
 import math
