@@ -13,7 +13,9 @@
 //! summary), [`combine`] (Stouffer), [`rank`] (AUC, its bootstrap, the permutation test),
 //! [`conformal`] (the joint retrain-consistency test), [`membership`] (MIA, LiRA), [`bank`]
 //! (action-bank divergence, the retrain floor, gap closure), [`agreement`] (label agreement
-//! and Cohen's κ), [`correlation`] (Spearman's ρ). The files they are computed from
+//! and Cohen's κ), [`correlation`] (Spearman's ρ), [`precision`] (precision at k, with the
+//! ambiguity of ties at the cut), [`crossing`] (where a mean paired difference curve crosses a
+//! threshold, with a paired bootstrap). The files they are computed from
 //! are read by `audit::inputs`; nothing here touches a file.
 
 pub mod agreement;
@@ -21,8 +23,10 @@ pub mod bank;
 pub mod combine;
 pub mod conformal;
 pub mod correlation;
+pub mod crossing;
 pub mod location;
 pub mod membership;
+pub mod precision;
 pub mod proportion;
 pub mod rank;
 
@@ -49,8 +53,10 @@ pub use bank::{Bank, Closure, Divergence, Floor, closure, divergence, floor};
 pub use combine::{Stouffer, stouffer};
 pub use conformal::{Calibration, Conformal, conformal};
 pub use correlation::{Spearman, spearman};
+pub use crossing::{Crossing, crossing};
 pub use location::{Quantile, Quantiles, Summary, Welch, quantiles, summary, welch};
 pub use membership::{Lira, Mia, lira, mia};
+pub use precision::{Precision, precision};
 pub use proportion::{McNemar, Wilson, mcnemar, mcnemar_counts, wilson};
 pub use rank::{Auc, Bootstrap, Permutation, auc, permutation};
 
