@@ -48,6 +48,10 @@ const BUILTINS: &[Builtin] = &[
         include_str!("../../templates/predictions.tex.j2"),
     ),
     table("values", include_str!("../../templates/values.tex.j2")),
+    table(
+        "decisions",
+        include_str!("../../templates/decisions.tex.j2"),
+    ),
     figure("profile", include_str!("../../templates/profile.tex.j2")),
     figure("ladder", include_str!("../../templates/ladder.tex.j2")),
     figure(

@@ -92,7 +92,7 @@ pub struct Stage {
     #[serde(default)]
     pub blind_to: Option<String>,
     /// The template globals besides `audits` and `context` a table reads (`predictions`,
-    /// `runs`, `splits`): what they show is part of its key.
+    /// `runs`, `splits`, `ledger`): what they show is part of its key.
     #[serde(default)]
     pub globals: BTreeSet<String>,
     /// A run's `resources:` for `run --executor slurm`, rendered and checked (never part of its

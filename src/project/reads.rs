@@ -56,7 +56,7 @@ pub struct Reads {
     pub fields: Vec<FieldRead>,
     /// Lookups in `audits` whose id cannot be known before rendering: where, and what it was.
     pub unresolved: Vec<(At, String)>,
-    /// The other globals it uses: `predictions`, `runs`, `splits`.
+    /// The other globals it uses: `predictions`, `runs`, `splits`, `ledger`.
     pub globals: BTreeSet<String>,
 }
 
@@ -349,7 +349,7 @@ impl Walker {
                 None => match v.id {
                     "context" => Prov::Context,
                     "audits" => Prov::Audits,
-                    g @ ("predictions" | "runs" | "splits") => {
+                    g @ ("predictions" | "runs" | "splits" | "ledger") => {
                         self.reads.globals.insert(g.to_owned());
                         Prov::Unknown
                     }

@@ -3,8 +3,8 @@
 //!
 //! A [`Job`] is built on the scheduler's thread once the table's inputs are done: the
 //! template's text (a built-in name, or a project path), every audit result it may read with
-//! its sha256 and effective status, the predictions, the runs' statuses, the splits and the
-//! table's `context`, `require` and `allow`. A refused cell (R4) renders `refused` and fails the
+//! its sha256 and effective status, the predictions, the runs' statuses, the splits, the
+//! decision entries of the ledger and the table's `context`, `require` and `allow`. A refused cell (R4) renders `refused` and fails the
 //! table (the refused render is written, the lock keeps none of it); a placeholder is reported,
 //! and fails it under `dossier run --strict`. Every failure is a [`TableError`].
 
@@ -75,6 +75,8 @@ pub struct Job {
     pub predictions: Value,
     pub runs: Value,
     pub splits: Value,
+    /// The decision entries of the ledger ([`crate::render::decisions::rows`]).
+    pub ledger: Value,
     pub context: Value,
     pub markers: BTreeMap<Status, String>,
     pub require: Status,
@@ -240,7 +242,7 @@ pub fn splits_value(c: &Campaign) -> Value {
 
 /// What a table shows besides its audit results, as part of its key (its parameters in the
 /// lock): the globals its template reads (`predictions` with their outcomes, `runs` with their
-/// statuses, `splits`) and the `markers` of `dossier.yaml`.
+/// statuses, `splits`, the decision rows of `ledger`) and the `markers` of `dossier.yaml`.
 pub fn shown_params<T: Tree + ?Sized>(
     root: &T,
     c: &Campaign,
@@ -261,6 +263,14 @@ pub fn shown_params<T: Tree + ?Sized>(
     }
     if stage.globals.contains("splits") {
         m.insert("splits".to_owned(), splits_value(c));
+    }
+    if stage.globals.contains("ledger") {
+        // Exactly the rows it can show: decision entries only, so the checkpoint, signature
+        // or time-stamp appended after a run leaves the table up to date.
+        m.insert(
+            "ledger".to_owned(),
+            crate::render::decisions::rows_value(c, ledger),
+        );
     }
     if !markers.is_empty() {
         m.insert("markers".to_owned(), json!(markers));
@@ -322,6 +332,7 @@ impl Job {
             predictions,
             runs: runs_value(c, statuses),
             splits: splits_value(c),
+            ledger: crate::render::decisions::rows_value(c, ledger),
             context: field("context").unwrap_or(Value::Null),
             markers: markers.clone(),
             require: field("require")
@@ -386,6 +397,7 @@ impl Job {
         input.predictions = std::mem::take(&mut self.predictions);
         input.runs = std::mem::take(&mut self.runs);
         input.splits = std::mem::take(&mut self.splits);
+        input.ledger = std::mem::take(&mut self.ledger);
         input.context = std::mem::take(&mut self.context);
         input.require = self.require;
         input.allow = &self.allow;

@@ -123,6 +123,13 @@ pub enum Reason {
         prediction: String,
         change: String,
     },
+    /// A table shows a decision entry of the ledger that is new, changed (what it affects
+    /// resolves to other stages, or its declaration's title) or gone.
+    DecisionChanged {
+        /// `freeze act-c50` (entry 1)
+        entry: String,
+        change: String,
+    },
     /// A table shows run statuses, splits or markers that are not what it showed.
     ShownChanged {
         what: String,
@@ -184,6 +191,9 @@ impl std::fmt::Display for Reason {
             }
             Reason::PredictionChanged { prediction, change } => {
                 write!(f, "prediction `{prediction}` {change}")
+            }
+            Reason::DecisionChanged { entry, change } => {
+                write!(f, "ledger entry {entry} {change}")
             }
             Reason::ShownChanged { what } => write!(f, "{what} changed"),
             Reason::FormatChanged => write!(f, "recorded by another dossier format"),
@@ -430,15 +440,16 @@ impl Keys<'_> {
     }
 }
 
-/// Why parameters changed: for a table, each prediction, and the run statuses, splits or
-/// markers it shows, that differ from what it showed; anything else is `params changed`.
+/// Why parameters changed: for a table, each prediction and decision entry, and the run
+/// statuses, splits or markers it shows, that differ from what it showed; anything else is
+/// `params changed`.
 fn params_reasons(old: &serde_json::Value, new: &serde_json::Value) -> Vec<Reason> {
     let (Some(o), Some(n)) = (old.as_object(), new.as_object()) else {
         return vec![Reason::ParamsChanged];
     };
     let null = serde_json::Value::Null;
     let mut out = Vec::new();
-    let shown = ["predictions", "runs", "splits", "markers"];
+    let shown = ["predictions", "runs", "splits", "markers", "ledger"];
     let rest = |m: &serde_json::Map<String, serde_json::Value>| {
         m.iter()
             .filter(|(k, _)| !shown.contains(&k.as_str()))
@@ -493,6 +504,10 @@ fn params_reasons(old: &serde_json::Value, new: &serde_json::Value) -> Vec<Reaso
             });
         }
     }
+    out.extend(decision_reasons(
+        o.get("ledger").unwrap_or(&null),
+        n.get("ledger").unwrap_or(&null),
+    ));
     for (key, what) in [
         ("runs", "the statuses of `runs`"),
         ("splits", "`splits`"),
@@ -506,6 +521,56 @@ fn params_reasons(old: &serde_json::Value, new: &serde_json::Value) -> Vec<Reaso
     }
     if out.is_empty() {
         out.push(Reason::ParamsChanged);
+    }
+    out
+}
+
+/// Each decision row of the `ledger` global that is new, changed or gone between what a table
+/// showed (`old`) and what it would show (`new`), by entry hash.
+fn decision_reasons(old: &serde_json::Value, new: &serde_json::Value) -> Vec<Reason> {
+    if old == new {
+        return Vec::new();
+    }
+    let rows = |v: &serde_json::Value| -> Vec<serde_json::Value> {
+        v.as_array().cloned().unwrap_or_default()
+    };
+    let (ro, rn) = (rows(old), rows(new));
+    let text =
+        |r: &serde_json::Value, k: &str| r.get(k).and_then(|x| x.as_str()).unwrap_or("").to_owned();
+    let name = |r: &serde_json::Value| {
+        format!(
+            "{} (`{} {}`)",
+            r.get("seq").and_then(|s| s.as_u64()).unwrap_or(0),
+            text(r, "kind"),
+            text(r, "id")
+        )
+    };
+    let mut out = Vec::new();
+    for r in &rn {
+        let change = match ro.iter().find(|q| text(q, "hash") == text(r, "hash")) {
+            None => "is new",
+            Some(q) if q.get("affects") != r.get("affects") => "affects other stages",
+            Some(q) if q != r => "shows another title",
+            Some(_) => continue,
+        };
+        out.push(Reason::DecisionChanged {
+            entry: name(r),
+            change: change.to_owned(),
+        });
+    }
+    for q in ro
+        .iter()
+        .filter(|q| !rn.iter().any(|r| text(r, "hash") == text(q, "hash")))
+    {
+        out.push(Reason::DecisionChanged {
+            entry: name(q),
+            change: "is no longer in the ledger".to_owned(),
+        });
+    }
+    if out.is_empty() {
+        out.push(Reason::ShownChanged {
+            what: "the ledger's decision entries".to_owned(),
+        });
     }
     out
 }

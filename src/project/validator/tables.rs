@@ -85,6 +85,11 @@ impl Validator<'_> {
                     ),
                 );
             }
+            if t == "decisions"
+                && let Some(ctx) = &d.context
+            {
+                self.check_decisions(&ctx.value, &what, e.file, ctx.loc);
+            }
             if t == "values"
                 && let Some(ctx) = &d.context
             {
@@ -193,6 +198,64 @@ impl Validator<'_> {
 }
 
 impl Validator<'_> {
+    /// The context of a `decisions` table: `kinds` a list of decision kinds of the ledger,
+    /// `max_affects` a whole number.
+    fn check_decisions(&mut self, ctx: &serde_json::Value, what: &str, file: FileId, loc: Loc) {
+        const KINDS: [&str; 6] = ["freeze", "amend", "invalidate", "record", "seal", "unseal"];
+        if let Some(kinds) = ctx.get("kinds") {
+            let listed: Option<Vec<&str>> = kinds
+                .as_array()
+                .and_then(|l| l.iter().map(serde_json::Value::as_str).collect());
+            match listed {
+                None => self.push(
+                    Diagnostic::at(
+                        format!("`kinds` in the context of {what} is not a list of entry kinds"),
+                        file,
+                        loc,
+                    )
+                    .with_hint(format!(
+                        "e.g. `kinds: [freeze, amend, invalidate]`; the kinds are {}",
+                        KINDS.join(", ")
+                    )),
+                ),
+                Some(list) => {
+                    for k in list.into_iter().filter(|k| !KINDS.contains(k)) {
+                        let hint = match k {
+                            "checkpoint" | "sign" | "timestamp" => format!(
+                                "`{k}` entries are bookkeeping, not decisions, and are never rows; the kinds are {}",
+                                KINDS.join(", ")
+                            ),
+                            _ => did_you_mean(k, KINDS.iter().copied())
+                                .unwrap_or_else(|| format!("the kinds are {}", KINDS.join(", "))),
+                        };
+                        self.push(
+                            Diagnostic::at(
+                                format!("`kinds` in the context of {what} lists `{k}`, which is not a decision kind of the ledger"),
+                                file,
+                                loc,
+                            )
+                            .with_hint(hint),
+                        );
+                    }
+                }
+            }
+        }
+        if let Some(m) = ctx.get("max_affects")
+            && m.as_u64().is_none()
+        {
+            self.push(
+                Diagnostic::at(
+                    format!("`max_affects` in the context of {what} is `{m}`, not a whole number"),
+                    file,
+                    loc,
+                )
+                .with_hint(
+                    "the most items of what an entry affects to show, e.g. `max_affects: 3`",
+                ),
+            );
+        }
+    }
+
     /// The entries of a `values` table: each a mapping with a `key` that `\dv{key}` can name
     /// (`[a-z0-9][a-z0-9.-]*`), given once, and an `audit`.
     fn check_values(
@@ -399,7 +462,8 @@ pub fn is_value_key(k: &str) -> bool {
 pub(super) struct TemplateReads {
     /// The audits it names literally.
     pub inputs: BTreeSet<usize>,
-    /// The globals besides `audits` and `context` it uses (`predictions`, `runs`, `splits`).
+    /// The globals besides `audits` and `context` it uses (`predictions`, `runs`, `splits`,
+    /// `ledger`).
     pub globals: BTreeSet<String>,
 }
 

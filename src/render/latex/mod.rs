@@ -2,8 +2,8 @@
 //! environment. Pure: the caller reads the result files, the template and the configuration
 //! and writes the outputs; [`render`] takes values and returns values.
 //!
-//! Templates see the globals `audits` (id → result), `predictions`, `runs`, `splits` and
-//! `context`. Everything inserted with `{{ }}` is escaped for LaTeX unless it is marked raw
+//! Templates see the globals `audits` (id → result), `predictions`, `runs`, `splits`, `ledger`
+//! (the decision entries, [`crate::render::decisions`]) and `context`. Everything inserted with `{{ }}` is escaped for LaTeX unless it is marked raw
 //! (`| raw`, `| label` on a row with `tex`, or the output of a macro or `{% set %}` block).
 //!
 //! Values looked up in `audits` are [`cell::Cell`]s: they remember the audit, the fields read,
@@ -35,6 +35,7 @@
 pub mod cell;
 pub mod filters;
 pub mod format;
+pub mod ledger;
 pub mod plot;
 pub mod sidecar;
 
@@ -82,6 +83,9 @@ pub struct TableInput<'a> {
     pub runs: serde_json::Value,
     /// Split name → `{size, hash}`.
     pub splits: serde_json::Value,
+    /// The decision entries of the ledger (`crate::render::decisions::DecisionRow`s,
+    /// serialized); the `entry` filter makes cells of their fields.
+    pub ledger: serde_json::Value,
     /// The table's `context:`.
     pub context: serde_json::Value,
     /// `dossier.yaml`'s `markers:`; a status it does not name gets [`default_marker`].
@@ -107,6 +111,7 @@ impl<'a> TableInput<'a> {
             predictions: serde_json::Value::Array(Vec::new()),
             runs: serde_json::Value::Object(Default::default()),
             splits: serde_json::Value::Object(Default::default()),
+            ledger: serde_json::Value::Array(Vec::new()),
             context: serde_json::Value::Null,
             markers,
             require: Status::Exploratory,
@@ -208,6 +213,7 @@ fn emit(cell: &Cell, policy: &Policy) -> Result<Emitted, Error> {
         text: String::new(),
         marker: None,
         plot: cell.shown.as_ref().and_then(|s| s.plot.clone()),
+        entry: None,
     };
     if o.result.is_none() {
         e.shown = Shown::Placeholder;
@@ -287,6 +293,7 @@ fn placeholder_for_undefined() -> Emitted {
         text: PLACEHOLDER.to_owned(),
         marker: None,
         plot: None,
+        entry: None,
     }
 }
 
@@ -361,6 +368,8 @@ fn environment(policy: Policy, log: Arc<Mutex<Vec<Emitted>>>) -> Environment<'st
     env.set_formatter(move |out, _state, value| {
         let e = if let Some(cell) = value.downcast_object_ref::<Cell>() {
             emit(cell, &policy)?
+        } else if let Some(cell) = value.downcast_object_ref::<ledger::EntryCell>() {
+            cell.emitted()
         } else if value.is_undefined() {
             placeholder_for_undefined()
         } else {
@@ -480,7 +489,12 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
         require: input.require,
         allow: input.allow.to_vec(),
     };
-    let env = environment(policy, Arc::clone(&log));
+    let mut env = environment(policy, Arc::clone(&log));
+    let rows = Arc::new(input.ledger.as_array().cloned().unwrap_or_default());
+    env.add_filter(
+        "entry",
+        move |row: Value, field: &str, most: Option<usize>| ledger::entry(&rows, &row, field, most),
+    );
     let template = env
         .template_from_named_str(name, input.template_source)
         .map_err(|e| error(name, &e))?;
@@ -510,6 +524,7 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
         predictions => Value::from(minijinja::value::Serde(&input.predictions)),
         runs => Value::from(minijinja::value::Serde(&input.runs)),
         splits => Value::from(minijinja::value::Serde(&input.splits)),
+        ledger => Value::from(minijinja::value::Serde(&input.ledger)),
         context => Value::from(minijinja::value::Serde(&input.context)),
     };
     let mut out = Capped {

@@ -25,7 +25,10 @@
 //! placeholder whose audit has a result names the field that result lacks in `missing`
 //! (`"missing": "aucc"`; `"regions.BRNCH"` for the shortest absent prefix of a path).
 //! `status` is the status of the fields the cell shows (a part of a result may have one of its
-//! own), and `text` carries the marker only where it was printed: once per cell group.
+//! own), and `text` carries the marker only where it was printed: once per cell group. A field
+//! of a ledger entry (the `entry` filter over a row of the `ledger` global) has no `audit` and
+//! no `status`; its `hash` is the entry's (sha256 of its line) and `entry` its sequence number
+//! (`"filter": "entry", "fields": ["title"], "entry": 7`).
 
 use serde::Serialize;
 
@@ -61,6 +64,9 @@ pub struct Emitted {
     pub marker: Option<String>,
     /// Where a figure plots it (the `coord` filter's `series`, `x` and `role`).
     pub plot: Option<Plot>,
+    /// The sequence number of the ledger entry it shows (a cell of the `entry` filter, whose
+    /// `hash` is the entry's).
+    pub entry: Option<u64>,
 }
 
 /// Where a figure plots a value: its series, its x, and what it is to the point (`y`, `lo`,
@@ -99,6 +105,10 @@ pub struct SidecarCell {
     /// A figure's value: its series, x and role.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub plot: Option<Plot>,
+    /// A field of a ledger entry (the `entry` filter): the entry's sequence number; `hash` is
+    /// the entry's (sha256 of its line in `dossier.ledger`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub entry: Option<u64>,
     /// The LaTeX inserted, marker included.
     pub text: String,
 }
@@ -265,6 +275,7 @@ fn place(raw: &str, emitted: &[Emitted]) -> Result<Placed, String> {
                 reason: e.reason.clone(),
                 missing: None,
                 plot: e.plot.clone(),
+                entry: e.entry,
                 text: e.text.clone(),
             });
             continue;
@@ -340,6 +351,7 @@ mod tests {
             text: text.into(),
             marker: None,
             plot: None,
+            entry: None,
         }
     }
 
