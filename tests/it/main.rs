@@ -13,6 +13,7 @@ mod audits;
 mod campaign;
 mod check_tex;
 mod cli;
+mod decisions;
 mod docs;
 mod figures;
 mod freeze;
