@@ -273,7 +273,7 @@ mod tests {
             decl: decl.to_owned(),
             work: Work::Run { cmd: String::new() },
             vars,
-            file: Default::default(),
+            file: crate::base::source::FileId(0),
             loc: Default::default(),
             status: None,
             prereg: None,

@@ -595,3 +595,41 @@ pub fn command(stage: &Stage) -> String {
         ),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn row(seq: u64, kind: &str, id: &str, affects: &[&str]) -> serde_json::Value {
+        json!({"seq": seq, "kind": kind, "id": id, "title": "t", "affects": affects,
+               "hash": format!("{seq:064x}")})
+    }
+
+    #[test]
+    fn a_table_showing_the_ledger_names_each_decision_that_is_new_changed_or_gone() {
+        let old = json!({"ledger": [row(1, "freeze", "plan", &["train"]), row(2, "amend", "fix", &["a"])]});
+        let new = json!({"ledger": [row(1, "freeze", "plan", &["train", "eval"]), row(4, "freeze", "other", &[])]});
+        let said: Vec<String> = params_reasons(&old, &new)
+            .iter()
+            .map(ToString::to_string)
+            .collect();
+        assert_eq!(
+            said,
+            [
+                "ledger entry 1 (`freeze plan`) affects other stages",
+                "ledger entry 4 (`freeze other`) is new",
+                "ledger entry 2 (`amend fix`) is no longer in the ledger",
+            ]
+        );
+        // Rows alike but reordered: still said, never silently up to date.
+        let swapped = json!({"ledger": [row(2, "amend", "fix", &["a"]), row(1, "freeze", "plan", &["train"])]});
+        let said = params_reasons(&old, &swapped);
+        assert_eq!(
+            said,
+            [Reason::ShownChanged {
+                what: "the ledger's decision entries".to_owned()
+            }]
+        );
+    }
+}

@@ -21,6 +21,7 @@ pub(crate) struct Fixture {
     pub(crate) audits: BTreeMap<String, AuditInput>,
     pub(crate) context: Value,
     predictions: Value,
+    ledger: Value,
 }
 
 impl Fixture {
@@ -29,6 +30,7 @@ impl Fixture {
             audits: BTreeMap::new(),
             context,
             predictions: json!([]),
+            ledger: json!([]),
         }
     }
 
@@ -50,6 +52,7 @@ impl Fixture {
         let mut input = TableInput::new(name, source, &self.audits, &markers);
         input.context = self.context.clone();
         input.predictions = self.predictions.clone();
+        input.ledger = self.ledger.clone();
         latex::render(&input).unwrap_or_else(|e| panic!("{e}"))
     }
 }
@@ -335,6 +338,50 @@ fn predictions() -> Fixture {
     f
 }
 
+/// The decision rows of a ledger (as `dossier::render::decisions::rows` gives them): a freeze,
+/// an amendment, a record (not shown by default), a seal with no purpose and a long
+/// invalidation; what the amendment affects is capped at two items.
+fn decisions() -> Fixture {
+    let mut f = Fixture::new(json!({"max_affects": 2}));
+    let row = |seq: u64, kind: &str, id: &str, title: &str, affects: &[&str]| {
+        json!({"seq": seq, "kind": kind, "id": id, "at": "2026-08-01T09:30:00Z",
+               "date": "2026-08-01", "title": title, "affects": affects,
+               "hash": format!("{seq:064x}")})
+    };
+    f.ledger = json!([
+        row(
+            1,
+            "freeze",
+            "act-c50",
+            "Retrain-calibrated deletion audit of the toy ACT-style policy",
+            &["retrain@seed={1..19}", "theta0@seed={1..3}"]
+        ),
+        row(
+            2,
+            "amend",
+            "feasibility_gate",
+            "Redirect needs a retrieved clean counterfactual & a gate",
+            &["redirect@budget={200,400}", "redirect-x@budget=50", "probe"]
+        ),
+        row(
+            3,
+            "record",
+            "trials",
+            "confirmatory, under act-c50",
+            &["data/trials.csv"]
+        ),
+        row(4, "seal", "trial-map", "", &["data/trial_map.csv"]),
+        row(
+            5,
+            "invalidate",
+            "lr-sweep",
+            "The fine-tuning learning-rate sweep used an unstable rate; its checkpoints diverged (100% of them).",
+            &["ft-sweep@lr={0.5,1.5,2.5}"]
+        )
+    ]);
+    f
+}
+
 /// The fixture of the built-in table template `name`.
 pub(crate) fn fixture(name: &str) -> Fixture {
     fixtures()
@@ -354,6 +401,7 @@ fn fixtures() -> Vec<(&'static str, Fixture)> {
         ("pusht-gate", pusht_gate()),
         ("predictions", predictions()),
         ("values", values()),
+        ("decisions", decisions()),
     ]
 }
 
@@ -447,6 +495,17 @@ fn tables_sidecar_lists_every_cell_with_hash_and_status() {
             if let Some(a) = c.audit.as_deref().and_then(|a| f.audits.get(a)) {
                 assert_eq!(c.hash.as_deref(), Some(a.hash.as_str()), "{name}");
                 assert_eq!(c.status, Some(a.status), "{name}");
+            } else if let Some(seq) = c.entry {
+                // A field of a ledger entry: its provenance is the entry's hash.
+                let row = f
+                    .ledger
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .find(|r| r["seq"] == seq);
+                let hash = row.and_then(|r| r["hash"].as_str());
+                assert_eq!(c.hash.as_deref(), hash, "{name}: {c:?}");
+                assert_eq!((c.audit.as_deref(), c.status), (None, None), "{name}");
             } else {
                 assert_eq!(c.shown, Shown::Placeholder, "{name}: {c:?}");
             }

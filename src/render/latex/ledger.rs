@@ -118,3 +118,53 @@ pub fn entry(
         text,
     }))
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use crate::render::latex::{TableInput, render};
+
+    fn rows() -> serde_json::Value {
+        serde_json::json!([{"seq": 4, "kind": "amend", "id": "a_b", "at": "2026-01-02T03:04:05Z",
+            "date": "2026-01-02", "title": "50% & more", "affects": ["x@k={1,2}", "y", "z"],
+            "hash": "ab"}])
+    }
+
+    fn with(source: &str) -> Result<crate::render::latex::Rendered, String> {
+        let audits = BTreeMap::new();
+        let markers = BTreeMap::new();
+        let mut input = TableInput::new("t", source, &audits, &markers);
+        input.ledger = rows();
+        render(&input).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn an_entry_cell_is_escaped_capped_and_carries_the_entry() {
+        let r = with(
+            "{% for r in ledger %}{{ r | entry(\"title\") }}|{{ r | entry(\"affects\", 2) }}|\
+             {{ r | entry(\"affects\") }}|{{ r | entry(\"seq\") }}{% endfor %}",
+        )
+        .unwrap();
+        assert_eq!(
+            r.tex,
+            "50\\% \\& more|x@k=\\{1,2\\}, y, and 1 more|x@k=\\{1,2\\}, y, z|4\n"
+        );
+        assert_eq!(r.sidecar.cells.len(), 4);
+        for c in &r.sidecar.cells {
+            assert_eq!(
+                (c.entry, c.hash.as_deref(), c.filter),
+                (Some(4), Some("ab"), Some("entry"))
+            );
+        }
+        assert_eq!(r.placeholders, 0);
+    }
+
+    #[test]
+    fn entry_takes_only_a_row_of_the_ledger_and_one_of_its_fields() {
+        let forged = with("{{ {\"seq\": 5, \"title\": \"x\"} | entry(\"title\") }}").unwrap_err();
+        assert!(forged.contains("a row of the `ledger` global"), "{forged}");
+        let field = with("{{ ledger[0] | entry(\"titel\") }}").unwrap_err();
+        assert!(field.contains("has no field `titel`"), "{field}");
+    }
+}
