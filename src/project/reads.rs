@@ -628,6 +628,20 @@ mod tests {
     }
 
     #[test]
+    fn the_ledger_is_a_global_read_however_it_is_reached() {
+        for src in [
+            "{% for r in ledger %}{{ r | entry(\"id\") }}{% endfor %}",
+            "{% set rows = ledger | selectattr(\"kind\", \"eq\", \"freeze\") %}{{ rows | length }}",
+            "{% macro m() %}{{ ledger[0].id }}{% endmacro %}{{ m() }}",
+        ] {
+            assert!(template(src).unwrap().globals.contains("ledger"), "{src}");
+        }
+        // A variable of its own named `ledger` is not the global.
+        let own = "{% for ledger in context.rows %}{{ ledger }}{% endfor %}";
+        assert!(!template(own).unwrap().globals.contains("ledger"));
+    }
+
+    #[test]
     fn rules_are_expressions() {
         let r = expression("audits[\"mia-x\"].vs_nul > 0 and audits[\"g\"].p < 0.05").unwrap();
         assert_eq!(ids(&r), ["mia-x", "g"]);
