@@ -4,9 +4,10 @@
 //! A [`Job`] is built on the scheduler's thread once the table's inputs are done: the
 //! template's text (a built-in name, or a project path), every audit result it may read with
 //! its sha256 and effective status, the predictions, the runs' statuses, the splits, the
-//! decision entries of the ledger and the table's `context`, `require` and `allow`. A refused cell (R4) renders `refused` and fails the
-//! table (the refused render is written, the lock keeps none of it); a placeholder is reported,
-//! and fails it under `dossier run --strict`. Every failure is a [`TableError`].
+//! decision entries of the ledger and the table's `context`, `require` and `allow`. A refused
+//! cell (R4) renders `refused` and fails the table (the refused render is written, the lock
+//! keeps none of it); a placeholder is reported, and fails it under `dossier run --strict`.
+//! Every failure is a [`TableError`].
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -332,7 +333,13 @@ impl Job {
             predictions,
             runs: runs_value(c, statuses),
             splits: splits_value(c),
-            ledger: crate::render::decisions::rows_value(c, ledger),
+            // Resolved only for a template that reads it (each row's selectors against every
+            // stage); another sees an empty list.
+            ledger: if stage.globals.contains("ledger") {
+                crate::render::decisions::rows_value(c, ledger)
+            } else {
+                Value::Array(Vec::new())
+            },
             context: field("context").unwrap_or(Value::Null),
             markers: markers.clone(),
             require: field("require")

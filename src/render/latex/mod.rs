@@ -3,8 +3,10 @@
 //! and writes the outputs; [`render`] takes values and returns values.
 //!
 //! Templates see the globals `audits` (id → result), `predictions`, `runs`, `splits`, `ledger`
-//! (the decision entries, [`crate::render::decisions`]) and `context`. Everything inserted with `{{ }}` is escaped for LaTeX unless it is marked raw
-//! (`| raw`, `| label` on a row with `tex`, or the output of a macro or `{% set %}` block).
+//! (the decision entries, [`crate::render::decisions`]; the `entry` filter of [`ledger`] makes
+//! cells of their fields) and `context`. Everything inserted with `{{ }}` is escaped for LaTeX
+//! unless it is marked raw (`| raw`, `| label` on a row with `tex`, or the output of a macro or
+//! `{% set %}` block).
 //!
 //! Values looked up in `audits` are [`cell::Cell`]s: they remember the audit, the fields read,
 //! its status and its result's hash through attribute access and the filters of
