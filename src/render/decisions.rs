@@ -176,10 +176,14 @@ fn day(at: &str) -> String {
 /// integers as `a..b`); any other by its expanded ids.
 pub fn compact(stages: &[&Stage]) -> Vec<String> {
     let mut groups: Vec<(&str, Vec<&Stage>)> = Vec::new();
+    let mut at: BTreeMap<&str, usize> = BTreeMap::new();
     for s in stages {
-        match groups.iter_mut().find(|(d, _)| *d == s.decl) {
-            Some((_, list)) => list.push(s),
-            None => groups.push((&s.decl, vec![s])),
+        match at.get(s.decl.as_str()) {
+            Some(&i) => groups[i].1.push(s),
+            None => {
+                at.insert(&s.decl, groups.len());
+                groups.push((&s.decl, vec![s]));
+            }
         }
     }
     let mut out = Vec::new();
@@ -197,9 +201,10 @@ pub fn compact(stages: &[&Stage]) -> Vec<String> {
             .collect();
         let distinct = {
             let mut seen: Vec<&MatrixValue> = Vec::new();
+            let mut set = std::collections::BTreeSet::new();
             for s in &list {
                 if let Some(v) = varying.first().and_then(|k| s.vars.get(*k))
-                    && !seen.contains(&v)
+                    && set.insert(v)
                 {
                     seen.push(v);
                 }

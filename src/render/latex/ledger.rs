@@ -8,6 +8,7 @@
 //! `and N more`. The row is looked up by its `seq` among the rows the renderer was given, so a
 //! cell never shows text or a hash that is not the entry's.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use minijinja::value::{Object, ObjectRepr, Value};
@@ -56,9 +57,18 @@ impl EntryCell {
     }
 }
 
-/// The `entry` filter over `rows` (the `ledger` global as given to the renderer).
+/// The rows of the `ledger` global by `seq`, as the `entry` filter looks them up.
+pub fn by_seq(rows: &serde_json::Value) -> BTreeMap<u64, serde_json::Value> {
+    rows.as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|r| Some((r.get("seq")?.as_u64()?, r.clone())))
+        .collect()
+}
+
+/// The `entry` filter over `rows` (the `ledger` global as given to the renderer, [`by_seq`]).
 pub fn entry(
-    rows: &[serde_json::Value],
+    rows: &BTreeMap<u64, serde_json::Value>,
     row: &Value,
     field: &str,
     most: Option<usize>,
@@ -74,10 +84,7 @@ pub fn entry(
         .ok()
         .and_then(|s| u64::try_from(s).ok())
         .ok_or_else(not_a_row)?;
-    let found = rows
-        .iter()
-        .find(|r| r.get("seq").and_then(serde_json::Value::as_u64) == Some(seq))
-        .ok_or_else(not_a_row)?;
+    let found = rows.get(&seq).ok_or_else(not_a_row)?;
     let hash = found
         .get("hash")
         .and_then(serde_json::Value::as_str)

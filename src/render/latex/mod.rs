@@ -492,7 +492,7 @@ pub fn render(input: &TableInput) -> Result<Rendered, RenderError> {
         allow: input.allow.to_vec(),
     };
     let mut env = environment(policy, Arc::clone(&log));
-    let rows = Arc::new(input.ledger.as_array().cloned().unwrap_or_default());
+    let rows = Arc::new(ledger::by_seq(&input.ledger));
     env.add_filter(
         "entry",
         move |row: Value, field: &str, most: Option<usize>| ledger::entry(&rows, &row, field, most),
