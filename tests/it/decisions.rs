@@ -1,6 +1,7 @@
 //! The built-in `decisions` table: the ledger's decision entries as rows (date, kind, id,
 //! title or reason, what each affects), each cell's provenance the entry's hash; its key
-//! covers exactly the decision rows (a new freeze makes it stale, a run's checkpoint does not);
+//! covers exactly the decision rows (a new freeze makes it stale, a run's checkpoint or a
+//! signature does not);
 //! `verify` re-renders it from the archived ledger, so a forged cell is a `table-mismatch`.
 
 use sha2::{Digest, Sha256};
@@ -133,7 +134,7 @@ fn the_decisions_table_shows_each_decision_with_what_it_affects_and_the_entry_ha
 }
 
 #[test]
-fn a_new_decision_makes_the_table_stale_and_a_runs_checkpoint_does_not() {
+fn a_new_decision_makes_the_table_stale_and_a_checkpoint_or_a_signature_does_not() {
     let p = decided();
     let before = ledger_lines(&p).len();
     // `run` appended a checkpoint after the table rendered; it is up to date all the same.
@@ -167,6 +168,27 @@ fn a_new_decision_makes_the_table_stale_and_a_runs_checkpoint_does_not() {
     let out = said(&p, &["status"]);
     assert!(out.contains("0 of 8 stages stale"), "{out}");
 
+    // A signature of the head: bookkeeping too, the tables stay up to date.
+    let keys = tempfile::tempdir().unwrap();
+    let key = keys.path().join("alice");
+    let made = std::process::Command::new("ssh-keygen")
+        .args(["-q", "-N", "", "-C", "alice", "-t", "ed25519", "-f"])
+        .arg(&key)
+        .output()
+        .expect("ssh-keygen");
+    assert!(made.status.success(), "{made:?}");
+    ok(&p, &["ledger", "sign", "--key", key.to_str().unwrap()]);
+    assert!(
+        ledger_lines(&p)
+            .last()
+            .unwrap()
+            .contains("\"kind\":\"sign\""),
+        "{:?}",
+        ledger_lines(&p)
+    );
+    let out = said(&p, &["status"]);
+    assert!(out.contains("0 of 8 stages stale"), "{out}");
+
     // A new freeze: both tables that read the ledger are stale, and `--explain` says why.
     std::fs::write(
         p.join("manifests/more.yaml"),
@@ -180,7 +202,7 @@ fn a_new_decision_makes_the_table_stale_and_a_runs_checkpoint_does_not() {
         out.stdout.contains("stale dec\n")
             && out
                 .stdout
-                .contains("ledger entry 7 (`freeze other`) is new"),
+                .contains("ledger entry 8 (`freeze other`) is new"),
         "{}",
         out.stdout
     );
@@ -195,9 +217,11 @@ fn a_new_decision_makes_the_table_stale_and_a_runs_checkpoint_does_not() {
 fn verify_re_renders_the_decisions_table_and_finds_a_forged_cell() {
     let p = decided();
     let (bytes, _, _) = pack(&p, "1700000000", None);
-    let (out, json) = verify(&bytes, &[]);
-    assert_eq!(out.code, 0, "{json}");
-    assert_eq!(findings(&json), Vec::<(String, String)>::new());
+    for args in [&[][..], &["--recompute"][..]] {
+        let (out, json) = verify(&bytes, args);
+        assert_eq!(out.code, 0, "{json}");
+        assert_eq!(findings(&json), Vec::<(String, String)>::new());
+    }
 
     // A reason edited in the table, the bag's manifests redone: not what the ledger renders.
     let mut f = files_of(&bytes);
