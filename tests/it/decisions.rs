@@ -1,8 +1,8 @@
 //! The built-in `decisions` table: the ledger's decision entries as rows (date, kind, id,
 //! title or reason, what each affects), each cell's provenance the entry's hash; its key
 //! covers exactly the decision rows (a new freeze makes it stale, a run's checkpoint or a
-//! signature does not);
-//! `verify` re-renders it from the archived ledger, so a forged cell is a `table-mismatch`.
+//! signature does not); `verify` re-renders it from the archived ledger, so a forged cell is a
+//! `table-mismatch`.
 
 use sha2::{Digest, Sha256};
 
