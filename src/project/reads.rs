@@ -56,7 +56,7 @@ pub struct Reads {
     pub fields: Vec<FieldRead>,
     /// Lookups in `audits` whose id cannot be known before rendering: where, and what it was.
     pub unresolved: Vec<(At, String)>,
-    /// The other globals it uses: `predictions`, `runs`, `splits`.
+    /// The other globals it uses: `predictions`, `runs`, `splits`, `ledger`.
     pub globals: BTreeSet<String>,
 }
 
@@ -349,7 +349,7 @@ impl Walker {
                 None => match v.id {
                     "context" => Prov::Context,
                     "audits" => Prov::Audits,
-                    g @ ("predictions" | "runs" | "splits") => {
+                    g @ ("predictions" | "runs" | "splits" | "ledger") => {
                         self.reads.globals.insert(g.to_owned());
                         Prov::Unknown
                     }
@@ -625,6 +625,20 @@ mod tests {
             .map(|(a, _)| &bad[a.offset..a.offset + a.len])
             .collect();
         assert_eq!(at, ["n ~ context.suffix", "id", "audits | length"]);
+    }
+
+    #[test]
+    fn the_ledger_is_a_global_read_however_it_is_reached() {
+        for src in [
+            "{% for r in ledger %}{{ r | entry(\"id\") }}{% endfor %}",
+            "{% set rows = ledger | selectattr(\"kind\", \"eq\", \"freeze\") %}{{ rows | length }}",
+            "{% macro m() %}{{ ledger[0].id }}{% endmacro %}{{ m() }}",
+        ] {
+            assert!(template(src).unwrap().globals.contains("ledger"), "{src}");
+        }
+        // A variable of its own named `ledger` is not the global.
+        let own = "{% for ledger in context.rows %}{{ ledger }}{% endfor %}";
+        assert!(!template(own).unwrap().globals.contains("ledger"));
     }
 
     #[test]

@@ -16,6 +16,7 @@ mod check_tex;
 mod checklist;
 mod cli;
 mod crossing;
+mod decisions;
 mod docs;
 mod figures;
 mod freeze;
