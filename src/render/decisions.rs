@@ -43,7 +43,8 @@ pub struct DecisionRow {
     /// A preregistration's title, an amendment's or invalidation's reason, an artifact's
     /// declared status, a seal's purpose (empty when it has none).
     pub title: String,
-    /// What it affects, compactly: the runs and audits a preregistration governs, the runs an
+    /// What it affects, compactly: the runs and audits a preregistration governs (then the
+    /// external artifacts declared under it, by id), the runs an
     /// amendment's or invalidation's selectors select (a declaration with the matrix values
     /// selected, `redirect@budget={200,400}`), the file a record or seal names.
     pub affects: Vec<String>,
@@ -88,7 +89,16 @@ pub fn rows(c: &Campaign, ledger: &Ledger) -> Vec<DecisionRow> {
                     .filter(|s| s.prereg.as_deref() == Some(e.id.as_str()))
                     .filter(|s| matches!(s.kind(), StageKind::Run | StageKind::Audit))
                     .collect();
-                (text("title").to_owned(), compact(&governed))
+                let mut affects = compact(&governed);
+                // The external artifacts declared under it: recorded against its freeze.
+                affects.extend(
+                    c.decisions
+                        .artifacts
+                        .iter()
+                        .filter(|(_, a)| a.prereg.as_deref() == Some(e.id.as_str()))
+                        .map(|(id, _)| id.clone()),
+                );
+                (text("title").to_owned(), affects)
             }
             Kind::Amend | Kind::Invalidate => {
                 let key = if e.kind == Kind::Amend {

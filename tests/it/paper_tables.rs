@@ -340,6 +340,31 @@ fn grid_tables_reproduce_the_printed_numbers() {
         ],
     );
 
+    // The fixture's own decision table: its two freezes, each cell's provenance the hash of
+    // the freeze's ledger line (sha256 of the line, as `sha256sum` computes it).
+    let ledger = std::fs::read_to_string(d.join("paper-tables/dossier.ledger")).unwrap();
+    let freezes: Vec<String> = ledger
+        .lines()
+        .filter(|l| l.contains(r#""kind":"freeze""#))
+        .map(|l| dossier::base::canonical::sha256_hex(l.as_bytes()))
+        .collect();
+    assert_eq!(freezes.len(), 2);
+    let sidecar: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("paper-tables/tables/decisions.tex.json")).unwrap(),
+    )
+    .unwrap();
+    let mut hashes: Vec<String> = sidecar["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["hash"].as_str().unwrap().to_owned())
+        .collect();
+    hashes.dedup();
+    assert_eq!(hashes, freezes);
+    let rows = rows(d, "decisions");
+    assert!(rows[1].contains("freeze&transcription&"), "{rows:?}");
+    assert!(rows[2].contains("freeze&transcription-grid&"), "{rows:?}");
+
     // Every number in these tables is a cell of its sidecar: no digit is template text.
     for table in [
         "fourteen",
@@ -406,6 +431,7 @@ fn paper_tables_compile_with_pdflatex() {
         names,
         [
             "closure",
+            "decisions",
             "fairness",
             "floor",
             "fourteen",

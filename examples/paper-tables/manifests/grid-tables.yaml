@@ -133,3 +133,12 @@ tables:
         - {label: FT (D), cells: {succ: "success@arm=pi05,cond=ft", release: "pi05-release@cond=ft", grasp: "pi05-grasp@cond=ft", carry: "pi05-carry@cond=ft"}}
         - {label: ascent (F), cells: {succ: "success@arm=pi05,cond=ascent", release: "pi05-release@cond=ascent", grasp: "pi05-grasp@cond=ascent", carry: "pi05-carry@cond=ascent"}}
         - {tex: "$\\theta_0$ (B)", cells: {succ: "success@arm=pi05,cond=theta0", release: "pi05-release@cond=theta0", grasp: "pi05-grasp@cond=theta0", carry: "pi05-carry@cond=theta0"}}
+
+  # Not a table of the paper: this fixture's own decisions, from its dossier.ledger (the two
+  # freezes; `kinds: [freeze, record]` would list the 83 recorded artifacts too).
+  decisions:
+    template: decisions
+    out: tables/decisions.tex
+    context:
+      kinds: [freeze]
+      max_affects: 4
