@@ -41,7 +41,7 @@ pub struct DecisionRow {
     /// Its UTC day, `YYYY-MM-DD`.
     pub date: String,
     /// A preregistration's title, an amendment's or invalidation's reason, an artifact's
-    /// declared status, a seal's purpose (empty when it has none).
+    /// declared status (empty for a seal, whose entry records no purpose).
     pub title: String,
     /// What it affects, compactly: the runs and audits a preregistration governs (then the
     /// external artifacts declared under it, by id), the runs an
@@ -72,22 +72,30 @@ pub fn rows(c: &Campaign, ledger: &Ledger) -> Vec<DecisionRow> {
             .get("path")
             .and_then(Value::as_str)
             .map(str::to_owned);
-        let purpose = || {
-            c.decisions
-                .seals
-                .get(&e.id)
-                .and_then(|d| d.declaration.get("purpose"))
-                .and_then(Value::as_str)
-                .unwrap_or("")
-                .to_owned()
-        };
+        // Only what the entry itself holds: a seal entry records its file, not the manifest's
+        // `purpose`, and a cell whose provenance is the entry must not show a manifest's text.
+        let purpose = || text("purpose").to_owned();
         let (title, affects) = match e.kind {
             Kind::Freeze => {
+                // The runs the freeze committed, when it says (a run an amendment declared
+                // later is the amendment's, not the preregistration's as frozen).
+                let committed: Option<Vec<&str>> = e
+                    .body
+                    .get("commits")
+                    .and_then(|x| x.get("stages"))
+                    .and_then(Value::as_array)
+                    .map(|l| l.iter().filter_map(Value::as_str).collect());
                 let governed: Vec<&Stage> = c
                     .stages
                     .iter()
                     .filter(|s| s.prereg.as_deref() == Some(e.id.as_str()))
                     .filter(|s| matches!(s.kind(), StageKind::Run | StageKind::Audit))
+                    .filter(|s| {
+                        s.kind() != StageKind::Run
+                            || committed
+                                .as_ref()
+                                .is_none_or(|l| l.contains(&s.id.as_str()))
+                    })
                     .collect();
                 let mut affects = compact(&governed);
                 // The external artifacts declared under it: recorded against its freeze.

@@ -322,7 +322,13 @@ impl Job {
             }
             audits.insert(a.id.clone(), input());
         }
-        let predictions = predictions_value(root, c, ledger);
+        // Only a template that reads `predictions` sees them (and may refuse one, R4): a table
+        // that shows none must not fail on a prediction's status, nor its key move with it.
+        let predictions = if stage.globals.contains("predictions") {
+            predictions_value(root, c, ledger)
+        } else {
+            Value::Array(Vec::new())
+        };
         let field = |name: &str| stage.fields.get(name).cloned();
         Job {
             noun: stage.kind().as_str(),

@@ -9,13 +9,16 @@
 //! it: x_{j−1} + (x_j − x_{j−1})·D_{j−1} / (D_{j−1} − D_j), which is x_j when D_j = 0.
 //!
 //! There is no crossing (`step` null, with `reason`) when D_0 = 0 ("starts at the threshold":
-//! the curve has no side to leave) or when every D_j has the sign of D_0 ("never crosses").
+//! the curve has no side to leave) or when every D_j has the sign of D_0 ("never crosses"). A
+//! D_j within the rounding error of its computation counts as 0 (see `curve`); values so large
+//! that a sum of n differences overflows are an error.
 //!
 //! The bootstrap resamples observations, paired: resample r draws n indices from
 //! `PortableRng::with_stream(seed, r)` (`below(n)`, one per observation, in order) and uses
 //! the same rows of `a` and `b`. `lo` and `hi` are the percentile interval at `level` of the
-//! crossing steps of the resamples that cross; `crossed` counts them, and `never` is the
-//! share of resamples that do not (never crossing, or starting at the threshold). The means
+//! crossing steps of the resamples that cross, and null when no resample crosses or when the
+//! observed curve does not cross; `crossed` counts them, and `never` is the share of
+//! resamples that do not (never crossing, or starting at the threshold). The means
 //! are sums in observation (or draw) order divided by n.
 
 use rayon::prelude::*;
@@ -98,17 +101,41 @@ fn first_crossing(curve: &[f64], steps: &[f64]) -> Result<(f64, [f64; 2]), &'sta
     Err(NEVER_CROSSES)
 }
 
-/// D_j over the observations `rows` (in that order).
-fn curve(d: &[f64], cols: usize, rows: impl Iterator<Item = usize>, threshold: f64) -> Vec<f64> {
+/// D_j over the observations `rows` (in that order). A D_j within the rounding error of its
+/// computation, (n + 4)·ε·(mean |a_j| + mean |b_j| + |threshold|) with `mag` = |a| + |b|, is
+/// exactly 0: on the threshold (0.3 − 0.1 − 0.2 is 2.8e-17 in binary, and must not decide on
+/// which side a curve starts).
+fn curve(
+    d: &[f64],
+    mag: &[f64],
+    cols: usize,
+    rows: impl Iterator<Item = usize>,
+    threshold: f64,
+) -> Vec<f64> {
     let mut sum = vec![0.0; cols];
+    let mut size = vec![0.0; cols];
     let mut n = 0usize;
     for i in rows {
-        for (s, x) in sum.iter_mut().zip(&d[i * cols..(i + 1) * cols]) {
+        let row = i * cols..(i + 1) * cols;
+        for ((s, m), (x, y)) in sum
+            .iter_mut()
+            .zip(size.iter_mut())
+            .zip(d[row.clone()].iter().zip(&mag[row]))
+        {
             *s += x;
+            *m += y;
         }
         n += 1;
     }
-    sum.iter().map(|s| s / n as f64 - threshold).collect()
+    let n = n as f64;
+    sum.iter()
+        .zip(&size)
+        .map(|(s, m)| {
+            let v = s / n - threshold;
+            let tolerance = (n + 4.0) * f64::EPSILON * (m / n + threshold.abs());
+            if v.abs() <= tolerance { 0.0 } else { v }
+        })
+        .collect()
 }
 
 /// The crossing of mean(a − b) − `threshold` over `steps` (default 0, 1, 2, …), with a paired
@@ -176,7 +203,22 @@ pub fn crossing(
         .zip(b)
         .flat_map(|(ra, rb)| ra.iter().zip(rb).map(|(x, y)| x - y))
         .collect();
-    let observed = curve(&d, cols, 0..n, threshold);
+    let mag: Vec<f64> = a
+        .iter()
+        .zip(b)
+        .flat_map(|(ra, rb)| ra.iter().zip(rb).map(|(x, y)| x.abs() + y.abs()))
+        .collect();
+    // A sum of n differences (a resample repeats rows) must stay finite: beyond, the curve is
+    // NaN or infinite and says nothing.
+    for j in 0..cols {
+        let worst = (0..n).map(|i| mag[i * cols + j]).fold(0.0, f64::max);
+        if !(worst * n as f64).is_finite() {
+            return Err(StatsError::Shape(format!(
+                "the values at step (column) {j} are too large: a sum of {n} differences of them overflows"
+            )));
+        }
+    }
+    let observed = curve(&d, &mag, cols, 0..n, threshold);
     let found = first_crossing(&observed, &steps);
     let mut result = Crossing {
         step: found.ok().map(|(x, _)| x),
@@ -192,7 +234,7 @@ pub fn crossing(
         n,
         threshold,
         // Recomputed rather than the threshold added back, so that it is exactly the mean.
-        diff: curve(&d, cols, 0..n, 0.0),
+        diff: curve(&d, &mag, cols, 0..n, 0.0),
         steps,
     };
     if let Some(boot) = bootstrap {
@@ -202,13 +244,15 @@ pub fn crossing(
             .map(|r| {
                 let mut rng = PortableRng::with_stream(boot.seed, r as u64);
                 let rows: Vec<usize> = (0..n).map(|_| rng.below(n as u64) as usize).collect();
-                let c = curve(&d, cols, rows.into_iter(), threshold);
+                let c = curve(&d, &mag, cols, rows.into_iter(), threshold);
                 first_crossing(&c, &result.steps).ok().map(|(x, _)| x)
             })
             .collect();
         let mut crossings: Vec<f64> = found.into_iter().flatten().collect();
         let crossed = crossings.len();
-        if crossed > 0 {
+        // An interval of where the curve crosses is for a curve that crosses: of one that does
+        // not, the share of resamples that never cross is what there is to say.
+        if crossed > 0 && result.step.is_some() {
             let (lo, hi) = percentile_interval(&mut crossings, boot.level);
             result.lo = Some(lo);
             result.hi = Some(hi);
@@ -277,6 +321,54 @@ mod tests {
 
     /// One observation: every resample is that observation, so all cross where it does and
     /// the interval is that point; a curve that never crosses gives never = 1, null bounds.
+    /// Rounding does not decide on which side a curve starts or whether it touches: 0.3 − 0.1
+    /// − 0.2 is 2.8e-17 in binary, and 0.8 − 0.6 − 0.2 is −5.6e-17; both are on the threshold.
+    /// Differences too large to sum are an error, not a NaN curve; and a curve that does not
+    /// cross has no interval, only the share of resamples that never cross.
+    #[test]
+    fn rounding_overflow_and_a_curve_that_does_not_cross() {
+        let r = crossing(&[vec![0.3, 1.0]], &[vec![0.1, 0.0]], None, 0.2, None).unwrap();
+        assert_eq!(
+            (r.step, r.reason.as_deref()),
+            (None, Some(STARTS_AT_THRESHOLD))
+        );
+        let r = crossing(
+            &[vec![1.0, 0.8, 1.0]],
+            &[vec![0.0, 0.6, 0.0]],
+            None,
+            0.2,
+            None,
+        )
+        .unwrap();
+        assert_eq!(r.step, Some(1.0), "touches the threshold at step 1");
+        let r = crossing(
+            &[vec![1.0, 0.3, 1.0]],
+            &[vec![0.0, 0.1, 0.0]],
+            None,
+            0.2,
+            None,
+        )
+        .unwrap();
+        assert_eq!(r.step, Some(1.0));
+        let err = crossing(
+            &[vec![1e308, -1e308]],
+            &[vec![-1e308, 1e308]],
+            None,
+            0.0,
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("too large"), "{err}");
+        // Half the observations cross early, half never: the mean curve does not cross.
+        let a = vec![vec![-1.0, 5.0], vec![-1.0, -9.0]];
+        let b = vec![vec![0.0, 0.0], vec![0.0, 0.0]];
+        let r = crossing(&a, &b, None, 0.0, boot(200, 3, 0.95)).unwrap();
+        assert_eq!(r.reason.as_deref(), Some(NEVER_CROSSES));
+        assert!(r.crossed.unwrap() > 0, "{r:?}");
+        assert_eq!((r.lo, r.hi), (None, None));
+    }
+
     #[test]
     fn a_single_observation_bootstraps_to_itself() {
         let zero = vec![vec![0.0, 0.0]];

@@ -310,3 +310,46 @@ fn steps_must_be_numbers() {
     );
     assert!(err.contains("main.yaml:6:"), "{err}");
 }
+
+/// What a kind's fields need of each other, and literal bounds, are checked by `validate`
+/// with the field's position, not found at run time (where a typo would become a disclosed
+/// failed execution): `crossing`, `spearman` and `precision`.
+#[test]
+fn field_dependencies_of_the_new_kinds_are_checked_before_anything_runs() {
+    let manifest = r#"audits:
+  c1:
+    kind: crossing
+    a: a.json
+    b: b.json
+    bootstrap: 100
+  c2:
+    kind: crossing
+    a: a.json
+    b: b.json
+    level: 0.9
+    steps: [1, 2, 2]
+  s:
+    kind: spearman
+    x: x.txt
+    y: y.txt
+    seed: 3
+  p:
+    kind: precision
+    scores: x.txt
+    positives: y.txt
+    k: 0
+"#;
+    let p = Project::with_manifest(manifest);
+    let out = p.run(&["validate"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    for want in [
+        "error: `bootstrap` without `seed` in audit `c1` of kind `crossing`\n --> manifests/main.yaml:6:5",
+        "error: `level` without `bootstrap` in audit `c2` of kind `crossing`\n  --> manifests/main.yaml:11:5",
+        "error: `steps` do not increase (2 after 2) in audit `c2` of kind `crossing`\n  --> manifests/main.yaml:12:19",
+        "error: `seed` without `permutations` in audit `s` of kind `spearman`\n  --> manifests/main.yaml:17:5",
+        "error: `k` below 1 in audit `p` of kind `precision`\n  --> manifests/main.yaml:22:8",
+        "validation found 5 problems",
+    ] {
+        assert!(out.stderr.contains(want), "{want}\n{}", out.stderr);
+    }
+}

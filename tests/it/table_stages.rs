@@ -412,9 +412,64 @@ fn a_prediction_shown_in_a_table_carries_the_status_of_what_its_rule_read() {
         "{}",
         out.stderr
     );
+    // A table that shows no prediction is not refused for one: `tb` reads `sum-b` only, and
+    // renders (`ta` is refused for the invalidated `sum-a` it shows, not for `p1`).
+    assert!(!out.stderr.contains("table `tb`"), "{}", out.stderr);
+    assert!(
+        !out.stderr
+            .contains("table `ta` refuses `sum-a` (invalidated), prediction"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        text(&p, "tables/b.tex").contains("mean 4.0"),
+        "{}",
+        out.stderr
+    );
     assert!(
         text(&p, "tables/preds.tex").contains("\\textcolor{red}{\\textbf{refused}}"),
         "{}",
         text(&p, "tables/preds.tex")
+    );
+}
+
+/// A `grid` table's context is checked by `validate`, before anything runs: each mistake is
+/// named by its place in the context, with a did-you-mean where there is one.
+#[test]
+fn a_grid_context_is_checked_before_anything_runs() {
+    let grid = r#"  g:
+    template: grid
+    out: tables/g.tex
+    context:
+      columns:
+        - {key: m, header: mean, field: maen, best: maximum, align: q}
+        - {key: n, hedaer: n, format: "nmu(1)"}
+      rows:
+        - {label: a, cells: {m: sum-a, n: {range: [sum-a, sum-c], order: up}, o: sum-b}}
+        - {label: b, cells: {m: {audit: sum-b, before: "x", field: mean}, n: {values: [sum-a], text: y}}}
+"#;
+    let p = Project::with_manifest(&format!("{TWO}{grid}")).file("templates/t.tex.j2", MEAN);
+    let out = p.run(&["validate"]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    for want in [
+        "the context of table `g`: `columns[0].best` is \"maximum\", not `max` or `min`",
+        "`columns[0].align` is \"q\", not `l`, `c`, `r` or `p{…}`",
+        "`columns[1]` has the key `hedaer`, which a grid does not read there",
+        "did you mean `header`?",
+        "`columns[1].format` unknown format `nmu`",
+        "`rows[0].cells.m` reads `maen` of `sum-a`, which a `summary` result does not have: did you mean `mean`?",
+        "`rows[0].cells.n.order` is \"up\", not `ascending` or `descending`",
+        "`rows[0].cells.n.range[1]` names audit `sum-c`, which is not declared",
+        "`rows[0].cells.o` names the column `o`, which `columns` does not declare",
+        "`rows[1].cells.n` has more than one of `audit`, `values`, `range`, `text`/`tex`",
+    ] {
+        assert!(out.stderr.contains(want), "{want}\n{}", out.stderr);
+    }
+    // The cell that gives its own `field` is not blamed for the column's.
+    assert!(!out.stderr.contains("`rows[1].cells.m`"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("validation found 10 problems"),
+        "{}",
+        out.stderr
     );
 }

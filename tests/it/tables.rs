@@ -637,6 +637,13 @@ fn tables_grid_best_is_decided_from_the_values() {
         "{}",
         r.tex
     );
+
+    // Two values that print the same (`num(3)`: 0.0081 and 0.008 are both 0.008) are both
+    // the best: the table shows no difference between them.
+    f.add("auc-npo", C, summary(0.0081));
+    let r = f.render("grid");
+    assert!(row(&r, "EU-k").contains(r"\textbf{0.008}"), "{}", r.tex);
+    assert!(row(&r, "NPO").contains(r"\textbf{0.008}"), "{}", r.tex);
 }
 
 /// A cell that is none of the forms the grid knows fails the rendering, naming its column.

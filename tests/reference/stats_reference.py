@@ -218,15 +218,21 @@ def first_crossing(curve, steps):
     return None, "never crosses"
 
 
-def mean_curve(d, rows, threshold):
+def mean_curve(d, mag, rows, threshold):
     """mean over `rows` of d at each step minus the threshold, summed in row order as dossier
-    does (numpy's pairwise sum could differ in the last bit and flip a sign at 0)."""
+    does (numpy's pairwise sum could differ in the last bit and flip a sign at 0); a value
+    within (n + 4)·eps·(mean |a| + mean |b| + |threshold|) of 0 is 0 (on the threshold)."""
     out = []
+    n = len(rows)
     for j in range(d.shape[1]):
         total = 0.0
+        size = 0.0
         for i in rows:
             total += float(d[i, j])
-        out.append(total / len(rows) - threshold)
+            size += float(mag[i, j])
+        v = total / n - threshold
+        tolerance = (n + 4.0) * np.finfo(float).eps * (size / n + abs(threshold))
+        out.append(0.0 if abs(v) <= tolerance else v)
     return out
 
 
@@ -234,17 +240,20 @@ def crossing_of(a, b, steps, threshold, resamples, seed, level):
     """The crossing and its paired bootstrap: resample r uses ChaCha20 stream r of the seed and
     draws n row indices with below(n), the same rows of a and b."""
     d = np.array(a, dtype=float) - np.array(b, dtype=float)
+    mag = np.abs(np.array(a, dtype=float)) + np.abs(np.array(b, dtype=float))
     n = d.shape[0]
-    step, reason = first_crossing(mean_curve(d, range(n), threshold), steps)
+    step, reason = first_crossing(mean_curve(d, mag, range(n), threshold), steps)
     found = []
     for rep in range(resamples):
         rng = Rng(seed, rep)
         rows = [rng.below(n) for _ in range(n)]
-        x, _ = first_crossing(mean_curve(d, rows, threshold), steps)
+        x, _ = first_crossing(mean_curve(d, mag, rows, threshold), steps)
         if x is not None:
             found.append(x)
     tail = (1 - level) / 2
-    lo, hi = (None, None) if not found else (float(v) for v in np.quantile(found, [tail, 1 - tail]))
+    # No interval for a curve that does not cross (the share that never cross says it).
+    lo, hi = (None, None) if not found or step is None else (
+        float(v) for v in np.quantile(found, [tail, 1 - tail]))
     return {"step": step, "reason": reason, "lo": lo, "hi": hi, "crossed": len(found),
             "never": (resamples - len(found)) / resamples}
 

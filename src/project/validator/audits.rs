@@ -96,6 +96,17 @@ impl Validator<'_> {
                     );
                 }
             }
+            for (msg, loc, hint) in field_dependencies(spec.name, &d.fields) {
+                ok = false;
+                self.push(
+                    Diagnostic::at(
+                        format!("{msg} in {what} of kind `{}`", spec.name),
+                        e.file,
+                        loc,
+                    )
+                    .with_hint(hint),
+                );
+            }
             let Some(expansions) = self.expand(d.matrix.as_ref(), &what, e.file, stages.len())
             else {
                 ranges.push(None);
@@ -603,4 +614,86 @@ impl Validator<'_> {
             }
         }
     }
+}
+
+/// What the fields of a kind need of each other, and the bounds of their literal values, that
+/// its computation would refuse at run time (where a typo would become a disclosed failed
+/// execution): `(message, where, hint)` each.
+fn field_dependencies(kind: &str, fields: &[(Sp<String>, Sp<Node>)]) -> Vec<(String, Loc, String)> {
+    let get = |k: &str| {
+        fields
+            .iter()
+            .find(|(n, _)| n.value == k)
+            .map(|(n, v)| (n.loc, v))
+    };
+    let mut out = Vec::new();
+    let needs = |field: &str, other: &str, why: &str, out: &mut Vec<(String, Loc, String)>| {
+        if let Some((loc, _)) = get(field)
+            && get(other).is_none()
+        {
+            out.push((format!("`{field}` without `{other}`"), loc, why.to_owned()));
+        }
+    };
+    match kind {
+        "spearman" => needs(
+            "seed",
+            "permutations",
+            "the seed draws permutations: give `permutations: N`, or leave the seed out for the t approximation",
+            &mut out,
+        ),
+        "crossing" => {
+            needs(
+                "bootstrap",
+                "seed",
+                "a bootstrap is drawn from a seed: give `seed: S`",
+                &mut out,
+            );
+            needs(
+                "seed",
+                "bootstrap",
+                "the seed is the bootstrap's: give `bootstrap: R`, or leave the seed out",
+                &mut out,
+            );
+            needs(
+                "level",
+                "bootstrap",
+                "the level is the bootstrap interval's: give `bootstrap: R`, or leave the level out",
+                &mut out,
+            );
+            if let Some((_, v)) = get("steps")
+                && let Node::Seq(items) = &v.value
+            {
+                let xs: Vec<(f64, Loc)> = items
+                    .iter()
+                    .filter_map(|i| match i.value {
+                        Node::Int(n) => Some((n as f64, i.loc)),
+                        Node::Float(x) => Some((x, i.loc)),
+                        _ => None,
+                    })
+                    .collect();
+                if let Some(w) = xs.windows(2).find(|w| w[1].0 <= w[0].0) {
+                    out.push((
+                        format!("`steps` do not increase ({} after {})", w[1].0, w[0].0),
+                        w[1].1,
+                        "`steps` are the x-coordinates of the columns, in increasing order"
+                            .to_owned(),
+                    ));
+                }
+            }
+        }
+        "precision" => {
+            if let Some((_, v)) = get("k")
+                && matches!(v.value, Node::Int(n) if n < 1)
+            {
+                out.push((
+                    "`k` below 1".to_owned(),
+                    v.loc,
+                    "precision at k flags the k best-scored items: k is 1 to the number of scores"
+                        .to_owned(),
+                ));
+            }
+        }
+        _ => {}
+    }
+    out
 }

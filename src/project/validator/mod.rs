@@ -30,6 +30,7 @@ use crate::project::template::{self, RunOutputs, Scope, Shared, Templates};
 
 mod audits;
 mod decisions;
+mod grid;
 pub use decisions::{PlanCount, plan_count, plan_key};
 mod runs;
 mod tables;

@@ -90,6 +90,17 @@ impl Validator<'_> {
             {
                 self.check_decisions(&ctx.value, &what, e.file, ctx.loc);
             }
+            if t == "grid"
+                && let Some(ctx) = &d.context
+            {
+                let kinds = audit_kinds(stages);
+                let declared = super::grid::Declared {
+                    by_id: &audit_by_id,
+                    by_decl: &audit_by_decl,
+                    kinds: &kinds,
+                };
+                self.check_grid(&ctx.value, &what, e.file, ctx.loc, &declared);
+            }
             if t == "values"
                 && let Some(ctx) = &d.context
             {
@@ -419,7 +430,10 @@ fn collect_audit_keys(v: &serde_json::Value, out: &mut Vec<String>) {
 }
 
 /// What is wrong with a `values` entry's `field`, if its audit's kind has no such result field.
-fn unknown_value_field(entry: &serde_json::Value, kinds: &HashMap<&str, &str>) -> Option<String> {
+pub(super) fn unknown_value_field(
+    entry: &serde_json::Value,
+    kinds: &HashMap<&str, &str>,
+) -> Option<String> {
     let audit = entry.get("audit")?.as_str()?;
     let field = entry.get("field")?.as_str()?;
     let first = field.split('.').next().unwrap_or("");

@@ -11,6 +11,7 @@ use minijinja::value::Value;
 use minijinja::{Error, ErrorKind};
 
 use super::cell::{Cell, Read};
+use super::format::fixed;
 
 fn invalid(msg: String) -> Error {
     Error::new(ErrorKind::InvalidOperation, msg)
@@ -58,12 +59,13 @@ fn entries(value: &Value) -> Vec<Value> {
     }
 }
 
-/// `best(values, "max"|"min")`: one boolean per entry of `values`, true where the entry is a
-/// single value equal to the column's greatest (or least). An entry may be a cell, a list of
+/// `best(values, "max"|"min", format)`: one boolean per entry of `values`, true where the entry
+/// is a single value equal to the column's greatest (or least), or printing the same as it
+/// under the column's `format` (`num(2)`: 0.9641 and 0.9644 are both `0.96`, so both bold). An entry may be a cell, a list of
 /// cells (a range or joined values: they count towards the extreme, but a list is never set in
 /// bold) or nothing (an empty cell, which does not count). If any value is missing or null,
 /// every entry is false: the best of a column cannot be known before all of it is measured.
-pub fn best(values: Vec<Value>, how: String) -> Result<Value, Error> {
+pub fn best(values: Vec<Value>, how: String, spec: Option<String>) -> Result<Value, Error> {
     let max = match how.as_str() {
         "max" => true,
         "min" => false,
@@ -91,11 +93,38 @@ pub fn best(values: Vec<Value>, how: String) -> Result<Value, Error> {
     } else {
         all.fold(f64::INFINITY, f64::min)
     };
+    // Values that print the same as the extreme are as good as it: bold one of two equal
+    // texts and the table claims a difference it does not show.
+    let shown = printed(spec.as_deref())?;
+    let same = |x: f64| match shown {
+        Some((scale, d)) => fixed(scale * x, d) == fixed(scale * extreme, d),
+        None => x == extreme,
+    };
     Ok(Value::from(
         rows.iter()
-            .map(|(n, xs)| *n == 1 && xs[0] == extreme)
+            .map(|(n, xs)| *n == 1 && same(xs[0]))
             .collect::<Vec<bool>>(),
     ))
+}
+
+/// How the column's `format` prints a value, when it prints it as a rounded number: the
+/// scale (100 for `pct`) and the decimals; `None` for the formats that print more than one
+/// number (`pm`, `ci`, `frac`) or a bound (`p`), and for no format.
+fn printed(spec: Option<&str>) -> Result<Option<(f64, u32)>, Error> {
+    use crate::project::builtins::{FormatArg, value_format};
+    let Some(spec) = spec.filter(|s| !s.is_empty()) else {
+        return Ok(None);
+    };
+    let (name, args) = value_format(spec).map_err(invalid)?;
+    let d = |default: u32| match args.first() {
+        Some(FormatArg::Digits(d)) => *d,
+        _ => default,
+    };
+    Ok(match name {
+        "num" | "signed" => Some((1.0, d(2))),
+        "pct" => Some((100.0, d(1))),
+        _ => None,
+    })
 }
 
 /// `span(values)`: `[i, j]`, the positions in `values` of the least and the greatest value (the
