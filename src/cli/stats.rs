@@ -184,6 +184,7 @@ pub enum StatsKind {
         /// Paired bootstrap resamples of the observations (needs --seed).
         #[arg(long, value_name = "R", requires = "seed")]
         bootstrap: Option<usize>,
+        /// The seed of the bootstrap's resamples (needs --bootstrap).
         #[arg(long, value_name = "S", requires = "bootstrap")]
         seed: Option<u64>,
         /// The interval's level (default 0.95).
@@ -618,14 +619,19 @@ impl Output {
                     ),
                 };
                 format!(
-                    "{}/{} agree = {}, {}% Wilson CI [{}, {}]; {kappa}; {} categories",
+                    "{}/{} agree = {}, {}% Wilson CI [{}, {}]; {kappa}; {} {}",
                     r.agree,
                     r.n,
                     g(r.rate),
                     pct(r.level),
                     g(r.lo),
                     g(r.hi),
-                    r.categories
+                    r.categories,
+                    if r.categories == 1 {
+                        "category"
+                    } else {
+                        "categories"
+                    }
                 )
             }
             Output::Spearman(r) => match (r.rho, r.p) {
@@ -701,13 +707,18 @@ impl Output {
 /// `P@k = …`, and the range over tie-breaks when ties straddle the cut.
 fn human_precision(r: &stats::Precision) -> String {
     let mut s = format!(
-        "P@{} = {} ({} of {} flagged are positives; {} scores, {} positives)",
+        "P@{} = {} ({} of {} flagged are positives; {} scores, {} {})",
         r.k,
         g(r.precision),
         r.hits,
         r.k,
         r.n,
-        r.n_positives
+        r.n_positives,
+        if r.n_positives == 1 {
+            "positive"
+        } else {
+            "positives"
+        }
     );
     if r.tied > 0 {
         s.push_str(&format!(

@@ -138,7 +138,7 @@ fn agreement_text_and_undefined_kappa() {
     assert_eq!(v["level"], 0.9);
     assert_eq!(
         text(&p, &["agreement", "--a", "ok", "--b", "ok"]),
-        "1/1 agree = 1, 95% Wilson CI [0.2065, 1]; Cohen's kappa undefined: every label on both sides is `ok`, so the agreement expected by chance is 1 and κ is 0/0; 1 categories\n"
+        "1/1 agree = 1, 95% Wilson CI [0.2065, 1]; Cohen's kappa undefined: every label on both sides is `ok`, so the agreement expected by chance is 1 and κ is 0/0; 1 category\n"
     );
 }
 
