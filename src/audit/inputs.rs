@@ -248,6 +248,18 @@ fn parse_losses_json(file: &str, bytes: &[u8]) -> Result<Losses, ArtifactError> 
     }
 }
 
+/// Where in a CSV file a `csv` error is: a data row, the header, or the whole file.
+fn csv_position(e: &csv::Error) -> Position {
+    match e.position() {
+        Some(p) if p.record() > 0 => Position::Row {
+            row: p.record(),
+            line: p.line(),
+        },
+        Some(_) => Position::CsvHeader,
+        None => Position::File,
+    }
+}
+
 const CSV_EXPECTED: &str = "`episode,score` or `episode,frame,region,loss`";
 
 fn parse_losses_csv(file: &str, bytes: &[u8]) -> Result<Losses, ArtifactError> {
@@ -256,14 +268,7 @@ fn parse_losses_csv(file: &str, bytes: &[u8]) -> Result<Losses, ArtifactError> {
         .trim(csv::Trim::All)
         .from_reader(bytes);
     let csv_error = |e: csv::Error| {
-        let position = match e.position() {
-            Some(p) if p.record() > 0 => Position::Row {
-                row: p.record(),
-                line: p.line(),
-            },
-            Some(_) => Position::CsvHeader,
-            None => Position::File,
-        };
+        let position = csv_position(&e);
         let message = match e.kind() {
             csv::ErrorKind::UnequalLengths {
                 expected_len, len, ..
@@ -599,14 +604,7 @@ pub fn parse_label_column(
         .trim(csv::Trim::All)
         .from_reader(bytes);
     let csv_error = |e: csv::Error| {
-        let position = match e.position() {
-            Some(p) if p.record() > 0 => Position::Row {
-                row: p.record(),
-                line: p.line(),
-            },
-            Some(_) => Position::CsvHeader,
-            None => Position::File,
-        };
+        let position = csv_position(&e);
         ArtifactError::new(file, position, e.to_string())
     };
     let headers = reader.headers().map_err(csv_error)?.clone();

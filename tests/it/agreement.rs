@@ -20,11 +20,7 @@ fn stats(p: &Project, args: &[&str]) -> Output {
 }
 
 fn json(p: &Project, args: &[&str]) -> Value {
-    let mut all = args.to_vec();
-    all.push("--json");
-    let out = stats(p, &all);
-    assert_eq!(out.code, 0, "{args:?}\nstderr:\n{}", out.stderr);
-    serde_json::from_str(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", out.stdout))
+    crate::harness::stats_json(p, args)
 }
 
 fn text(p: &Project, args: &[&str]) -> String {
@@ -34,11 +30,7 @@ fn text(p: &Project, args: &[&str]) -> String {
 }
 
 fn fails(p: &Project, args: &[&str], code: i32) -> String {
-    let out = stats(p, args);
-    assert_eq!(out.code, code, "{args:?}\nstderr:\n{}", out.stderr);
-    assert!(out.stdout.is_empty(), "nothing on stdout on failure");
-    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
-    out.stderr
+    crate::harness::stats_fails(p, args, code)
 }
 
 /// A JSON list of labels as the command's inline text.

@@ -19,22 +19,11 @@ fn project() -> Project {
 }
 
 fn stats_json(p: &Project, args: &[&str]) -> Value {
-    let mut all = vec!["stats", "crossing"];
-    all.extend_from_slice(args);
-    all.push("--json");
-    let out = p.run(&all);
-    assert_eq!(out.code, 0, "{args:?}\n{}", out.stderr);
-    serde_json::from_str(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", out.stdout))
+    crate::harness::stats_json(p, &[&["crossing"], args].concat())
 }
 
 fn fails(p: &Project, args: &[&str], code: i32) -> String {
-    let mut all = vec!["stats", "crossing"];
-    all.extend_from_slice(args);
-    let out = p.run(&all);
-    assert_eq!(out.code, code, "{args:?}\n{}\n{}", out.stdout, out.stderr);
-    assert!(out.stdout.is_empty());
-    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
-    out.stderr
+    crate::harness::stats_fails(p, &[&["crossing"], args].concat(), code)
 }
 
 #[test]

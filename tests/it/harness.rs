@@ -150,3 +150,26 @@ pub fn wait_for(limit: std::time::Duration, what: &str, mut cond: impl FnMut() -
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// Runs `dossier stats ARGS --json` (`ARGS` starting with the kind), which must succeed, and
+/// returns its result.
+pub fn stats_json(p: &Project, args: &[&str]) -> serde_json::Value {
+    let all = [&["stats"], args, &["--json"]].concat();
+    let out = p.run(&all);
+    assert_eq!(out.code, 0, "{args:?}\nstderr:\n{}", out.stderr);
+    serde_json::from_str(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", out.stdout))
+}
+
+/// Runs `dossier stats ARGS`, which must fail with `code`, print nothing on stdout and not
+/// panic; returns stderr.
+pub fn stats_fails(p: &Project, args: &[&str], code: i32) -> String {
+    let out = p.run(&[&["stats"], args].concat());
+    assert_eq!(
+        out.code, code,
+        "{args:?}\nstdout:\n{}\nstderr:\n{}",
+        out.stdout, out.stderr
+    );
+    assert!(out.stdout.is_empty(), "nothing on stdout on failure");
+    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
+    out.stderr
+}

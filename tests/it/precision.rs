@@ -8,22 +8,11 @@ use serde_json::Value;
 use crate::harness::{Project, ok};
 
 fn stats_json(p: &Project, args: &[&str]) -> Value {
-    let mut all = vec!["stats", "precision"];
-    all.extend_from_slice(args);
-    all.push("--json");
-    let out = p.run(&all);
-    assert_eq!(out.code, 0, "{args:?}\n{}", out.stderr);
-    serde_json::from_str(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", out.stdout))
+    crate::harness::stats_json(p, &[&["precision"], args].concat())
 }
 
 fn fails(p: &Project, args: &[&str], code: i32) -> String {
-    let mut all = vec!["stats", "precision"];
-    all.extend_from_slice(args);
-    let out = p.run(&all);
-    assert_eq!(out.code, code, "{args:?}\n{}\n{}", out.stdout, out.stderr);
-    assert!(out.stdout.is_empty());
-    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
-    out.stderr
+    crate::harness::stats_fails(p, &[&["precision"], args].concat(), code)
 }
 
 /// By hand: scores 0.9 0.8 0.8 0.8 0.1, positives {1, 4}, k = 2. Ranked 0, 1, 2, 3, 4

@@ -25,15 +25,7 @@ fn json(p: &Project, args: &[&str]) -> Value {
 
 /// Runs a stats command that must fail with `code`; returns stderr.
 fn fails(p: &Project, args: &[&str], code: i32) -> String {
-    let out = stats(p, args);
-    assert_eq!(
-        out.code, code,
-        "{args:?}\nstdout:\n{}\nstderr:\n{}",
-        out.stdout, out.stderr
-    );
-    assert!(out.stdout.is_empty(), "nothing on stdout on failure");
-    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
-    out.stderr
+    crate::harness::stats_fails(p, args, code)
 }
 
 fn f(v: &Value, key: &str) -> f64 {
