@@ -403,7 +403,28 @@ fn human(path: &Path, r: &verifier::Report) -> String {
             s.push_str("checklist:\n");
             for i in items {
                 if i.satisfied {
-                    s.push_str(&format!("  ok    {}: {}\n", i.id, i.text.trim()));
+                    // What it counted: every family's size, and a bounded count.
+                    let mut counted: Vec<String> = i
+                        .every
+                        .iter()
+                        .map(|e| format!("{}: {} of {}", e.every, e.count, e.count))
+                        .collect();
+                    if let Some(n) = i.count {
+                        let mut b = format!("{n} counted");
+                        if let Some(m) = i.min {
+                            b.push_str(&format!(", min {m}"));
+                        }
+                        if let Some(m) = i.max {
+                            b.push_str(&format!(", max {m}"));
+                        }
+                        counted.push(b);
+                    }
+                    let counted = if counted.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", counted.join("; "))
+                    };
+                    s.push_str(&format!("  ok    {}: {}{counted}\n", i.id, i.text.trim()));
                 } else {
                     // What is missing by name, then the bound the count breaks.
                     let mut why = Vec::new();

@@ -208,7 +208,14 @@ fn every_family_passes_with_what_it_counted() {
     assert_eq!(splits["missing"], serde_json::json!([]));
     assert!(
         out.stderr
-            .contains("  ok    splits: Every split used is released.\n"),
+            .contains("  ok    splits: Every split used is released. (splits: 2 of 2)\n"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr
+            .contains("(preregistrations: 1 of 1; frozen: 2 of 2)\n")
+            && out.stderr.contains("(3 counted, min 2, max 3)\n"),
         "{}",
         out.stderr
     );
