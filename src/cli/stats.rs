@@ -246,10 +246,7 @@ impl Inputs {
         };
         let bytes = self.file(option, path)?;
         let problem = |e: artifact::ArtifactError| Failure::Problem(e.to_string());
-        let extension = Path::new(path)
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
+        let extension = extension(path);
         let scores = |format| -> Result<Vec<f64>, Failure> {
             let losses = artifact::parse_losses(path, format, &bytes).map_err(problem)?;
             Ok(losses.per_episode().into_values().collect())
@@ -275,10 +272,7 @@ impl Inputs {
         };
         let bytes = self.file(option, path)?;
         let problem = |e: artifact::ArtifactError| Failure::Problem(e.to_string());
-        let extension = Path::new(path)
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
+        let extension = extension(path);
         match extension.as_deref() {
             Some("npy") => artifact::parse_label_npy(path, &bytes).map_err(problem),
             Some("csv") => artifact::parse_label_column(path, &bytes, None).map_err(problem),
@@ -289,7 +283,7 @@ impl Inputs {
     /// A matrix: a JSON array of arrays, inline or `@PATH`, or `@PATH` to a 2-D `.npy`.
     fn matrix(&self, option: &str, raw: &str) -> Result<Vec<Vec<f64>>, Failure> {
         if let Some(path) = raw.strip_prefix('@')
-            && path.to_ascii_lowercase().ends_with(".npy")
+            && extension(path).as_deref() == Some("npy")
         {
             let bytes = self.file(option, path)?;
             let array =
@@ -766,6 +760,14 @@ fn human_crossing(r: &stats::Crossing) -> String {
         }
     }
     s
+}
+
+/// The extension of a `@PATH`, lower-cased: what says how the file is read.
+fn extension(path: &str) -> Option<String> {
+    Path::new(path)
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@
 
 use serde_json::Value;
 
-use crate::harness::{Output, Project, ok};
+use crate::harness::{Output, Project, audit_result as result, ok};
 
 fn cases() -> Value {
     serde_json::from_str(include_str!("../reference/agreement_cases.json")).unwrap()
@@ -367,12 +367,6 @@ fn project() -> Project {
         )
         .file("x.txt", "0.3 1.2 -0.4 2.2 0.9 1.1 0.0 3.1\n")
         .file("y.json", "[0.1, 0.8, 0.2, 1.9, 0.5, 1.4, -0.3, 2.0]")
-}
-
-fn result(p: &Project, id: &str) -> Value {
-    let text = std::fs::read_to_string(p.join(&format!("results/audits/{id}.json")))
-        .unwrap_or_else(|e| panic!("result of {id}: {e}"));
-    serde_json::from_str(&text).expect("a result is JSON")
 }
 
 /// Both kinds as audit stages: an `out()` JSON list under a key (`field`) against a CSV

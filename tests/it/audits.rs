@@ -2,13 +2,7 @@
 //! recorded and cached like any output, carrying inputs, parameters and effective status; and
 //! equal to what `dossier stats` prints for the same data.
 
-use crate::harness::{Project, ok};
-
-fn result(p: &Project, id: &str) -> serde_json::Value {
-    let text = std::fs::read_to_string(p.join(&format!("results/audits/{id}.json")))
-        .unwrap_or_else(|e| panic!("result of {id}: {e}"));
-    serde_json::from_str(&text).expect("a result is JSON")
-}
+use crate::harness::{Project, audit_result as result, npy, ok};
 
 /// Member scores 0.3 above the non-members' on the same pattern: a known AUC.
 const CAMPAIGN: &str = r#"splits:
@@ -404,26 +398,6 @@ fn a_table_renders_from_audit_results_reports_placeholders_and_strict_fails() {
         "{}",
         strict.stderr
     );
-}
-
-/// A `.npy` file (format 1.0) of little-endian float64 in C order.
-fn npy(shape: &[usize], data: &[f64]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
-    let mut header = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({},), }}",
-        dims.join(", ")
-    );
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend((header.len() as u16).to_le_bytes());
-    out.extend(header.as_bytes());
-    for x in data {
-        out.extend(x.to_le_bytes());
-    }
-    out
 }
 
 /// A bank of 4 observations × 2 samples × 3 steps × 2 dims, every action `v`.

@@ -6,7 +6,7 @@
 
 use serde_json::{Value, json};
 
-use crate::harness::{Project, ok};
+use crate::harness::{Project, audit_result, npy, ok};
 
 /// Two observations over the rungs 100, 200, 300 (by hand): d = a − b is [−2, −1, 1] and
 /// [−4, −1, 3], so the mean curve is −3, −1, 2 and first leaves the negative side between 200
@@ -190,25 +190,6 @@ fn bad_input_names_the_row_column_and_option() {
     assert_eq!(out.code, 2, "{}", out.stderr);
 }
 
-fn npy(shape: &[usize], data: &[f64]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
-    let mut header = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({},), }}",
-        dims.join(", ")
-    );
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend((header.len() as u16).to_le_bytes());
-    out.extend(header.as_bytes());
-    for x in data {
-        out.extend(x.to_le_bytes());
-    }
-    out
-}
-
 const CAMPAIGN: &str = r#"audits:
   cross:
     kind: crossing
@@ -251,12 +232,7 @@ fn the_audit_kind_matches_the_command() {
         "{}",
         out.stderr
     );
-    let result = |id: &str| -> Value {
-        serde_json::from_str(
-            &std::fs::read_to_string(p.join(&format!("results/audits/{id}.json"))).unwrap(),
-        )
-        .unwrap()
-    };
+    let result = |id: &str| audit_result(&p, id);
     let r = result("cross");
     assert_eq!(r["kind"], "crossing");
     assert_eq!(r["params"]["steps"], json!([100, 200, 300]));

@@ -173,3 +173,30 @@ pub fn stats_fails(p: &Project, args: &[&str], code: i32) -> String {
     assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
     out.stderr
 }
+
+/// The result of audit `id` (`results/audits/ID.json`).
+pub fn audit_result(p: &Project, id: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(p.join(&format!("results/audits/{id}.json")))
+        .unwrap_or_else(|e| panic!("result of {id}: {e}"));
+    serde_json::from_str(&text).expect("a result is JSON")
+}
+
+/// A `.npy` file (format 1.0) of little-endian float64 in C order.
+pub fn npy(shape: &[usize], data: &[f64]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+    let mut header = format!(
+        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({},), }}",
+        dims.join(", ")
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend((header.len() as u16).to_le_bytes());
+    out.extend(header.as_bytes());
+    for x in data {
+        out.extend(x.to_le_bytes());
+    }
+    out
+}

@@ -5,7 +5,7 @@
 
 use serde_json::Value;
 
-use crate::harness::{Project, ok};
+use crate::harness::{Project, audit_result, ok};
 
 fn stats_json(p: &Project, args: &[&str]) -> Value {
     crate::harness::stats_json(p, &[&["precision"], args].concat())
@@ -188,12 +188,7 @@ fn the_audit_kind_matches_the_command() {
         "{}",
         out.stderr
     );
-    let result = |id: &str| -> Value {
-        serde_json::from_str(
-            &std::fs::read_to_string(p.join(&format!("results/audits/{id}.json"))).unwrap(),
-        )
-        .unwrap()
-    };
+    let result = |id: &str| audit_result(&p, id);
     let r = result("p-at-2");
     assert_eq!(r["kind"], "precision");
     assert_eq!(r["params"]["k"], 2);
